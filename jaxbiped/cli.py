@@ -1,0 +1,204 @@
+"""Command line: ``jaxbiped optimize | model``. File I/O and printing only; no numerics."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+
+def _enable_compilation_cache():
+    """Persistent XLA cache so a second process skips most compilation."""
+    import jax
+
+    cache = os.environ.get("JAXBIPED_CACHE_DIR", str(Path.home() / ".cache" / "jaxbiped" / "xla"))
+    jax.config.update("jax_compilation_cache_dir", cache)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+
+
+def _params_from_args(args):
+    from . import model
+
+    if args.masses is not None:
+        return model.from_masses(args.masses), f"masses {args.masses}"
+    return model.paper_params(args.set), f"paper set {args.set}"
+
+
+def _add_mass_args(p):
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--set", type=int, default=5, help="paper mass set 1..5 (default 5)")
+    g.add_argument("--masses", type=float, nargs=5, metavar=("M1", "M2", "M3", "M4", "M5"),
+                   help="link masses in kg: stance femur, swing femur, stance tibia, swing tibia, torso")
+
+
+def _spec_from_args(args):
+    from .gait import GaitSpec
+
+    scheme = {"zoh": "trapezoid_zoh", "foh": "trapezoid_foh", "be": "backward_euler"}[args.hold]
+    exempt = 5 if args.knots >= 60 else max(1, round(5 * args.knots / 60))
+    return GaitSpec(duration=args.duration, stride=args.stride, knots=args.knots, exempt=exempt,
+                    scheme=scheme, cost=args.cost, friction=args.friction,
+                    knee_limit=args.knee_limit, torque_bound=args.torque_bound)
+
+
+def _cmd_model(args):
+    import jax.numpy as jnp
+    import numpy as np
+
+    from . import model
+
+    params, label = _params_from_args(args)
+    q = jnp.array([np.pi + 0.2, np.pi - 0.2, -0.1, -0.3, 0.05])
+    dq = jnp.array([0.5, -1.0, 0.3, 0.2, -0.1])
+    u = jnp.zeros(4)
+    summary = {
+        "params": label,
+        "total_mass_kg": float(params.total_mass),
+        "q": q.tolist(),
+        "dq": dq.tolist(),
+        "mass_matrix_eigenvalues": np.linalg.eigvalsh(np.asarray(model.mass_matrix(q, params))).tolist(),
+        "ddq_unforced": np.asarray(model.forward_dynamics(q, dq, u, params)).tolist(),
+        "stance_force_N": np.asarray(model.stance_force(q, dq, u, params)).tolist(),
+        "swing_foot_m": np.asarray(model.swing_foot_position(q, params)).tolist(),
+        "total_energy_J": float(model.total_energy(q, dq, params)),
+    }
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        for k, v in summary.items():
+            print(f"{k:>24}: {v}")
+    return 0
+
+
+def _write_gait_outputs(sol, out: Path, figures: bool, animation: bool):
+    import numpy as np
+
+    from . import plots
+    from .io import atomic_savez, atomic_write_json, package_versions
+
+    out.mkdir(parents=True, exist_ok=True)
+    files = {}
+    files["trajectory"] = atomic_savez(out / "gait.npz", t=sol.t, q=sol.q, dq=sol.dq, u=sol.u,
+                                       cot=np.asarray(sol.cot))
+    meta = {
+        "params": {"masses": np.asarray(sol.params.masses).tolist(),
+                   "lengths": np.asarray(sol.params.lengths).tolist(),
+                   "com": np.asarray(sol.params.com).tolist(),
+                   "inertia": np.asarray(sol.params.inertia).tolist(), "g": float(sol.params.g)},
+        "spec": sol.spec.options_summary(),
+        "solver": _summary(sol),
+        "stages": [s.__dict__ for s in sol.stages],
+        "versions": package_versions(),
+    }
+    files["metadata"] = atomic_write_json(out / "gait.json", meta)
+    if figures:
+        files["fig2"] = _save(plots.stick_figure, sol, out / "fig2_stick_figure.png")
+        files["fig3"] = _save(plots.joint_angles, sol, out / "fig3_joint_angles.png")
+        files["fig4"] = _save(plots.joint_velocities, sol, out / "fig4_joint_velocities.png")
+        files["fig5"] = _save(plots.torques, sol, out / "fig5_torques.png")
+    if animation:
+        files["animation"] = Path(plots.gait_animation(sol, str(out / "gait.gif")))
+    return {k: str(v) for k, v in files.items()}
+
+
+def _save(fn, sol, path):
+    fn(sol, path=str(path))
+    return path
+
+
+def _summary(sol) -> dict:
+    r = sol.report
+    return {
+        "status": sol.status,
+        "converged": sol.converged,
+        "iterations": sol.iterations,
+        "cot": sol.cot,
+        "cot_unregularised": sol.cot_unregularised,
+        "max_violation": r.max_violation,
+        "kkt_residual": float(sol.result.kkt_residual),
+        "solve_seconds": sol.solve_seconds,
+        "compile_seconds": sol.compile_seconds,
+        "min_clearance_m": r.min_clearance,
+        "min_normal_force_N": r.min_normal_force,
+        "periodicity_error": r.periodicity_error,
+    }
+
+
+def _cmd_optimize(args):
+    from .gait import optimize
+    from .io import load_trajectory
+
+    _enable_compilation_cache()
+    params, label = _params_from_args(args)
+    spec = _spec_from_args(args)
+    init = None
+    if args.init is not None:
+        init = load_trajectory(args.init, knots=spec.knots, n_inputs=spec.n_inputs)
+    if not args.json:
+        print(f"optimizing one step for {label}: N={spec.knots}, scheme={spec.scheme}, "
+              f"cost={spec.cost}, friction={spec.friction}, knee limit={spec.knee_limit}, "
+              f"torque bound={spec.torque_bound}", flush=True)
+    sol = optimize(params, spec, init, verbose=args.verbose)
+    summary = _summary(sol)
+    if args.out is not None:
+        summary["files"] = _write_gait_outputs(sol, Path(args.out), not args.no_figures,
+                                               not args.no_figures)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(sol.message())
+        for s in sol.stages:
+            print(f"  stage {s.cost:>3} eps2={s.eps2:<6g} {s.status:<20} {s.iterations:4d} it  "
+                  f"objective {s.objective:.6g}")
+        print(f"  COT {sol.cot:.5f} (unregularised {sol.cot_unregularised:.5f}); "
+              f"max violation {sol.report.max_violation:.2e}; min clearance "
+              f"{sol.report.min_clearance:+.4f} m; min normal force {sol.report.min_normal_force:.1f} N")
+        print(f"  solve {sol.solve_seconds:.2f} s, compile {sol.compile_seconds:.2f} s")
+        for name, path in summary.get("files", {}).items():
+            print(f"  wrote {name}: {path}")
+    return 0 if sol.converged else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="jaxbiped", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("model", help="evaluate the model at a sample state and print a summary")
+    _add_mass_args(p)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_cmd_model)
+
+    p = sub.add_parser("optimize", help="optimize one walking step (paper section III-A)")
+    _add_mass_args(p)
+    p.add_argument("--cost", choices=("cot", "u2"), default="cot")
+    p.add_argument("--hold", choices=("zoh", "foh", "be"), default="zoh",
+                   help="zero-order hold trapezoid (default), first-order hold, backward Euler")
+    p.add_argument("--knots", type=int, default=60, help="intervals N (default 60)")
+    p.add_argument("--duration", type=float, default=0.6, help="step duration T in s")
+    p.add_argument("--stride", type=float, default=0.6, help="step length d in m")
+    p.add_argument("--friction", type=float, default=None, help="friction coefficient (off)")
+    p.add_argument("--knee-limit", action="store_true", help="forbid knee hyperextension")
+    p.add_argument("--torque-bound", type=float, default=None, help="|u| bound in N m (off)")
+    p.add_argument("--init", type=Path, default=None, help=".npz with t, q, dq, u to start from")
+    p.add_argument("--out", type=Path, default=None, help="directory for trajectory, metadata, figures")
+    p.add_argument("--no-figures", action="store_true", help="skip PNG figures and the GIF")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--verbose", action="store_true", help="print the solver iteration table")
+    p.set_defaults(func=_cmd_optimize)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as exc:
+        print(f"jaxbiped {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,7 @@
+"""Feedback controllers for the closed-loop simulation."""
+
+from .pfl import PFL as PFL
+from .pfl import S_MATRIX as S_MATRIX
+from .pfl import FeedForward as FeedForward
+from .pfl import Passive as Passive
+from .reference import Reference as Reference

@@ -1,0 +1,229 @@
+"""`optimize`: the gait NLP solved by `jaxbiped.nlp.minimize`, with continuation.
+
+Continuation (FORMULATION.md section 2, practical facts): the sharp COT with
+eps^2 = 0.01 is hard to reach from a rough guess, so the default pipeline
+solves a sequence of stages, each warm-started (primal and dual) from the
+last: the u^2 cost, then the COT with eps^2 = 1, 0.1, ..., down to the spec's
+eps^2. Every stage uses one compiled solve: the objective is the blend
+``a * u^2 / U2_SCALE + b * COT(eps^2)`` with (a, b, eps^2) traced.
+The reported iteration count covers all stages.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import time
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import nlp
+from ..model import BipedParams
+from . import transcription as tr
+from .solution import GaitSolution, StageInfo, constraint_report
+from .spec import GaitSpec, Trajectory
+
+
+class Continuation(eqx.Module):
+    """Stage schedule of `optimize`.
+
+    **Fields:**
+
+    - `eps2`: the eps^2 values of the COT stages, ending at the spec's eps^2
+      (values below it are dropped; it is appended if missing).
+    - `start_with_u2`: solve the u^2 cost first (ignored when the spec's cost is u^2).
+    - `warm_mu`: the barrier parameter a warm-started stage starts from.
+    """
+
+    eps2: tuple = eqx.field(default=(1.0, 0.1), static=True)
+    start_with_u2: bool = eqx.field(default=True, static=True)
+    warm_mu: float = eqx.field(default=1e-4, static=True)
+
+    def stages(self, spec: GaitSpec):
+        """[(a, b, eps2)] weights of the u^2 and COT terms per stage."""
+        if spec.cost == "u2":
+            return [(1.0, 0.0, float(spec.eps2))]
+        target = float(spec.eps2)
+        out = [(1.0, 0.0, target)] if self.start_with_u2 else []
+        out += [(0.0, 1.0, float(e)) for e in self.eps2 if float(e) > target]
+        return out + [(0.0, 1.0, target)]
+
+
+NO_CONTINUATION = Continuation(eps2=(), start_with_u2=False)
+
+
+def _static_key(spec: GaitSpec):
+    return tuple(
+        (f.name, getattr(spec, f.name))
+        for f in dataclasses.fields(spec)
+        if f.metadata.get("static", False)
+    )
+
+
+@functools.lru_cache(maxsize=64)
+def _problem(key):
+    """NLP functions for one static spec; cached so the solver's jit cache hits."""
+    spec = GaitSpec(**dict(key))
+
+    def fun(z, data, w):
+        traj = tr.unflatten(z, spec)
+        value = w[0] * tr.torque_squared(traj, data, spec) / tr.U2_SCALE
+        value = value + w[1] * tr.cot(traj, data, spec, eps2=w[2])
+        if spec.rate_weight > 0:
+            value = value + spec.rate_weight * tr.torque_rate(traj, spec)
+        return value
+
+    def eq(z, data, w):
+        return tr.equality(z, data, spec)
+
+    def ineq(z, data, w):
+        return tr.inequality(z, data, spec)
+
+    return spec, fun, eq, ineq
+
+
+def solver_options(spec: GaitSpec, **overrides) -> nlp.SolverOptions:
+    """Default `SolverOptions` for the gait problem (override any field)."""
+    return nlp.SolverOptions(**({"max_iter": 1000} | overrides))
+
+
+def _check_init(init, spec: GaitSpec) -> Trajectory:
+    n = spec.knots
+    want = {"q": (n + 1, 5), "dq": (n + 1, 5), "u": (spec.n_inputs, 4)}
+    if isinstance(init, GaitSolution):
+        init = init.trajectory
+    if not isinstance(init, Trajectory):
+        raise ValueError(f"init must be a Trajectory or GaitSolution, got {type(init).__name__}")
+    for name, shape in want.items():
+        arr = np.asarray(getattr(init, name))
+        if arr.shape != shape:
+            raise ValueError(f"init.{name} must have shape {shape} for this spec, got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"init.{name} contains non-finite values")
+    return Trajectory(q=jnp.asarray(init.q, float), dq=jnp.asarray(init.dq, float),
+                      u=jnp.asarray(init.u, float))
+
+
+def solve_stage(params: BipedParams, spec: GaitSpec, z0, weights, options, multipliers=None):
+    """Traceable core: one solve of the blended objective with `weights` = (a, b, eps2)."""
+    _, fun, eq, ineq = _problem(_static_key(spec))
+    lower, upper = tr.bounds(spec)
+    data = tr.GaitData.make(params, spec)
+    return nlp.minimize(fun, z0, eq=eq, ineq=ineq, lower=lower, upper=upper,
+                        args=(data, weights), options=options, init_multipliers=multipliers)
+
+
+def solve_stages(params: BipedParams, spec: GaitSpec, z0, stages, options, warm_options,
+                 multipliers=None):
+    """Traceable: all continuation stages in sequence; returns the list of `nlp.Result`."""
+    results = []
+    z, mult = z0, multipliers
+    for i, (a, b, e2) in enumerate(stages):
+        opts = options if (i == 0 and multipliers is None) else warm_options
+        res = solve_stage(params, spec, z, jnp.array([a, b, e2], dtype=float), opts, mult)
+        results.append(res)
+        z, mult = res.x, res.multipliers
+    return results
+
+
+_solve_stage_jit = jax.jit(solve_stage, static_argnames=("options",))
+
+
+def optimize(
+    params: BipedParams,
+    spec: GaitSpec = GaitSpec(),
+    init: Trajectory | GaitSolution | None = None,
+    *,
+    continuation: Continuation | None = None,
+    options: nlp.SolverOptions | None = None,
+    verbose: bool = False,
+) -> GaitSolution:
+    """Optimize one periodic walking step.
+
+    **Arguments:**
+
+    - `params`: the biped (`BipedParams`).
+    - `spec`: the problem (`GaitSpec`).
+    - `init`: initial guess (a `Trajectory`, or a `GaitSolution` to warm-start from,
+      multipliers included); default `default_guess(params, spec)`.
+    - `continuation`: stage schedule; default `Continuation()` from a cold guess and
+      a single stage when warm-starting from a `GaitSolution`.
+    - `options`: `SolverOptions` of the first stage (later stages start from
+      `continuation.warm_mu`).
+    - `verbose`: print the solver's iteration table.
+
+    **Returns:** a `GaitSolution` (check `.converged` / `.status`).
+
+    **Raises:** `ValueError` for a malformed `init` or `params`.
+    """
+    from .guess import default_guess
+
+    if not isinstance(params, BipedParams):
+        raise ValueError(f"params must be a BipedParams, got {type(params).__name__}")
+    if not isinstance(spec, GaitSpec):
+        raise ValueError(f"spec must be a GaitSpec, got {type(spec).__name__}")
+    multipliers = None
+    if isinstance(init, GaitSolution):
+        multipliers = init.result.multipliers
+        if continuation is None:
+            continuation = NO_CONTINUATION
+    traj0 = default_guess(params, spec) if init is None else _check_init(init, spec)
+    continuation = Continuation() if continuation is None else continuation
+    options = solver_options(spec) if options is None else options
+    options = dataclasses.replace(options, verbose=verbose or options.verbose)
+    warm = dataclasses.replace(options, mu_init=continuation.warm_mu)
+    stages = continuation.stages(spec)
+
+    z0 = tr.flatten(traj0)
+    # One compiled solve per options object (cold, warm), reused by every stage:
+    # unrolling the stages into one program would multiply the compile time.
+    compile_seconds, wall = 0.0, 0.0
+    compiled, results = {}, []
+    for i, (a, b, e2) in enumerate(stages):
+        cold = i == 0 and multipliers is None
+        opts = options if cold else warm
+        w = jnp.array([a, b, e2], dtype=float)
+        mult = multipliers if i == 0 else results[-1].multipliers
+        z = z0 if i == 0 else results[-1].x
+        if cold not in compiled:
+            t0 = time.perf_counter()
+            compiled[cold] = _solve_stage_jit.lower(params, spec, z, w, opts, mult).compile()
+            compile_seconds += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        res = jax.block_until_ready(compiled[cold](params, spec, z, w, mult))
+        wall += time.perf_counter() - t0
+        results.append(res)
+    return build_solution(params, spec, results, stages, wall_seconds=wall,
+                          compile_seconds=compile_seconds)
+
+
+def build_solution(params, spec, results, stages, wall_seconds=float("nan"),
+                   compile_seconds=float("nan")) -> GaitSolution:
+    """Assemble a `GaitSolution` from the stage results (concrete values)."""
+    final = results[-1]
+    traj = tr.unflatten(final.x, spec)
+    data = tr.GaitData.make(params, spec)
+    info = tuple(
+        StageInfo(cost="u2" if a > 0 else "cot", eps2=e2, status=nlp.status_name(r.status),
+                  iterations=int(r.iterations), objective=float(r.fun))
+        for (a, _, e2), r in zip(stages, results)
+    )
+    return GaitSolution(
+        params=params,
+        spec=spec,
+        t=np.asarray(traj.times(data.duration)),
+        q=np.asarray(traj.q),
+        dq=np.asarray(traj.dq),
+        u=np.asarray(traj.u),
+        cot=float(tr.cot(traj, data, spec)),
+        cot_unregularised=float(tr.cot_unregularised(traj, data, spec)),
+        result=final,
+        iterations=int(sum(s.iterations for s in info)),
+        stages=info,
+        report=constraint_report(traj, data, spec, final),
+        solve_seconds=wall_seconds,
+        compile_seconds=compile_seconds,
+    )

@@ -1,0 +1,149 @@
+"""Figures (matplotlib only; takes results, never traces).
+
+Each function takes concrete arrays or result objects, draws one figure and,
+if `path` is given, writes it (PNG, or GIF for animations) and closes it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import model
+
+JOINT_LABELS = ("stance hip q1", "swing hip q2", "stance knee q3", "swing knee q4", "torso q5")
+TORQUE_LABELS = ("stance hip u1", "swing hip u2", "stance knee u3", "swing knee u4")
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _finish(fig, path):
+    if path is not None:
+        fig.savefig(path, dpi=110, bbox_inches="tight")
+        _plt().close(fig)
+    return fig
+
+
+def _skeleton(q, params):
+    pts = np.asarray(model.joint_positions(q, params))
+    # stance foot - knee - hip - swing knee - swing foot, and hip - head
+    return pts[[0, 1, 2, 3, 4]], pts[[2, 5]]
+
+
+def stick_figure(sol, path=None, every: int = 5):
+    """Paper Fig. 2: snapshots of the step with the COM path and the swing-foot path."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 5))
+    p = sol.params
+    n = sol.q.shape[0]
+    for k in range(0, n, every):
+        legs, torso = _skeleton(sol.q[k], p)
+        shade = 0.3 + 0.7 * k / (n - 1)
+        ax.plot(legs[:, 0], legs[:, 1], "-", color=(0.1, 0.3, shade), lw=1.2)
+        ax.plot(torso[:, 0], torso[:, 1], "-", color=(shade, 0.3, 0.1), lw=1.5)
+    com = np.asarray([model.com_position(q, p) for q in sol.q])
+    feet = np.asarray([model.swing_foot_position(q, p) for q in sol.q])
+    ax.plot(com[:, 0], com[:, 1], "k--", lw=1.5, label="centre of mass")
+    ax.plot(feet[:, 0], feet[:, 1], "g-", lw=1.5, label="swing foot")
+    ax.axhline(0.0, color="0.5", lw=0.8)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(f"Optimized step, COT = {sol.cot:.4f}")
+    ax.legend(loc="upper right")
+    return _finish(fig, path)
+
+
+def joint_angles(sol, path=None):
+    """Paper Fig. 3: joint angles against time."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for i in range(5):
+        ax.plot(sol.t, sol.q[:, i], label=JOINT_LABELS[i])
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("angle (rad)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return _finish(fig, path)
+
+
+def joint_velocities(sol, path=None):
+    """Paper Fig. 4: joint velocities against time."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for i in range(5):
+        ax.plot(sol.t, sol.dq[:, i], label=JOINT_LABELS[i].replace("q", "dq"))
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("velocity (rad/s)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return _finish(fig, path)
+
+
+def torques(sol, path=None):
+    """Paper Fig. 5: torques (zero-order hold), hips and knees in two subplots."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    t = sol.t
+    for i in range(4):
+        ax = axes[0] if i in (0, 1) else axes[1]
+        u = sol.u[:, i]
+        if u.shape[0] == t.shape[0] - 1:
+            ax.step(t, np.append(u, u[-1]), where="post", label=TORQUE_LABELS[i])
+        else:
+            ax.plot(t, u, label=TORQUE_LABELS[i])
+    for ax in axes:
+        ax.set_ylabel("torque (N m)")
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[1].set_xlabel("t (s)")
+    return _finish(fig, path)
+
+
+def walk_animation(frames, params, path, fps: int = 30, step_offsets=None):
+    """Animated GIF of stick figures.
+
+    `frames`: (K, 5) configurations; `step_offsets`: (K, 2) position of the stance
+    foot of each frame in the world (zeros by default).
+    """
+    plt = _plt()
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    frames = np.asarray(frames)
+    offsets = np.zeros((len(frames), 2)) if step_offsets is None else np.asarray(step_offsets)
+    all_pts = np.stack([np.asarray(model.joint_positions(q, params)) for q in frames]) + offsets[:, None]
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    ax.set_xlim(all_pts[..., 0].min() - 0.3, all_pts[..., 0].max() + 0.3)
+    ax.set_ylim(-0.05, all_pts[..., 1].max() + 0.1)
+    ax.set_aspect("equal")
+    ax.axhline(0.0, color="0.5", lw=0.8)
+    (legs,) = ax.plot([], [], "-o", color="tab:blue", lw=2, ms=3)
+    (torso,) = ax.plot([], [], "-", color="tab:red", lw=3)
+
+    def draw(i):
+        pts = all_pts[i]
+        legs.set_data(pts[[0, 1, 2, 3, 4], 0], pts[[0, 1, 2, 3, 4], 1])
+        torso.set_data(pts[[2, 5], 0], pts[[2, 5], 1])
+        return legs, torso
+
+    anim = FuncAnimation(fig, draw, frames=len(frames), blit=True)
+    anim.save(path, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return path
+
+
+def gait_animation(sol, path, steps: int = 4):
+    """GIF of `steps` repetitions of the optimized step (legs alternate)."""
+    frames, offsets = [], []
+    for s in range(steps):
+        for k in range(sol.q.shape[0] - 1):
+            frames.append(sol.q[k])
+            offsets.append([s * float(sol.spec.stride), 0.0])
+    return walk_animation(np.asarray(frames), sol.params, path, fps=int(round(1 / (sol.t[1] - sol.t[0]) / 2)),
+                          step_offsets=np.asarray(offsets))

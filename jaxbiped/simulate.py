@@ -1,0 +1,247 @@
+"""Hybrid closed-loop simulation: diffrax single support, touchdown events, impacts.
+
+One step is integrated interval by interval over the reference's knot grid
+(``lax.scan`` of ``diffeqsolve``), so the zero-order-hold feed-forward u_k is
+applied on [t_k, t_{k+1}] including its right end: the solver is told the
+interval instead of looking it up from t (FORMULATION.md section 3). If no
+touchdown happened by T, the step continues on [T, max_duration_factor * T]
+with the reference held (`Reference.hold`).
+
+Events (diffrax `Event` with an optimistix Newton root finder):
+
+- touchdown: swing-foot height crosses zero, armed after `arm_fraction` of
+  the knots (the swing foot starts on the ground);
+- fall: a non-foot point (knees, hip, head) reaches the ground or the hip drops
+  below `min_hip_height`. No touchdown by the end is also a fall.
+
+The state is x = [q, dq] (10,); an 11th component integrates the actuator
+work sum_n |u_n dq_n| (J). Everything is pure JAX: `simulate_step` and `walk`
+jit, vmap (over gains, parameters, states) and differentiate.
+"""
+
+from __future__ import annotations
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import optimistix as optx
+
+from . import model
+from .model import BipedParams
+
+PUSH_POINTS = ("hip", "knee", "torso")
+
+
+class SimOptions(eqx.Module):
+    """Integrator settings. Tolerances default to 1e-9 (the paper's)."""
+
+    rtol: float = eqx.field(default=1e-9, static=True)
+    atol: float = eqx.field(default=1e-9, static=True)
+    max_duration_factor: float = eqx.field(default=2.0, static=True)
+    arm_fraction: float = eqx.field(default=0.25, static=True)
+    min_hip_height: float = eqx.field(default=0.4, static=True)
+    max_steps: int = eqx.field(default=4096, static=True)
+
+
+class Push(eqx.Module):
+    """An impulse `impulse` (2,) N s at `point` (hip, knee = stance knee, torso COM),
+    applied at the start of interval `knot` of the step."""
+
+    impulse: jax.Array
+    knot: jax.Array
+    point: str = eqx.field(default="hip", static=True)
+
+    def __check_init__(self):
+        if self.point not in PUSH_POINTS:
+            raise ValueError(f"Push.point must be one of {PUSH_POINTS}, got {self.point!r}")
+
+
+def make_push(point="hip", magnitude=10.0, direction=(1.0, 0.0), knot=10) -> Push:
+    """A push of `magnitude` N s along `direction` (normalised) at `point`."""
+    d = jnp.asarray(direction, dtype=float)
+    if d.shape != (2,):
+        raise ValueError(f"push direction must have shape (2,), got {d.shape}")
+    return Push(impulse=magnitude * d / jnp.linalg.norm(d), knot=jnp.asarray(knot), point=point)
+
+
+def push_velocity_change(q, push: Push, params: BipedParams):
+    """dq+ - dq- = D^-1 J_p^T (F dt) for the push."""
+    if push.point == "hip":
+        J = model.kinematics.jacobian(q, model.kinematics.joint_coefficients(params)[2])
+    elif push.point == "knee":
+        J = model.kinematics.jacobian(q, model.kinematics.joint_coefficients(params)[1])
+    else:
+        J = model.point_jacobian(q, params, 4, params.com[4])
+    return jnp.linalg.solve(model.mass_matrix(q, params), J.T @ push.impulse)
+
+
+class StepResult(eqx.Module):
+    """One simulated step (batched along a leading axis by `walk`).
+
+    **Fields:** `x_start` (10,) state after the previous impact; `x_minus` (10,) just
+    before touchdown; `x_plus` (10,) after impact and relabelling; `duration` (s);
+    `step_length` (m, swing-foot x at touchdown); `work` (J, integral of
+    sum |u dq|); `cot` (work / (M g step_length)); `impulse` (2,) N s;
+    `touchdown`, `fell` (bool); `ts` (2N,) and `xs` (2N, 10) samples at the knot
+    grid (NaN after the step ended); `energy` (2N,) mechanical energy at the samples.
+    """
+
+    x_start: jax.Array
+    x_minus: jax.Array
+    x_plus: jax.Array
+    duration: jax.Array
+    step_length: jax.Array
+    work: jax.Array
+    cot: jax.Array
+    impulse: jax.Array
+    touchdown: jax.Array
+    fell: jax.Array
+    ts: jax.Array
+    xs: jax.Array
+    energy: jax.Array
+
+
+def _vector_field(t, y, args):
+    controller, params, k = args
+    q, dq = y[:5], y[5:10]
+    u = controller(t, k, q, dq, params)
+    ddq = model.forward_dynamics(q, dq, u, params)
+    power = jnp.sum(jnp.abs(u * dq[:4]))
+    return jnp.concatenate([dq, ddq, power[None]])
+
+
+def _touchdown_cond(t, y, args, **kwargs):
+    controller, params, k = args
+    return model.swing_foot_position(y[:5], params)[1]
+
+
+def _fall_cond(t, y, args, min_hip_height):
+    controller, params, k = args
+    pts = model.joint_positions(y[:5], params)
+    # stance knee, hip (minus the minimum height), swing knee, head
+    return jnp.min(jnp.stack([pts[1, 1], pts[2, 1] - min_hip_height, pts[3, 1], pts[5, 1]]))
+
+
+def _solve_segment(controller, params, y0, t0, t1, k, armed, opts: SimOptions, save_ts=None):
+    term = diffrax.ODETerm(_vector_field)
+
+    def td(t, y, args, **kw):
+        return jnp.where(armed, _touchdown_cond(t, y, args), 1.0)
+
+    def fall(t, y, args, **kw):
+        return _fall_cond(t, y, args, opts.min_hip_height)
+
+    event = diffrax.Event(cond_fn=[td, fall],
+                          root_finder=optx.Newton(rtol=opts.rtol * 1e-3, atol=opts.atol * 1e-3))
+    saveat = diffrax.SaveAt(t1=True) if save_ts is None else diffrax.SaveAt(ts=save_ts, t1=True)
+    sol = diffrax.diffeqsolve(
+        term, diffrax.Dopri8(), t0, t1, None, y0, args=(controller, params, k),
+        stepsize_controller=diffrax.PIDController(rtol=opts.rtol, atol=opts.atol),
+        event=event, saveat=saveat, max_steps=opts.max_steps,
+        throw=False,
+    )
+    mask = sol.event_mask
+    return sol, mask[0], mask[1]
+
+
+def simulate_step(params: BipedParams, controller, x0, t_knots, *, push: Push | None = None,
+                  options: SimOptions = SimOptions()) -> StepResult:
+    """Simulate one step from the post-impact state `x0` (10,) on the knot grid `t_knots` (N+1,)."""
+    t_knots = jnp.asarray(t_knots, dtype=float)
+    n = t_knots.shape[0] - 1
+    arm_from = int(round(options.arm_fraction * n))
+    y0 = jnp.concatenate([jnp.asarray(x0, dtype=float), jnp.zeros(1)])
+
+    def interval(carry, k):
+        y, t_end, done, td, fell = carry
+        if push is not None:
+            dv = push_velocity_change(y[:5], push, params)
+            kick = (k == push.knot) & ~done
+            y = y.at[5:10].add(jnp.where(kick, dv, 0.0))
+
+        def run(y):
+            sol, hit_td, hit_fall = _solve_segment(controller, params, y, t_knots[k], t_knots[k + 1],
+                                                   k, k >= arm_from, options)
+            ok = sol.result == diffrax.RESULTS.successful
+            ok = ok | (sol.result == diffrax.RESULTS.event_occurred)
+            return sol.ys[-1], sol.ts[-1], hit_td, hit_fall | ~ok
+
+        def skip(y):
+            return y, t_end, jnp.array(False), jnp.array(False)
+
+        y1, t1, hit_td, hit_fall = jax.lax.cond(done, skip, run, y)
+        new = (y1, t1, done | hit_td | hit_fall, td | hit_td, fell | hit_fall)
+        sample = jnp.where(done, jnp.nan, y1)
+        return new, (jnp.where(done, jnp.nan, t1), sample)
+
+    init = (y0, t_knots[0], jnp.array(False), jnp.array(False), jnp.array(False))
+    (y, t_end, done, td, fell), (ts1, ys1) = jax.lax.scan(interval, init, jnp.arange(n))
+
+    # past T: reference held, up to max_duration_factor * T
+    T = t_knots[-1]
+    h = T / n
+    late_ts = T + h * jnp.arange(1, n + 1) * (options.max_duration_factor - 1.0)
+
+    def late(y):
+        sol, hit_td, hit_fall = _solve_segment(controller, params, y, T,
+                                               options.max_duration_factor * T, n, True,
+                                               options, save_ts=late_ts)
+        ok = (sol.result == diffrax.RESULTS.successful) | (sol.result == diffrax.RESULTS.event_occurred)
+        ys = jnp.where(jnp.isfinite(sol.ys[:-1]), sol.ys[:-1], jnp.nan)
+        ts = jnp.where(jnp.isfinite(sol.ts[:-1]), sol.ts[:-1], jnp.nan)
+        return sol.ys[-1], sol.ts[-1], hit_td, hit_fall | ~ok, ts, ys
+
+    def none(y):
+        nan = jnp.full((n,), jnp.nan)
+        return y, t_end, jnp.array(False), jnp.array(False), nan, jnp.full((n, 11), jnp.nan)
+
+    y, t_end, td2, fall2, ts2, ys2 = jax.lax.cond(done, none, late, y)
+    td = td | td2
+    fell = fell | fall2 | ~td
+
+    q_minus, dq_minus = y[:5], y[5:10]
+    imp = model.impact(q_minus, dq_minus, params)
+    x_minus = y[:10]
+    x_plus = jnp.concatenate([imp.q_plus, imp.dq_plus])
+    step_length = model.swing_foot_position(q_minus, params)[0]
+    work = y[10]
+    ts = jnp.concatenate([ts1, ts2])
+    xs = jnp.concatenate([ys1, ys2])[:, :10]
+    energy = jax.vmap(lambda x: model.total_energy(x[:5], x[5:], params))(jnp.nan_to_num(xs))
+    energy = jnp.where(jnp.isfinite(ts), energy, jnp.nan)
+    return StepResult(
+        x_start=jnp.asarray(x0, dtype=float), x_minus=x_minus, x_plus=x_plus, duration=t_end,
+        step_length=step_length, work=work,
+        cot=work / (params.total_mass * params.g * step_length),
+        impulse=imp.impulse, touchdown=td, fell=fell, ts=ts, xs=xs, energy=energy,
+    )
+
+
+def walk(params: BipedParams, controller, x0, t_knots, steps: int, *, push: Push | None = None,
+         push_step: int = 0, options: SimOptions = SimOptions()) -> StepResult:
+    """Simulate `steps` steps from `x0`; fields of the result gain a leading (steps,) axis.
+
+    After a fall the remaining steps are marked fallen (their numbers are meaningless).
+    `push` acts during step `push_step`.
+    """
+    if steps < 1:
+        raise ValueError(f"steps must be >= 1, got {steps}")
+
+    def one(carry, i):
+        x, fallen = carry
+
+        def go(x):
+            if push is None:
+                return simulate_step(params, controller, x, t_knots, options=options)
+            no_push = eqx.tree_at(lambda p: p.knot, push, jnp.asarray(-1))
+            this = jax.tree_util.tree_map(
+                lambda a, b: jnp.where(i == push_step, a, b), push, no_push)
+            return simulate_step(params, controller, x, t_knots, push=this, options=options)
+
+        res = go(x)
+        res = eqx.tree_at(lambda r: r.fell, res, res.fell | fallen)
+        return (res.x_plus, res.fell), res
+
+    _, results = jax.lax.scan(one, (jnp.asarray(x0, dtype=float), jnp.array(False)), jnp.arange(steps))
+    return results
