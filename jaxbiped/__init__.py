@@ -9,4 +9,30 @@ import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
+from . import control as control  # noqa: E402
+from . import gait as gait  # noqa: E402
+from . import model as model  # noqa: E402
+from . import nlp as nlp  # noqa: E402
+from . import simulate as simulate  # noqa: E402
+from . import stability as stability  # noqa: E402
+from .control import PFL as PFL  # noqa: E402
+from .control import TVLQR as TVLQR  # noqa: E402
+from .control import Reference as Reference  # noqa: E402
+from .gait import GaitSolution as GaitSolution  # noqa: E402
+from .gait import GaitSpec as GaitSpec  # noqa: E402
+from .gait import Trajectory as Trajectory  # noqa: E402
+from .gait import default_guess as default_guess  # noqa: E402
+from .gait import optimize as optimize  # noqa: E402
+from .model import BipedParams as BipedParams  # noqa: E402
+from .model import from_masses as from_masses  # noqa: E402
+from .model import paper_params as paper_params  # noqa: E402
+from .nlp import SolverOptions as SolverOptions  # noqa: E402
+from .nlp import minimize as minimize  # noqa: E402
+from .simulate import SimOptions as SimOptions  # noqa: E402
+from .simulate import StepResult as StepResult  # noqa: E402
+from .simulate import simulate_step as simulate_step  # noqa: E402
+from .simulate import walk as walk  # noqa: E402
+from .stability import PoincareResult as PoincareResult  # noqa: E402
+from .stability import fixed_point as fixed_point  # noqa: E402
+
 __version__ = "0.1.0"

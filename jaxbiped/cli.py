@@ -161,6 +161,86 @@ def _cmd_optimize(args):
     return 0 if sol.converged else 1
 
 
+def _load_or_optimize_gait(args):
+    """The gait to simulate: `--gait FILE`, or optimized now for the chosen masses."""
+    from .gait import GaitSpec, optimize
+    from .io import load_trajectory
+
+    params, label = _params_from_args(args)
+    if args.gait is not None:
+        traj = load_trajectory(args.gait)
+        import numpy as np
+
+        n = traj.q.shape[0] - 1
+        spec = GaitSpec(knots=n)
+        t = np.linspace(0.0, float(spec.duration), n + 1)
+        return params, label, t, traj, None
+    sol = optimize(params, GaitSpec())
+    if not sol.converged:
+        raise ValueError(f"the gait optimization for {label} failed: {sol.message()}")
+    return params, label, sol.t, sol.trajectory, sol.cot
+
+
+def _step_record(res, i):
+    import numpy as np
+
+    return {"step": i, "duration_s": float(res.duration[i]), "step_length_m": float(res.step_length[i]),
+            "cot": float(res.cot[i]), "work_J": float(res.work[i]),
+            "normal_impulse_Ns": float(res.impulse[i][1]), "fell": bool(res.fell[i]),
+            "touchdown": bool(res.touchdown[i]),
+            "x_plus": np.asarray(res.x_plus[i]).tolist()}
+
+
+def _cmd_simulate(args):
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from . import simulate as sim
+    from .control import PFL, TVLQR, Reference
+
+    _enable_compilation_cache()
+    if args.wn <= 0:
+        raise ValueError(f"--wn must be positive, got {args.wn}")
+    if args.steps < 1:
+        raise ValueError(f"--steps must be >= 1, got {args.steps}")
+    params, label, t, traj, cot_opt = _load_or_optimize_gait(args)
+    ref = Reference(t=jnp.asarray(t), q=traj.q, dq=traj.dq, u=traj.u[: len(t) - 1], hold=args.hold)
+    ctrl = PFL(ref, wn=args.wn) if args.controller == "pfl" else TVLQR.build(ref, params)
+    push = None
+    if args.push is not None:
+        push = sim.make_push(args.push, magnitude=args.push_impulse, knot=args.push_knot)
+    x0 = jnp.concatenate([jnp.asarray(traj.q[0]), jnp.asarray(traj.dq[0])])
+    run = jax.jit(lambda x: sim.walk(params, ctrl, x, ref.t, args.steps, push=push, push_step=0))
+    res = jax.block_until_ready(run(x0))
+    records = [_step_record(res, i) for i in range(args.steps)]
+    summary = {"params": label, "controller": args.controller, "wn": args.wn, "hold": args.hold,
+               "push": args.push, "cot_optimized": cot_opt, "steps": records,
+               "fell": bool(np.any(np.asarray(res.fell)))}
+    if args.out is not None:
+        from . import plots
+
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        summary["files"] = {
+            "angles": plots.walk_angles(res, ref, path=str(out / "sim_joint_angles.png")),
+            "energy": plots.walk_energy(res, path=str(out / "sim_energy.png")),
+            "animation": plots.walk_gif(res, params, str(out / "sim_walk.gif")),
+        }
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{args.controller.upper()} walk, {label}, wn={args.wn}, hold={args.hold}, push={args.push}")
+        print(" step  duration  length    COT    ratio   fell")
+        for r in records:
+            ratio = r["cot"] / cot_opt if cot_opt else float("nan")
+            print(f" {r['step']:4d}  {r['duration_s']:.4f}  {r['step_length_m']:.4f}  {r['cot']:.4f}  "
+                  f"{ratio:6.3f}  {r['fell']}")
+        for name, path in summary.get("files", {}).items():
+            print(f"  wrote {name}: {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="jaxbiped", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -187,6 +267,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--verbose", action="store_true", help="print the solver iteration table")
     p.set_defaults(func=_cmd_optimize)
+
+    p = sub.add_parser("simulate", help="closed-loop walk of an optimized gait")
+    _add_mass_args(p)
+    p.add_argument("--gait", type=Path, default=None, help=".npz gait (default: optimize now)")
+    p.add_argument("--wn", type=float, default=80.0, help="PFL natural frequency (rad/s)")
+    p.add_argument("--steps", type=int, default=10)
+    p.add_argument("--controller", choices=("pfl", "lqr"), default="pfl")
+    p.add_argument("--hold", choices=("still", "torque"), default="still",
+                   help="reference past the nominal duration")
+    p.add_argument("--push", choices=("hip", "knee", "torso"), default=None)
+    p.add_argument("--push-impulse", type=float, default=10.0, help="N s (default 10)")
+    p.add_argument("--push-knot", type=int, default=10, help="knot of step 0 at which to push")
+    p.add_argument("--out", type=Path, default=None)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_cmd_simulate)
     return parser
 
 

@@ -147,3 +147,58 @@ def gait_animation(sol, path, steps: int = 4):
             offsets.append([s * float(sol.spec.stride), 0.0])
     return walk_animation(np.asarray(frames), sol.params, path, fps=int(round(1 / (sol.t[1] - sol.t[0]) / 2)),
                           step_offsets=np.asarray(offsets))
+
+
+def _walk_series(res):
+    """Concatenate the per-step samples of a `walk` result into one time series."""
+    ts, xs, es, offsets = [], [], [], []
+    t0, x0 = 0.0, 0.0
+    for i in range(np.asarray(res.duration).shape[0]):
+        t = np.asarray(res.ts[i])
+        ok = np.isfinite(t)
+        ts.append(t0 + t[ok])
+        xs.append(np.asarray(res.xs[i])[ok])
+        es.append(np.asarray(res.energy[i])[ok])
+        offsets.append(np.tile([x0, 0.0], (int(ok.sum()), 1)))
+        if bool(np.asarray(res.fell[i])):
+            break
+        t0 += float(res.duration[i])
+        x0 += float(res.step_length[i])
+    return np.concatenate(ts), np.concatenate(xs), np.concatenate(es), np.concatenate(offsets)
+
+
+def walk_angles(res, reference, path=None):
+    """Simulated joint angles against the reference (which restarts at every impact)."""
+    plt = _plt()
+    t, x, _, _ = _walk_series(res)
+    fig, axes = plt.subplots(5, 1, figsize=(8, 9), sharex=True)
+    T = float(reference.t[-1])
+    steps = int(np.ceil(t[-1] / T)) if t.size else 0
+    for i, ax in enumerate(axes):
+        ax.plot(t, x[:, i], label="simulated")
+        for s in range(steps):
+            ax.plot(s * T + np.asarray(reference.t), np.asarray(reference.q[:, i]), "k:", lw=1,
+                    label="reference" if s == 0 else None)
+        ax.set_ylabel(JOINT_LABELS[i].split()[-1])
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("t (s)")
+    return _finish(fig, path) and path
+
+
+def walk_energy(res, path=None):
+    """Mechanical energy over time and cumulative actuator work per step."""
+    plt = _plt()
+    t, _, e, _ = _walk_series(res)
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.plot(t, e)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("kinetic + potential energy (J)")
+    ax.grid(alpha=0.3)
+    return _finish(fig, path) and path
+
+
+def walk_gif(res, params, path, stride_every: int = 2):
+    """Animated GIF of a simulated walk (world frame)."""
+    _, x, _, off = _walk_series(res)
+    return walk_animation(x[::stride_every, :5], params, path, fps=25, step_offsets=off[::stride_every])

@@ -34,7 +34,12 @@ PUSH_POINTS = ("hip", "knee", "torso")
 
 
 class SimOptions(eqx.Module):
-    """Integrator settings. Tolerances default to 1e-9 (the paper's)."""
+    """Integrator settings. Tolerances default to 1e-9 (the paper's).
+
+    `adjoint`: ``"forward"`` (default; `jax.jvp`/`jax.jacfwd` through the step, which is
+    what Poincare Jacobians and few-parameter gradients need) or ``"reverse"``
+    (`jax.grad`, recursive checkpointing; no forward mode).
+    """
 
     rtol: float = eqx.field(default=1e-9, static=True)
     atol: float = eqx.field(default=1e-9, static=True)
@@ -42,6 +47,13 @@ class SimOptions(eqx.Module):
     arm_fraction: float = eqx.field(default=0.25, static=True)
     min_hip_height: float = eqx.field(default=0.4, static=True)
     max_steps: int = eqx.field(default=4096, static=True)
+    adjoint: str = eqx.field(default="forward", static=True)
+
+    def __check_init__(self):
+        if self.adjoint not in ("forward", "reverse"):
+            raise ValueError(f"SimOptions.adjoint must be 'forward' or 'reverse', got {self.adjoint!r}")
+        if not (self.rtol > 0 and self.atol > 0):
+            raise ValueError(f"SimOptions.rtol and atol must be positive, got {self.rtol}, {self.atol}")
 
 
 class Push(eqx.Module):
@@ -134,12 +146,17 @@ def _solve_segment(controller, params, y0, t0, t1, k, armed, opts: SimOptions, s
 
     event = diffrax.Event(cond_fn=[td, fall],
                           root_finder=optx.Newton(rtol=opts.rtol * 1e-3, atol=opts.atol * 1e-3))
-    saveat = diffrax.SaveAt(t1=True) if save_ts is None else diffrax.SaveAt(ts=save_ts, t1=True)
+    # the end state and the samples in separate sub-saves: after an event the
+    # unreached sample slots are inf-filled, and must not hide the end state
+    subs = [diffrax.SubSaveAt(t1=True)]
+    if save_ts is not None:
+        subs.append(diffrax.SubSaveAt(ts=save_ts))
+    saveat = diffrax.SaveAt(subs=subs)
     sol = diffrax.diffeqsolve(
         term, diffrax.Dopri8(), t0, t1, None, y0, args=(controller, params, k),
         stepsize_controller=diffrax.PIDController(rtol=opts.rtol, atol=opts.atol),
-        event=event, saveat=saveat, max_steps=opts.max_steps,
-        throw=False,
+        event=event, saveat=saveat, max_steps=opts.max_steps, throw=False,
+        adjoint=diffrax.ForwardMode() if opts.adjoint == "forward" else diffrax.RecursiveCheckpointAdjoint(),
     )
     mask = sol.event_mask
     return sol, mask[0], mask[1]
@@ -165,7 +182,7 @@ def simulate_step(params: BipedParams, controller, x0, t_knots, *, push: Push | 
                                                    k, k >= arm_from, options)
             ok = sol.result == diffrax.RESULTS.successful
             ok = ok | (sol.result == diffrax.RESULTS.event_occurred)
-            return sol.ys[-1], sol.ts[-1], hit_td, hit_fall | ~ok
+            return sol.ys[0][-1], sol.ts[0][-1], hit_td, hit_fall | ~ok
 
         def skip(y):
             return y, t_end, jnp.array(False), jnp.array(False)
@@ -188,9 +205,9 @@ def simulate_step(params: BipedParams, controller, x0, t_knots, *, push: Push | 
                                                options.max_duration_factor * T, n, True,
                                                options, save_ts=late_ts)
         ok = (sol.result == diffrax.RESULTS.successful) | (sol.result == diffrax.RESULTS.event_occurred)
-        ys = jnp.where(jnp.isfinite(sol.ys[:-1]), sol.ys[:-1], jnp.nan)
-        ts = jnp.where(jnp.isfinite(sol.ts[:-1]), sol.ts[:-1], jnp.nan)
-        return sol.ys[-1], sol.ts[-1], hit_td, hit_fall | ~ok, ts, ys
+        ys = jnp.where(jnp.isfinite(sol.ys[1]), sol.ys[1], jnp.nan)
+        ts = jnp.where(jnp.isfinite(sol.ts[1]), sol.ts[1], jnp.nan)
+        return sol.ys[0][-1], sol.ts[0][-1], hit_td, hit_fall | ~ok, ts, ys
 
     def none(y):
         nan = jnp.full((n,), jnp.nan)

@@ -70,3 +70,51 @@ def fixed_point(params: BipedParams, controller, x0, t_knots, *, tol: float = 1e
     return PoincareResult(fixed_point=x_star, jacobian=J, eigenvalues=ev,
                           spectral_radius=jnp.max(jnp.abs(ev)), residual=res, converged=ok,
                           step=step)
+
+
+def _flow_to(params: BipedParams, controller, x0, t_knots, t_end, options: SimOptions):
+    """State (10,) at time t_end <= T of single support from x0, no touchdown event."""
+    from .simulate import _solve_segment
+
+    n = t_knots.shape[0] - 1
+    y0 = jnp.concatenate([jnp.asarray(x0, dtype=float), jnp.zeros(1)])
+
+    def interval(y, k):
+        t0, t1 = t_knots[k], jnp.minimum(t_knots[k + 1], t_end)
+
+        def run(y):
+            sol, _, _ = _solve_segment(controller, params, y, t0, t1, k, jnp.array(False), options)
+            return sol.ys[0][-1]
+
+        return jax.lax.cond(t0 < t_end, run, lambda y: y, y), None
+
+    y, _ = jax.lax.scan(interval, y0, jnp.arange(n))
+    return y[:10]
+
+
+def saltation_jacobian(params: BipedParams, controller, x, t_knots,
+                       options: SimOptions = SimOptions()):
+    """dP/dx assembled from its pieces, to cross-check the autodiff Jacobian.
+
+    With t* the touchdown time, Phi = d x(t*) / d x0 at fixed time, g(x) the
+    swing-foot height and f- the closed-loop vector field just before impact,
+    the map's Jacobian is (saltation matrix of a state-triggered jump)
+
+        dP/dx = dDelta(x-) (I - f- grad g^T / (grad g . f-)) Phi.
+
+    Valid when touchdown happens before T (the step's last interval).
+    """
+    from . import model
+    from .simulate import _vector_field
+
+    step = simulate_step(params, controller, x, t_knots, options=options)
+    t_star = step.duration
+    Phi = jax.jacfwd(lambda x0: _flow_to(params, controller, x0, t_knots, t_star, options))(x)
+    x_minus = step.x_minus
+    n = t_knots.shape[0] - 1
+    k = jnp.clip(jnp.searchsorted(t_knots, t_star, side="left") - 1, 0, n - 1)
+    f_minus = _vector_field(t_star, jnp.concatenate([x_minus, jnp.zeros(1)]), (controller, params, k))[:10]
+    grad_g = jnp.concatenate([model.swing_foot_jacobian(x_minus[:5], params)[1], jnp.zeros(5)])
+    S = jnp.eye(10) - jnp.outer(f_minus, grad_g) / (grad_g @ f_minus)
+    dDelta = jax.jacfwd(lambda xm: jnp.concatenate(model.impact_map(xm[:5], xm[5:], params)))(x_minus)
+    return dDelta @ S @ Phi

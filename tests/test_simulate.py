@@ -89,3 +89,18 @@ def test_bad_inputs():
         Reference(t=TK, q=np.zeros((61, 5)), dq=np.zeros((61, 5)), u=np.zeros((60, 4)), hold="x")
     with pytest.raises(ValueError, match="u"):
         Reference(t=TK, q=np.zeros((61, 5)), dq=np.zeros((61, 5)), u=np.zeros((61, 4)))
+
+
+def test_care_matches_scipy(rng):
+    import scipy.linalg as sl
+
+    from jaxbiped.control import care
+
+    A, B = rng.normal(size=(10, 10)), rng.normal(size=(10, 4))
+    Q, R = np.diag(rng.uniform(0.5, 2, 10)), 0.1 * np.eye(4)
+    P = np.asarray(care(jnp.asarray(A), jnp.asarray(B), jnp.asarray(Q), jnp.asarray(R)))
+    P_ref = sl.solve_continuous_are(A, B, Q, R)
+    np.testing.assert_allclose(P, P_ref, rtol=1e-9, atol=1e-9 * np.abs(P_ref).max())
+    # the closed loop is stable
+    K = np.linalg.solve(R, B.T @ P)
+    assert np.linalg.eigvals(A - B @ K).real.max() < 0

@@ -56,7 +56,7 @@ def test_default_guess_is_symmetric_and_meets_the_end_constraints():
     feet = tr.foot_heights(g, GaitData.make(PARAMS, spec))
     np.testing.assert_allclose(feet[0], [-0.6, 0.0], atol=1e-12)
     np.testing.assert_allclose(feet[-1], [0.6, 0.0], atol=1e-12)
-    assert np.all(np.asarray(g.q[:, 2:4]) < 0), "knees flex forward (negative angles)"
+    assert np.all(np.asarray(g.q[1:-1, 3]) < 0), "the swing knee flexes (negative angle)"
     # velocities are the time derivative of the positions: the trapezoid q-defects
     # are then its O(h^3) truncation error and fall 8x when h halves
     err = []

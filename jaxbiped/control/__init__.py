@@ -4,4 +4,6 @@ from .pfl import PFL as PFL
 from .pfl import S_MATRIX as S_MATRIX
 from .pfl import FeedForward as FeedForward
 from .pfl import Passive as Passive
+from .lqr import TVLQR as TVLQR
+from .lqr import care as care
 from .reference import Reference as Reference

@@ -28,10 +28,10 @@ INTERPOLATIONS = ("linear", "cubic")
 class Reference(eqx.Module):
     """Knot data of a gait: `t` (N+1,), `q`, `dq` (N+1, 5), `u` (N, 4), plus options."""
 
-    t: jax.Array
-    q: jax.Array
-    dq: jax.Array
-    u: jax.Array
+    t: jax.Array = eqx.field(converter=jnp.asarray)
+    q: jax.Array = eqx.field(converter=jnp.asarray)
+    dq: jax.Array = eqx.field(converter=jnp.asarray)
+    u: jax.Array = eqx.field(converter=jnp.asarray)
     hold: str = eqx.field(default="still", static=True)
     interpolation: str = eqx.field(default="linear", static=True)
 

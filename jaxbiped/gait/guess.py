@@ -1,16 +1,24 @@
 """Default initial guess for the step optimization.
 
-The hip moves at constant height `hip_height` from x = -d/2 to x = +d/2 while
-the swing foot travels from (-d, 0) to (d, 0) on a half-sine arc of height
-`lift`; both legs follow by two-link inverse kinematics with the knees flexed
-forward (negative knee angle); the torso holds the angle `lean`. Velocities
-are the exact time derivative of that path (autodiff), torques are zero. The
-guess is symmetric, so the relabelled last configuration equals the first.
+Both legs straight at the ends of the step, the hip midway between the feet:
+with a = asin(d / (2 leg)), q_start = [pi + a, pi - a, 0, 0, lean] (swing foot
+at (-d, 0)) and q_end = [pi - a, pi + a, 0, 0, lean] = relabel(q_start) mirrored
+(swing foot at (d, 0)). In between, with s = t / T,
+
+    q(s) = (1 - s) q_start + s q_end + sin(pi s) [0, lift/2, 0, -lift, 0]
+
+so the swing knee flexes by up to `lift` rad (negative: human-like) while the
+swing femur leads by half of that, lifting the swing foot about 10 cm at
+mid-step for lift = 1. Velocities are the exact time derivative, torques
+zero. The guess is symmetric: relabel(q_N) = q_0.
+
+This guess matters: the problem has many local optima (FORMULATION.md). From
+it IPOPT and jaxbiped reach COT ~0.05 for set 5, while a bent-knee guess with
+a low foot lift led IPOPT to a poor optimum (COT ~0.39) on the same problem.
 """
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -18,55 +26,27 @@ from ..model import BipedParams
 from .spec import GaitSpec, Trajectory
 
 
-def _leg_ik(hip, foot, L_femur, L_tibia):
-    """Absolute femur and tibia angles (rad) placing the foot; knee flexed forward."""
-    r = foot - hip
-    dist = jnp.sqrt(r[0] ** 2 + r[1] ** 2)
-    # e(phi) = r / |r|; angles in [0, 2 pi) so a down-pointing leg is near pi
-    phi = jnp.mod(jnp.arctan2(-r[0], r[1]), 2 * jnp.pi)
-    alpha = jnp.arccos((L_femur**2 + dist**2 - L_tibia**2) / (2 * L_femur * dist))
-    beta = jnp.arccos((L_femur**2 + L_tibia**2 - dist**2) / (2 * L_femur * L_tibia))
-    # knee ahead of the hip-foot line: a down-pointing link turns towards +x
-    # counter-clockwise, and the knee angle is then negative (FORMULATION.md)
-    th_femur = phi + alpha
-    return th_femur, th_femur - (jnp.pi - beta)
-
-
-def _posture(s, d, hip_height, lift, lengths, lean):
-    """q (5,) at phase s in [0, 1]."""
-    hip = jnp.stack([-0.5 * d + d * s, hip_height])
-    swing = jnp.stack([-d + 2 * d * s, lift * jnp.sin(jnp.pi * s)])
-    th1, th3 = _leg_ik(hip, jnp.zeros(2), lengths[0], lengths[2])
-    th2, th4 = _leg_ik(hip, swing, lengths[1], lengths[3])
-    return jnp.stack([th1 - lean, th2 - lean, th3 - th1, th4 - th2, lean + 0.0 * s])
-
-
 def default_guess(
     params: BipedParams,
     spec: GaitSpec = GaitSpec(),
     *,
-    hip_height: float | None = None,
-    lift: float = 0.06,
+    lift: float = 1.0,
     lean: float = 0.0,
 ) -> Trajectory:
     """The default initial `Trajectory` for `spec` (see module docstring).
 
-    `hip_height` (m) defaults to 92% of the leg length; `lift` is the swing-foot
-    apex (m); `lean` the torso angle (rad, negative leans forward).
+    `lift`: swing-knee flexion at mid-step (rad); `lean`: torso angle (rad,
+    negative leans forward). A stride the legs cannot span still gets a guess
+    (legs at their widest), so the solver can report the problem infeasible.
     """
     lengths = np.asarray(params.lengths)
+    leg = float(min(lengths[0] + lengths[2], lengths[1] + lengths[3]))
     d, T = float(spec.stride), float(spec.duration)
-    if hip_height is None:
-        hip_height = 0.92 * float(lengths[0] + lengths[2])
-    reach = np.hypot(d / 2, hip_height)
-    if reach >= min(lengths[0] + lengths[2], lengths[1] + lengths[3]):
-        raise ValueError(
-            f"initial guess: a leg cannot reach a foot {d / 2} m from the hip at "
-            f"hip_height={hip_height:.3f} m; lower hip_height or the stride"
-        )
-    s = jnp.linspace(0.0, 1.0, spec.knots + 1)
-    path = jax.vmap(lambda si: jax.jvp(
-        lambda x: _posture(x, d, hip_height, lift, lengths, lean), (si,), (jnp.ones(()),)
-    ))
-    q, dq_ds = path(s)
-    return Trajectory(q=q, dq=dq_ds / T, u=jnp.zeros((spec.n_inputs, 4)))
+    a = np.arcsin(min(d / (2 * leg), 0.999))
+    q_start = np.array([np.pi + a, np.pi - a, 0.0, 0.0, lean])
+    q_end = np.array([np.pi - a, np.pi + a, 0.0, 0.0, lean])
+    bump = np.array([0.0, lift / 2, 0.0, -lift, 0.0])
+    s = np.linspace(0.0, 1.0, spec.knots + 1)[:, None]
+    q = (1 - s) * q_start + s * q_end + np.sin(np.pi * s) * bump
+    dq = (q_end - q_start) / T + (np.pi / T) * np.cos(np.pi * s) * bump
+    return Trajectory(q=jnp.asarray(q), dq=jnp.asarray(dq), u=jnp.zeros((spec.n_inputs, 4)))

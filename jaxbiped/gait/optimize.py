@@ -3,7 +3,7 @@
 Continuation (FORMULATION.md section 2, practical facts): the sharp COT with
 eps^2 = 0.01 is hard to reach from a rough guess, so the default pipeline
 solves a sequence of stages, each warm-started (primal and dual) from the
-last: the u^2 cost, then the COT with eps^2 = 1, 0.1, ..., down to the spec's
+last: the u^2 cost, then the COT with eps^2 = 1, 0.3, 0.1, 0.03, down to the spec's
 eps^2. Every stage uses one compiled solve: the objective is the blend
 ``a * u^2 / U2_SCALE + b * COT(eps^2)`` with (a, b, eps^2) traced.
 The reported iteration count covers all stages.
@@ -38,7 +38,7 @@ class Continuation(eqx.Module):
     - `warm_mu`: the barrier parameter a warm-started stage starts from.
     """
 
-    eps2: tuple = eqx.field(default=(1.0, 0.1), static=True)
+    eps2: tuple = eqx.field(default=(1.0, 0.3, 0.1, 0.03), static=True)
     start_with_u2: bool = eqx.field(default=True, static=True)
     warm_mu: float = eqx.field(default=1e-4, static=True)
 

@@ -1,0 +1,109 @@
+"""The walking problem (FORMULATION.md section 2) solved by jaxbiped and by IPOPT.
+
+For each paper mass set, in one run and from the same initial guess
+(`jaxbiped.gait.default_guess`, identical to `casadi_biped.gait.initial_guess`)
+with the same continuation stages (u^2, then COT with eps^2 = 1, 0.3, 0.1,
+0.03, 0.01):
+
+- jaxbiped: `jaxbiped.gait.optimize` (compile time reported separately; the
+  solve time is the run after compilation);
+- IPOPT strong: mapped SX, exact Hessian, C code generated and compiled once,
+  MUMPS (`casadi_biped.gait.GaitSolver("strong")`);
+- IPOPT naive: plain MX with `casadi.solve` inside f, no code generation
+  (`--naive`, slow; time-limited).
+
+Also a warm re-solve of set 5 (torso +0.5 kg) from the set-5 optimum,
+primal and dual, for both solvers. Writes JSON and prints a table.
+
+    python benchmarks/gait_vs_ipopt.py [--sets 1 2 3 4 5] [--naive] [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import jax  # noqa: E402
+
+import jaxbiped  # noqa: E402,F401
+from jaxbiped import model  # noqa: E402
+from jaxbiped.gait import GaitSpec, default_guess, optimize  # noqa: E402
+from jaxbiped.gait import transcription as tr  # noqa: E402
+
+
+def _jaxbiped(k, repeat):
+    p = model.paper_params(k)
+    spec = GaitSpec()
+    sol = optimize(p, spec)
+    times = [sol.solve_seconds]
+    for _ in range(repeat - 1):
+        times.append(optimize(p, spec).solve_seconds)
+    return sol, {"status": sol.status, "converged": sol.converged, "iterations": sol.iterations,
+                 "cot": sol.cot, "cot_unregularised": sol.cot_unregularised,
+                 "max_violation": sol.report.max_violation,
+                 "solve_seconds_median": statistics.median(times),
+                 "compile_seconds_first_call": sol.compile_seconds,
+                 "stages": [s.__dict__ for s in sol.stages]}
+
+
+def _ipopt(solver, k, repeat):
+    p = model.paper_params(k)
+    w0 = np.asarray(tr.flatten(default_guess(p, GaitSpec())))
+    masses = np.asarray(p.masses)
+    runs = [solver.solve(masses, w0=w0) for _ in range(repeat)]
+    sol = runs[0]
+    return sol, {"status": "converged" if sol.success else "failed", "converged": bool(sol.success),
+                 "iterations": int(sol.iters), "cot": float(sol.cot_reg),
+                 "cot_unregularised": float(sol.cot_abs), "max_violation": float(sol.violation["max"]),
+                 "solve_seconds_median": statistics.median(r.solve_time for r in runs),
+                 "setup_seconds": float(solver.setup_s)}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sets", type=int, nargs="+", default=[1, 2, 3, 4, 5])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--naive", action="store_true", help="also run the naive IPOPT build")
+    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/gait_vs_ipopt.json"))
+    args = ap.parse_args(argv)
+    from casadi_biped import gait as cg
+
+    strong = cg.GaitSolver("strong")
+    naive = cg.GaitSolver("naive", max_wall_time=120.0) if args.naive else None
+    rows = []
+    for k in args.sets:
+        jsol, jrow = _jaxbiped(k, args.repeat)
+        isol, irow = _ipopt(strong, k, args.repeat)
+        row = {"set": k, "paper_cot": model.PAPER_COT[k], "jaxbiped": jrow, "ipopt_strong": irow}
+        if naive is not None:
+            row["ipopt_naive"] = _ipopt(naive, k, 1)[1]
+        row["cot_relative_difference"] = abs(jrow["cot"] - irow["cot"]) / irow["cot"]
+        row["speed_ratio_ipopt_over_jaxbiped"] = irow["solve_seconds_median"] / jrow["solve_seconds_median"]
+        rows.append(row)
+        print(f"set {k}: jaxbiped {jrow['status']} {jrow['iterations']} it COT {jrow['cot']:.5f} "
+              f"{jrow['solve_seconds_median']:.2f} s (compile {jrow['compile_seconds_first_call']:.1f} s) | "
+              f"IPOPT {irow['status']} {irow['iterations']} it COT {irow['cot']:.5f} "
+              f"{irow['solve_seconds_median']:.2f} s | paper {model.PAPER_COT[k]}", flush=True)
+
+    res = {"benchmark": "gait_vs_ipopt", "date": time.strftime("%Y-%m-%d"),
+           "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
+                       "jax_device": str(jax.devices()[0])},
+           "initial_guess": "jaxbiped.gait.default_guess (lift=1, lean=0)",
+           "options": GaitSpec().options_summary(), "sets": rows}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(res, indent=2, default=float) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

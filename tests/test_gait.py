@@ -1,0 +1,86 @@
+"""Gait optimization end to end, on a coarse grid (N = 20) to keep the suite fast."""
+
+import json
+
+import numpy as np
+import pytest
+
+from jaxbiped import cli, model
+from jaxbiped.gait import GaitSpec, optimize
+from jaxbiped.gait import transcription as tr
+
+pytestmark = pytest.mark.slow
+
+SPEC20 = GaitSpec(knots=20, exempt=2)
+
+
+@pytest.fixture(scope="module")
+def set5_n20():
+    return optimize(model.paper_params(5), SPEC20)
+
+
+def test_set5_converges_and_meets_every_constraint(set5_n20):
+    sol = set5_n20
+    assert sol.converged, sol.message()
+    assert sol.status == "converged"
+    # every constraint of FORMULATION.md, the redundant ones included
+    assert sol.report.max_violation < 1e-8, sol.report.describe()
+    assert sol.report.min_clearance > -1e-8
+    assert sol.report.min_normal_force > -1e-6
+    assert sol.report.periodicity_error < 1e-8
+    assert sol.report.normal_impulse >= -1e-8
+    # the regularised COT is the optimized value and bounds the exact one
+    assert 0 < sol.cot_unregularised <= sol.cot
+    assert sol.iterations == sum(s.iterations for s in sol.stages)
+    assert [s.cost for s in sol.stages][0] == "u2"
+
+
+def test_warm_start_from_the_optimum_is_cheap(set5_n20):
+    """Re-solving a slightly heavier torso from the set-5 optimum (primal + dual)."""
+    masses = np.array(model.PAPER_MASS_SETS[5]) + np.array([0, 0, 0, 0, 0.5])
+    warm = optimize(model.from_masses(masses), SPEC20, init=set5_n20)
+    assert warm.converged, warm.message()
+    assert warm.iterations < 0.25 * set5_n20.iterations
+
+
+def test_impossible_stride_is_reported_infeasible():
+    sol = optimize(model.paper_params(5), GaitSpec(knots=20, exempt=2, stride=3.0))
+    assert not sol.converged
+    assert sol.status in ("infeasible", "restoration_failed", "max_iterations"), sol.status
+    assert "swing foot" in sol.message() or "periodicity" in sol.message() or "defect" in sol.message()
+
+
+def test_cli_json(tmp_path, capsys):
+    rc = cli.main(["optimize", "--set", "5", "--knots", "20", "--json", "--out", str(tmp_path)])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0
+    for key in ("status", "converged", "iterations", "cot", "cot_unregularised", "max_violation",
+                "solve_seconds", "compile_seconds"):
+        assert key in out
+    assert out["converged"] is True
+    saved = np.load(tmp_path / "gait.npz")
+    assert saved["q"].shape == (21, 5) and saved["u"].shape == (20, 4)
+    meta = json.loads((tmp_path / "gait.json").read_text())
+    assert meta["solver"]["status"] == "converged"
+    for fig in ("fig2_stick_figure.png", "fig3_joint_angles.png", "fig4_joint_velocities.png",
+                "fig5_torques.png", "gait.gif"):
+        assert (tmp_path / fig).stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [(["optimize", "--set", "9"], "mass_set"), (["optimize", "--knots", "5"], "knots"),
+     (["optimize", "--duration", "-1"], "duration")],
+)
+def test_cli_bad_input(argv, needle, capsys):
+    assert cli.main(argv) == 2
+    assert needle in capsys.readouterr().err
+
+
+def test_cli_bad_init_file(tmp_path, capsys):
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, t=np.zeros(3), q=np.zeros((3, 5)), dq=np.zeros((3, 5)), u=np.zeros((2, 4)))
+    assert cli.main(["optimize", "--init", str(bad)]) == 2
+    assert "must have shape" in capsys.readouterr().err
+    assert cli.main(["optimize", "--init", str(tmp_path / "missing.npz")]) == 2
+    assert "not found" in capsys.readouterr().err
