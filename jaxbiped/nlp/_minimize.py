@@ -1,0 +1,126 @@
+"""Public entry point :func:`minimize` (argument checking + jit)."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import Callable, Optional
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+from . import interior_point
+from ._options import SolverOptions
+from ._results import Multipliers, Result
+from .implicit import implicit_layer
+
+
+@dataclasses.dataclass(frozen=True)
+class _Spec:
+    """Static problem description (hashable: functions compare by identity)."""
+
+    fun: Callable
+    eq: Optional[Callable]
+    ineq: Optional[Callable]
+    n: int
+    m_eq: int
+    m_in: int
+
+
+def _concrete(a):
+    return not isinstance(a, jax.core.Tracer)
+
+
+def _check_vector(name, a, n):
+    if a is None:
+        return None
+    arr = jnp.asarray(a, dtype=jnp.float64) if _concrete(a) else jnp.asarray(a)
+    if arr.ndim == 0:
+        arr = jnp.broadcast_to(arr, (n,))
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},) like x0, got {arr.shape}")
+    if _concrete(arr) and np.any(np.isnan(np.asarray(arr))):
+        raise ValueError(f"{name} contains NaN")
+    return arr.astype(jnp.float64)
+
+
+def _out_size(name, f, x0, args):
+    if f is None:
+        return 0
+    if not callable(f):
+        raise ValueError(f"{name} must be callable or None")
+    shp = jax.eval_shape(lambda x, a: f(x, *a), x0, args)
+    if not hasattr(shp, "shape") or len(shp.shape) > 1:
+        raise ValueError(f"{name}(x, *args) must return a scalar or 1-D array, got {shp}")
+    return int(np.prod(shp.shape))
+
+
+def minimize(fun, x0, *, eq=None, ineq=None, lower=None, upper=None, args=(),
+             options=None, init_multipliers=None) -> Result:
+    """Minimise ``fun(x, *args)`` s.t. ``eq(x, *args) == 0``,
+    ``ineq(x, *args) >= 0`` and ``lower <= x <= upper``.
+
+    Args:
+      fun: scalar objective.  eq, ineq: vector constraint functions or None.
+      x0: start point, 1-D float array of shape ``(n,)``.
+      lower, upper: bounds, shape ``(n,)`` or scalar; +-inf allowed.
+      args: tuple of arrays passed to all functions; ``res.x``, ``res.fun``
+        and ``res.multipliers`` are differentiable w.r.t. ``args`` (and the
+        bounds) by implicit differentiation of the active-set KKT system.
+      options: :class:`SolverOptions`.
+      init_multipliers: :class:`Multipliers` of a previous solve (warm start;
+        combine with a small ``options.mu_init``).
+
+    Returns:
+      :class:`Result`.  Works under ``jit``/``vmap``/``grad``.
+    """
+    options = SolverOptions() if options is None else options
+    if not isinstance(options, SolverOptions):
+        raise ValueError("options must be a SolverOptions instance")
+    if not callable(fun):
+        raise ValueError("fun must be callable")
+    if not isinstance(args, tuple):
+        raise ValueError("args must be a tuple")
+    x0a = jnp.asarray(x0)
+    if x0a.ndim != 1 or x0a.shape[0] < 1:
+        raise ValueError(f"x0 must be a non-empty 1-D array, got shape {x0a.shape}")
+    if not jnp.issubdtype(x0a.dtype, jnp.floating):
+        x0a = x0a.astype(jnp.float64)
+    x0a = x0a.astype(jnp.float64)
+    if _concrete(x0a) and not np.all(np.isfinite(np.asarray(x0a))):
+        raise ValueError("x0 must be finite")
+    n = x0a.shape[0]
+    lo = _check_vector("lower", lower, n)
+    up = _check_vector("upper", upper, n)
+    lo = jnp.full(n, -jnp.inf) if lo is None else lo
+    up = jnp.full(n, jnp.inf) if up is None else up
+    if _concrete(lo) and _concrete(up) and np.any(np.asarray(lo) > np.asarray(up)):
+        raise ValueError("lower must be <= upper elementwise")
+    fshape = jax.eval_shape(lambda x, a: fun(x, *a), x0a, args)
+    if getattr(fshape, "shape", None) not in ((), (1,)):
+        raise ValueError(f"fun(x, *args) must return a scalar, got {fshape}")
+    me = _out_size("eq", eq, x0a, args)
+    mi = _out_size("ineq", ineq, x0a, args)
+    if init_multipliers is not None:
+        want = {"eq": (me,), "ineq": (mi,), "lower": (n,), "upper": (n,)}
+        for k, shp in want.items():
+            got = jnp.shape(getattr(init_multipliers, k))
+            if got != shp:
+                raise ValueError(f"init_multipliers.{k} must have shape {shp}, got {got}")
+        init_multipliers = jax.tree_util.tree_map(
+            lambda a: jnp.asarray(a, jnp.float64), init_multipliers)
+    spec = _Spec(fun, eq if me else None, ineq if mi else None, n, me, mi)
+    return _minimize_jit(spec, options, x0a, lo, up, init_multipliers, args)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1))
+def _minimize_jit(spec, options, x0, lower, upper, init, args):
+    sg = lax.stop_gradient
+    res = interior_point.solve(spec, options, sg(x0), sg(lower), sg(upper),
+                               jax.tree_util.tree_map(sg, init),
+                               jax.tree_util.tree_map(sg, args))
+    x, f, mult = implicit_layer(spec, res.x, res.multipliers, args, lower, upper)
+    return eqx.tree_at(lambda r: (r.x, r.fun, r.multipliers), res, (x, f, mult))

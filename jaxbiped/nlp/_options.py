@@ -1,0 +1,76 @@
+"""Solver options for :func:`jaxbiped.nlp.minimize`.
+
+``SolverOptions`` is a frozen (hashable) dataclass: it is a *static* argument
+of the jitted solve, so changing an option recompiles; reusing the same
+options object (or an equal one) reuses the compiled solver.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from .linalg import DenseDerivatives, DenseKKTSolver
+
+
+@dataclasses.dataclass(frozen=True)
+class SolverOptions:
+    """Tolerances and algorithmic constants of the interior-point method.
+
+    Defaults follow IPOPT (Waechter & Biegler 2006) where one exists.
+
+    Attributes:
+      tol: tolerance on the scaled KKT error ``E_0`` (IPOPT ``tol``).
+      feas_tol: largest admissible violation of the *original* constraints
+        and bounds (unscaled, absolute) for ``converged``.
+      dual_inf_tol: unscaled dual infeasibility tolerance (IPOPT
+        ``dual_inf_tol``).
+      compl_inf_tol: unscaled complementarity tolerance.
+      max_iter: maximum number of interior-point iterations (restoration
+        iterations included).
+      mu_init: initial barrier parameter (use e.g. 1e-6 for a warm start).
+      bound_push: relative push of ``x0`` (and slacks) into the interior.
+      warm_start_bound_push: push used instead when ``init_multipliers`` is
+        given, so a warm start is not moved away from active bounds.
+      warm_start_mult_floor: bound/inequality multipliers of a warm start are
+        raised to at least ``warm_start_mult_floor * mu_init``.
+      max_resto_iter: iterations allowed in one restoration phase.
+      obj_scaling: apply IPOPT's gradient-based scaling (max gradient 100).
+      verbose: print an IPOPT-like iteration table from inside the jit.
+      kkt_solver: strategy that factors/solves the regularised KKT system.
+      derivatives: strategy that evaluates gradient, Jacobian and Hessian.
+    """
+
+    tol: float = 1e-8
+    feas_tol: float = 1e-9
+    dual_inf_tol: float = 1.0
+    compl_inf_tol: float = 1e-4
+    max_iter: int = 500
+    mu_init: float = 0.1
+    bound_push: float = 1e-2
+    warm_start_bound_push: float = 1e-6
+    warm_start_mult_floor: float = 1e-2
+    max_resto_iter: int = 200
+    obj_scaling: bool = True
+    verbose: bool = False
+    # Algorithmic constants (IPOPT names in comments).
+    s_max: float = 100.0  # s_max in the scaled optimality error
+    kappa_eps: float = 10.0  # barrier_tol_factor
+    kappa_mu: float = 0.2  # mu_linear_decrease_factor
+    theta_mu: float = 1.5  # mu_superlinear_decrease_power
+    tau_min: float = 0.99  # tau_min (fraction to the boundary)
+    kappa_sigma: float = 1e10  # kappa_sigma (bound multiplier safeguard)
+    delta_w_0: float = 1e-4  # first_hessian_perturbation
+    delta_w_min: float = 1e-20  # min_hessian_perturbation
+    delta_w_max: float = 1e40  # max_hessian_perturbation
+    delta_c_base: float = 1e-8  # jacobian_regularization_value (always on)
+    kappa_c: float = 0.25  # jacobian_regularization_exponent
+    max_filter: int = 100  # filter buffer size (oldest entries overwritten)
+    kkt_solver: object = dataclasses.field(default_factory=DenseKKTSolver)
+    derivatives: object = dataclasses.field(default_factory=DenseDerivatives)
+
+    def __post_init__(self):
+        for name in ("tol", "feas_tol", "dual_inf_tol", "compl_inf_tol", "mu_init"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"SolverOptions.{name} must be > 0")
+        if int(self.max_iter) < 0:
+            raise ValueError("SolverOptions.max_iter must be >= 0")

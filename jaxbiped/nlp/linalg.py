@@ -1,0 +1,121 @@
+"""Pluggable linear algebra and derivative evaluation of the NLP solver.
+
+The interior-point loop never touches a matrix itself: it asks a
+*derivative evaluator* for the Jacobian ``J`` and the Lagrangian Hessian
+``H`` (in whatever format the evaluator likes) and hands them, unchanged, to
+a *KKT solver*.  A structured pair (e.g. block-tridiagonal for collocation)
+plugs in by implementing both protocols and passing instances via
+``SolverOptions(kkt_solver=..., derivatives=...)``.  Both must be hashable
+(frozen dataclasses), since they are static arguments of the jit.
+
+KKT solver protocol
+-------------------
+``factor(H, J, sigma, delta_w, delta_c) -> (fac, inertia_ok)`` factors the
+regularised quasi-definite matrix::
+
+    K = [[H + diag(sigma) + delta_w I,  J^T      ],
+         [J,                            -delta_c I]]
+
+with ``H (n, n)`` or ``None`` (meaning zero; used by restoration and the
+multiplier estimate), ``J (m, n)``, ``sigma (n,)`` >= 0, scalars
+``delta_w >= 0`` and ``delta_c > 0``.  ``inertia_ok`` (bool scalar) must be
+True iff ``K`` has inertia ``(n, m, 0)``; ``fac`` is any pytree.
+``solve(fac, r_x, r_c) -> (dx, dy)`` returns ``K^{-1} [r_x; r_c]``.
+
+Why the inertia test is a Cholesky: for ``delta_c > 0``, ``K`` is congruent
+to ``blockdiag(W + J^T J / delta_c, -delta_c I)`` with ``W = H + diag(sigma)
++ delta_w I`` (block elimination of the (2,2) block), so by Sylvester's law
+of inertia ``K`` has inertia ``(n, m, 0)`` iff the condensed matrix
+``W + J^T J / delta_c`` is positive definite, i.e. iff its Cholesky
+factorisation succeeds (JAX returns NaNs on failure, which we test).  This
+holds for rank-deficient ``J`` (duplicated constraints) because ``delta_c > 0``
+always.  The condensed solve is ill-conditioned when ``delta_c`` is tiny, so
+``solve`` applies iterative refinement on the *unreduced* system, which
+converges while ``eps * cond(condensed)`` << 1.
+
+Derivative evaluator protocol
+-----------------------------
+``gradient(f, x) -> (n,)``, ``jacobian(c, x) -> J`` (format consumed by the
+KKT solver; dense ``(m, n)`` here), ``hessian(lag, x) -> H`` where ``lag``
+is the scalar Lagrangian ``x -> f(x) + y . c(x)``.  The loop forms
+``J^T y`` and ``J v`` only through ``jac_t_vec`` / ``jac_vec`` so that
+structured formats do not need to densify.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+
+
+@dataclasses.dataclass(frozen=True)
+class DenseDerivatives:
+    """Dense derivatives by JAX autodiff (``jax.grad/jacfwd/hessian``)."""
+
+    def gradient(self, f, x):
+        return jax.grad(f)(x)
+
+    def jacobian(self, c, x):
+        return jax.jacfwd(c)(x)
+
+    def hessian(self, lag, x):
+        return jax.hessian(lag)(x)
+
+    def jac_vec(self, J, v):
+        return J @ v
+
+    def jac_t_vec(self, J, w):
+        return J.T @ w
+
+    def jac_row_max_abs(self, J):
+        # Used for IPOPT's gradient-based constraint scaling.
+        return jnp.max(jnp.abs(J), axis=1, initial=0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class DenseKKTSolver:
+    """Dense Cholesky of the condensed matrix plus iterative refinement.
+
+    Cost per factorisation ``O(n^3 + m n^2)``; fine up to ~10^3 variables.
+    """
+
+    refinement_steps: int = 3
+
+    def factor(self, H, J, sigma, delta_w, delta_c):
+        n = sigma.shape[0]
+        W = jnp.diag(sigma + delta_w)
+        if H is not None:
+            W = W + H
+        Kc = W + (J.T @ J) / delta_c
+        L = jnp.linalg.cholesky(Kc)
+        ok = jnp.all(jnp.isfinite(L)) & (n >= 0)
+        # Keep the pytree finite so a failed factor never poisons selects.
+        L = jnp.where(ok, L, jnp.eye(n, dtype=Kc.dtype))
+        return (L, W, J, jnp.asarray(delta_c, Kc.dtype)), ok
+
+    def _condensed_solve(self, fac, r_x, r_c):
+        L, W, J, dc = fac
+        rhs = r_x + J.T @ r_c / dc
+        dx = jax.scipy.linalg.cho_solve((L, True), rhs)
+        dy = (J @ dx - r_c) / dc
+        return dx, dy
+
+    def solve(self, fac, r_x, r_c):
+        _, W, J, dc = fac
+
+        def refine(_, d):
+            dx, dy = d
+            # Residual of the unreduced quasi-definite system.
+            e_x = r_x - (W @ dx + J.T @ dy)
+            e_c = r_c - (J @ dx - dc * dy)
+            cx, cy = self._condensed_solve(fac, e_x, e_c)
+            return dx + cx, dy + cy
+
+        d = self._condensed_solve(fac, r_x, r_c)
+        return jax.lax.fori_loop(0, self.refinement_steps, refine, d)
+
+    def factor_and_solve(self, H, J, sigma, delta_w, delta_c, r_x, r_c):
+        fac, ok = self.factor(H, J, sigma, delta_w, delta_c)
+        return self.solve(fac, r_x, r_c), ok

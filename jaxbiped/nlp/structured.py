@@ -1,0 +1,504 @@
+"""Structured (block-tridiagonal plus border) derivatives and KKT solver.
+
+Drop-in replacements for :class:`~jaxbiped.nlp.linalg.DenseDerivatives` and
+:class:`~jaxbiped.nlp.linalg.DenseKKTSolver` whose cost grows linearly with
+the number of blocks (collocation knots)::
+
+    from jaxbiped.nlp import minimize, SolverOptions
+    from jaxbiped.nlp.structured import (block_structure, stacked_var_block,
+        StructuredDerivatives, StructuredKKTSolver)
+
+    var_block = stacked_var_block((N + 1, 5), (N + 1, 5), (N, 4))  # knot of each x_j
+    S = block_structure(fun, eq, ineq, x0, var_block, args)       # numpy, once
+    opts = SolverOptions(derivatives=StructuredDerivatives(S),
+                         kkt_solver=StructuredKKTSolver())
+    res = minimize(fun, x0, eq=eq, ineq=ineq, args=args, options=opts)
+
+How the solver's problem maps onto the structure
+------------------------------------------------
+The interior-point loop works on ``z = (x, s)`` with one slack per
+inequality and ``c(z) = [eq(x); ineq(x) - s]`` (each row scaled by a
+positive factor).  So ``J = [J_x, D]`` where ``D`` has one nonzero per
+inequality row (the slack column, ``-scale``) and the slack part of the
+Lagrangian Hessian is zero.  :class:`StructuredJacobian` stores ``J_x`` in
+row blocks (``Ja`` on the row's own variable block ``k``, ``Jb`` on block
+``k + 1``, ``JB`` on the border variables) and ``D`` as a vector ``d (m,)``
+(zero on equality rows).  :class:`StructuredHessian` stores the diagonal
+blocks, the super-diagonal blocks and the border columns of ``H_xx``.
+
+Derivatives: the Jacobian by colored forward-mode seeds (one batched JVP
+per colour plus one for the slack column), the Hessian by colored
+forward-over-reverse Hessian-vector products; colours come from a greedy
+distance-2 colouring of the patterns (:mod:`._structured_pattern`), so their
+number does not grow with the number of blocks.
+
+KKT solve: the slacks are eliminated analytically, the inequality rows and
+equality rows are then condensed (``delta_c > 0``) into the x-space matrix
+``C = H + diag(sigma_x) + delta_w I + J_x^T E J_x`` with
+``E_i = 1/delta_c`` (equality rows) and ``E_i = w_i / (delta_c w_i + d_i^2)``,
+``w_i = sigma_s,i + delta_w`` (inequality rows).  By the congruence argument
+of :mod:`.linalg` (block elimination of the ``-delta_c I`` block, then of
+the diagonal slack block ``w + d^2/delta_c``), ``K`` has inertia ``(n, m, 0)``
+iff every ``w_i + d_i^2/delta_c > 0`` and ``C`` is positive definite.  ``C``
+is block-tridiagonal with a border, and a block Cholesky factorisation
+(``lax.scan`` along the chain, then a dense Cholesky of the border's Schur
+complement) succeeds iff ``C`` is positive definite, so the inertia flag is
+exact, as in the dense solver.  ``solve`` applies iterative refinement on the
+unreduced system.  Cost per factorisation ``O(K (b^3 + r b^2 + b^2 n_B +
+b n_B^2) + n_B^3)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+from jax.scipy.linalg import solve_triangular
+
+from ._structured_pattern import (BlockStructure, SparsityPattern, block_structure,
+                                  detect_sparsity, greedy_column_coloring,
+                                  stacked_var_block)
+
+__all__ = [
+    "BlockStructure", "SparsityPattern", "detect_sparsity", "block_structure",
+    "stacked_var_block", "greedy_column_coloring", "StructuredDerivatives",
+    "StructuredKKTSolver", "StructuredJacobian", "StructuredHessian",
+]
+
+
+# --------------------------------------------------------------------------
+# Static index tables (numpy), cached per structure.
+# --------------------------------------------------------------------------
+_TABLES = {}
+
+
+def _tables(S: BlockStructure):
+    key = id(S)
+    hit = _TABLES.get(key)
+    if hit is not None and hit[0] is S:
+        return hit[1]
+    n, m, K, b, nB = S.n, S.m, S.nblocks, S.bsize, S.nborder
+    vi, ri, bi = S.var_idx, S.row_idx, S.border_idx
+    vi_next = np.concatenate([vi[1:], np.full((1, b), n, np.int64)])
+    jp = np.zeros((m + 1, n + 1), bool)
+    jp[:m, :n] = S.jac_pattern
+    hp = np.zeros((n + 1, n + 1), bool)
+    hp[:n, :n] = S.hess_pattern
+    ncj = S.n_jac_colors
+    nch = S.n_hess_colors
+    jcol = np.concatenate([S.jac_color, [-1]])
+    hcol = np.concatenate([S.hess_color, [-1]])
+
+    def jgather(rows, cols):
+        # rows (..), cols (..) broadcastable; flat index into out (ncj * m + 1)
+        rows, cols = np.broadcast_arrays(rows, cols)
+        valid = jp[rows, cols] & (jcol[cols] >= 0)
+        return np.where(valid, jcol[cols] * m + rows, ncj * m)
+
+    def hgather(rows, cols):
+        rows, cols = np.broadcast_arrays(rows, cols)
+        valid = hp[rows, cols] & (hcol[cols] >= 0)
+        return np.where(valid, hcol[cols] * n + rows, nch * n)
+
+    t = {}
+    t["Ja"] = jgather(ri[:, :, None], vi[:, None, :])
+    t["Jb"] = jgather(ri[:, :, None], vi_next[:, None, :])
+    t["JB"] = jgather(ri[:, :, None], bi[None, None, :])
+    t["Hd"] = hgather(vi[:, :, None], vi[:, None, :])
+    t["Ho1"] = hgather(vi[:, :, None], vi_next[:, None, :])  # H[i in k, j in k+1]
+    t["Ho2"] = hgather(vi_next[:, None, :], vi[:, :, None])  # H[j in k+1, i in k]
+    t["HB1"] = hgather(vi[:, :, None], bi[None, None, :])
+    t["HB2"] = hgather(bi[None, None, :], vi[:, :, None])
+    t["HBB"] = hgather(bi[:, None], bi[None, :])
+    # Seeds in x-space.
+    t["jseed"] = (np.arange(ncj)[:, None] == S.jac_color[None, :]).astype(np.float64)
+    t["hseed"] = (np.arange(nch)[:, None] == S.hess_color[None, :]).astype(np.float64)
+    t["var_pad"] = (vi >= n)
+    t["row_ineq"] = np.concatenate([np.zeros(S.m_eq, bool), np.ones(S.m_in, bool)])
+    _TABLES[key] = (S, t)
+    return t
+
+
+# --------------------------------------------------------------------------
+# Conversions x-space / rows <-> blocks.
+# --------------------------------------------------------------------------
+def _x_to_blocks(S, v):
+    ve = jnp.concatenate([v, jnp.zeros(1, v.dtype)])
+    return ve[S.var_idx], v[S.border_idx]
+
+
+def _x_from_blocks(S, vb, vB):
+    out = jnp.zeros(S.n, vb.dtype).at[S.var_idx.ravel()].set(vb.ravel(), mode="drop")
+    return out.at[S.border_idx].set(vB)
+
+
+def _rows_to_blocks(S, w):
+    we = jnp.concatenate([w, jnp.zeros(1, w.dtype)])
+    return we[S.row_idx]
+
+
+def _rows_from_blocks(S, wb):
+    return jnp.zeros(S.m, wb.dtype).at[S.row_idx.ravel()].set(wb.ravel(), mode="drop")
+
+
+def _shift_down(X):
+    """out[k] = X[k - 1], out[0] = 0."""
+    return jnp.concatenate([jnp.zeros_like(X[:1]), X[:-1]], axis=0)
+
+
+def _shift_up(X):
+    """out[k] = X[k + 1], out[K - 1] = 0."""
+    return jnp.concatenate([X[1:], jnp.zeros_like(X[:1])], axis=0)
+
+
+# --------------------------------------------------------------------------
+# Structured matrices (pytrees; the structure is static aux data).
+# --------------------------------------------------------------------------
+@jax.tree_util.register_pytree_node_class
+class StructuredJacobian:
+    """``J = [J_x, D]`` of ``c(z)``, ``z = (x, s)``: ``Ja, Jb (K, R, b)``,
+    ``JB (K, R, n_B)`` (row block ``k`` on variable blocks ``k``, ``k + 1``
+    and the border) and ``d (m,)`` (slack column entry of each row, zero for
+    equality rows).  ``v * J`` with ``v`` of shape ``(m,)`` or ``(m, 1)``
+    scales the rows."""
+
+    def __init__(self, Ja, Jb, JB, d, structure):
+        self.Ja, self.Jb, self.JB, self.d = Ja, Jb, JB, d
+        self.structure = structure
+
+    def tree_flatten(self):
+        return (self.Ja, self.Jb, self.JB, self.d), self.structure
+
+    @classmethod
+    def tree_unflatten(cls, aux, leaves):
+        return cls(*leaves, aux)
+
+    def scale_rows(self, v):
+        v = jnp.reshape(v, (-1,))
+        vb = _rows_to_blocks(self.structure, v)[..., None]
+        return StructuredJacobian(self.Ja * vb, self.Jb * vb, self.JB * vb, self.d * v,
+                                  self.structure)
+
+    def __rmul__(self, other):
+        other = jnp.asarray(other)
+        if other.ndim == 0:
+            return StructuredJacobian(self.Ja * other, self.Jb * other, self.JB * other,
+                                      self.d * other, self.structure)
+        if other.shape not in ((self.structure.m,), (self.structure.m, 1)):
+            raise ValueError(f"cannot scale a StructuredJacobian by shape {other.shape}")
+        return self.scale_rows(other)
+
+    __mul__ = __rmul__
+
+    def x_matvec(self, vb, vB):
+        """``J_x v`` in row blocks ``(K, R)`` from blocked ``v``."""
+        return (jnp.einsum("krb,kb->kr", self.Ja, vb)
+                + jnp.einsum("krb,kb->kr", self.Jb, _shift_up(vb))
+                + jnp.einsum("krl,l->kr", self.JB, vB))
+
+    def x_rmatvec(self, wb):
+        """``J_x^T w`` in variable blocks from row blocks ``wb (K, R)``."""
+        xb = (jnp.einsum("krb,kr->kb", self.Ja, wb)
+              + _shift_down(jnp.einsum("krb,kr->kb", self.Jb, wb)))
+        xB = jnp.einsum("krl,kr->l", self.JB, wb)
+        return xb, xB
+
+    def todense(self):
+        """Dense ``(m, n + m_in)`` matrix (for tests)."""
+        return jax.jit(lambda J: J._todense())(self)
+
+    def _todense(self):
+        S = self.structure
+        n, m, me = S.n, S.m, S.m_eq
+        out = jnp.zeros((m + 1, n + 1), self.Ja.dtype)
+        ri = S.row_idx[:, :, None]
+        vi = S.var_idx[:, None, :]
+        vn = np.concatenate([S.var_idx[1:], np.full((1, S.bsize), n)])[:, None, :]
+        out = out.at[np.broadcast_to(ri, self.Ja.shape),
+                     np.broadcast_to(vi, self.Ja.shape)].add(self.Ja)
+        out = out.at[np.broadcast_to(ri, self.Jb.shape),
+                     np.broadcast_to(vn, self.Jb.shape)].add(self.Jb)
+        bi = np.broadcast_to(S.border_idx[None, None, :], self.JB.shape)
+        out = out.at[np.broadcast_to(ri, self.JB.shape), bi].add(self.JB)
+        Jx = out[:m, :n]
+        Js = jnp.zeros((m, S.m_in), Jx.dtype).at[me + np.arange(S.m_in),
+                                                  np.arange(S.m_in)].set(self.d[me:])
+        return jnp.concatenate([Jx, Js], axis=1)
+
+
+@jax.tree_util.register_pytree_node_class
+class StructuredHessian:
+    """x-part of the Lagrangian Hessian (slack part is zero): ``Hd (K, b, b)``
+    diagonal blocks, ``Ho (K, b, b)`` with ``Ho[k] = H[block k, block k+1]``,
+    ``HB (K, b, n_B)`` border columns, ``HBB (n_B, n_B)``."""
+
+    def __init__(self, Hd, Ho, HB, HBB, structure):
+        self.Hd, self.Ho, self.HB, self.HBB = Hd, Ho, HB, HBB
+        self.structure = structure
+
+    def tree_flatten(self):
+        return (self.Hd, self.Ho, self.HB, self.HBB), self.structure
+
+    @classmethod
+    def tree_unflatten(cls, aux, leaves):
+        return cls(*leaves, aux)
+
+    def matvec(self, vb, vB):
+        yb = (jnp.einsum("kij,kj->ki", self.Hd, vb)
+              + jnp.einsum("kij,kj->ki", self.Ho, _shift_up(vb))
+              + _shift_down(jnp.einsum("kij,ki->kj", self.Ho, vb))
+              + jnp.einsum("kil,l->ki", self.HB, vB))
+        yB = jnp.einsum("kil,ki->l", self.HB, vb) + self.HBB @ vB
+        return yb, yB
+
+    def todense(self):
+        """Dense ``(n + m_in, n + m_in)`` matrix (for tests)."""
+        return jax.jit(lambda H: H._todense())(self)
+
+    def _todense(self):
+        S = self.structure
+        n = S.n
+        N = n + S.m_in
+        def col(e):
+            return _x_from_blocks(S, *self.matvec(*_x_to_blocks(S, e)))
+
+        Hx = jax.vmap(col, out_axes=1)(jnp.eye(n, dtype=self.Hd.dtype))
+        return jnp.zeros((N, N), Hx.dtype).at[:n, :n].set(Hx)
+
+
+# --------------------------------------------------------------------------
+# Derivative evaluator.
+# --------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class StructuredDerivatives:
+    """Colored-AD derivative evaluator for a :class:`BlockStructure`.
+
+    ``jacobian(c, z)`` costs one batched JVP of ``c`` with
+    ``S.n_jac_colors + 1`` tangents, ``hessian(lag, z)`` one batched
+    forward-over-reverse HVP with ``S.n_hess_colors`` tangents.
+    ``z`` is ``(x, s)`` with ``x`` of size ``S.n`` and ``S.m_in`` slacks.
+    """
+
+    structure: BlockStructure
+
+    def _check(self, z):
+        S = self.structure
+        if z.shape != (S.n + S.m_in,):
+            raise ValueError(f"StructuredDerivatives built for n={S.n}, m_in={S.m_in}, "
+                             f"got z of shape {z.shape}")
+
+    def gradient(self, f, x):
+        return jax.grad(f)(x)
+
+    def jacobian(self, c, z):
+        S = self.structure
+        self._check(z)
+        t = _tables(S)
+        m, n, mi = S.m, S.n, S.m_in
+        seeds = np.zeros((S.n_jac_colors + 1, n + mi))
+        seeds[:-1, :n] = t["jseed"]
+        seeds[-1, n:] = 1.0
+        seeds = jnp.asarray(seeds, z.dtype)
+        out = jax.vmap(lambda v: jax.jvp(c, (z,), (v,))[1])(seeds)  # (nc + 1, m)
+        d = jnp.where(t["row_ineq"], out[-1], 0.0)
+        flat = jnp.concatenate([out[:-1].ravel(), jnp.zeros(1, out.dtype)])
+        return StructuredJacobian(flat[t["Ja"]], flat[t["Jb"]], flat[t["JB"]], d, S)
+
+    def hessian(self, lag, z):
+        S = self.structure
+        self._check(z)
+        t = _tables(S)
+        n, mi = S.n, S.m_in
+        seeds = np.zeros((S.n_hess_colors, n + mi))
+        seeds[:, :n] = t["hseed"]
+        seeds = jnp.asarray(seeds, z.dtype)
+        g = jax.grad(lag)
+        if S.n_hess_colors:
+            out = jax.vmap(lambda v: jax.jvp(g, (z,), (v,))[1])(seeds)[:, :n]
+        else:  # linear Lagrangian
+            out = jnp.zeros((0, n), z.dtype)
+        flat = jnp.concatenate([out.ravel(), jnp.zeros(1, out.dtype)])
+        Hd = flat[t["Hd"]]
+        Hd = 0.5 * (Hd + jnp.swapaxes(Hd, 1, 2))
+        Ho = 0.5 * (flat[t["Ho1"]] + flat[t["Ho2"]])
+        HB = 0.5 * (flat[t["HB1"]] + flat[t["HB2"]])
+        HBB = flat[t["HBB"]]
+        HBB = 0.5 * (HBB + HBB.T)
+        return StructuredHessian(Hd, Ho, HB, HBB, S)
+
+    def jac_vec(self, J, v):
+        S = J.structure
+        vb, vB = _x_to_blocks(S, v[:S.n])
+        out = _rows_from_blocks(S, J.x_matvec(vb, vB))
+        vs = jnp.concatenate([jnp.zeros(S.m_eq, v.dtype), v[S.n:]])
+        return out + J.d * vs
+
+    def jac_t_vec(self, J, w):
+        S = J.structure
+        xb, xB = J.x_rmatvec(_rows_to_blocks(S, w))
+        return jnp.concatenate([_x_from_blocks(S, xb, xB), (J.d * w)[S.m_eq:]])
+
+    def jac_row_max_abs(self, J):
+        S = J.structure
+        rb = jnp.maximum(jnp.max(jnp.abs(J.Ja), axis=2, initial=0.0),
+                         jnp.max(jnp.abs(J.Jb), axis=2, initial=0.0))
+        rb = jnp.maximum(rb, jnp.max(jnp.abs(J.JB), axis=2, initial=0.0))
+        return jnp.maximum(_rows_from_blocks(S, rb), jnp.abs(J.d))
+
+
+# --------------------------------------------------------------------------
+# KKT solver.
+# --------------------------------------------------------------------------
+def _tri(L, B, trans=False):
+    return solve_triangular(L, B, lower=True, trans="T" if trans else "N")
+
+
+@dataclasses.dataclass(frozen=True)
+class StructuredKKTSolver:
+    """Block-tridiagonal-plus-border Cholesky of the condensed KKT matrix
+    (exact inertia test) with iterative refinement on the unreduced system.
+    Consumes :class:`StructuredJacobian` / :class:`StructuredHessian`."""
+
+    refinement_steps: int = 3
+
+    def factor(self, H, J, sigma, delta_w, delta_c):
+        S = J.structure
+        n, me, K, b, nB = S.n, S.m_eq, S.nblocks, S.bsize, S.nborder
+        t = _tables(S)
+        dt = J.Ja.dtype
+        dw = jnp.asarray(delta_w, dt)
+        dc = jnp.asarray(delta_c, dt)
+        sigma = jnp.asarray(sigma, dt)
+        sx, ss = sigma[:n], sigma[n:]
+        ineq = t["row_ineq"]
+        d = J.d
+        w = jnp.concatenate([jnp.ones(me, dt), ss + dw])  # slack diagonal (1: placeholder)
+        den = dc * w + d * d
+        p = jnp.where(ineq, den / dc, 1.0)  # slack pivots w + d^2/dc
+        slack_ok = jnp.all(jnp.where(ineq, den > 0, True))
+        p = jnp.where(p > 0, p, 1.0)
+        e = jnp.where(ineq, w / jnp.where(den > 0, den, 1.0), 1.0 / dc)
+        eb = _rows_to_blocks(S, e)[..., None]  # (K, R, 1), pads 0
+        wx_b, wx_B = _x_to_blocks(S, sx + dw)
+        wx_b = jnp.where(t["var_pad"], 1.0, wx_b)
+
+        if H is None:
+            Hd = jnp.zeros((K, b, b), dt)
+            Ho = jnp.zeros((K, b, b), dt)
+            HB = jnp.zeros((K, b, nB), dt)
+            HBB = jnp.zeros((nB, nB), dt)
+        else:
+            Hd, Ho, HB, HBB = H.Hd, H.Ho, H.HB, H.HBB
+        Ja, Jb, JB = J.Ja, J.Jb, J.JB
+        JaE, JbE = Ja * eb, Jb * eb
+        Cd = (Hd + jax.vmap(jnp.diag)(wx_b) + jnp.einsum("kri,krj->kij", JaE, Ja)
+              + _shift_down(jnp.einsum("kri,krj->kij", JbE, Jb)))
+        Co = Ho + jnp.einsum("kri,krj->kij", JaE, Jb)  # C[k, k+1]
+        CkB = (HB + jnp.einsum("kri,krl->kil", JaE, JB)
+               + _shift_down(jnp.einsum("kri,krl->kil", JbE, JB)))
+        CBB = HBB + jnp.diag(wx_B) + jnp.einsum("krl,krj->lj", JB * eb, JB)
+
+        def step(carry, inp):
+            Lsub, LBp = carry
+            Ck, CkBk, Cnext = inp
+            A = Ck - Lsub @ Lsub.T
+            L = jnp.linalg.cholesky(A)
+            LB = _tri(L, (CkBk.T - LBp @ Lsub.T).T).T  # (nB, b)
+            Lsub_next = _tri(L, Cnext).T  # C[k+1, k] L_k^{-T}
+            return (Lsub_next, LB), (L, Lsub, LB)
+
+        init = (jnp.zeros((b, b), dt), jnp.zeros((nB, b), dt))
+        _, (L, Lsub, LB) = lax.scan(step, init, (Cd, CkB, Co))
+        ok = slack_ok & jnp.all(jnp.isfinite(L))
+        if nB:
+            SB = CBB - jnp.einsum("klb,kjb->lj", LB, LB)
+            LBB = jnp.linalg.cholesky(SB)
+            ok = ok & jnp.all(jnp.isfinite(LBB))
+        else:
+            LBB = jnp.zeros((0, 0), dt)
+        # Keep the pytree finite so a failed factor never poisons selects.
+        eye = jnp.broadcast_to(jnp.eye(b, dtype=dt), L.shape)
+        L = jnp.where(ok, L, eye)
+        Lsub = jnp.where(ok, Lsub, 0.0)
+        LB = jnp.where(ok, LB, 0.0)
+        LBB = jnp.where(ok, LBB, jnp.eye(nB, dtype=dt))
+        Hs = StructuredHessian(Hd, Ho, HB, HBB, S)
+        fac = dict(L=L, Lsub=Lsub, LB=LB, LBB=LBB, J=J, H=Hs, wx_b=wx_b, wx_B=wx_B,
+                   w=w, p=p, dc=dc)
+        return fac, ok
+
+    # condensed x-space solve with the block Cholesky factor
+    @staticmethod
+    def _chol_solve(fac, rb, rB):
+        L, Lsub, LB, LBB = fac["L"], fac["Lsub"], fac["LB"], fac["LBB"]
+
+        def fwd(yp, inp):
+            Lk, Ls, r = inp
+            y = _tri(Lk, r - Ls @ yp)
+            return y, y
+
+        _, y = lax.scan(fwd, jnp.zeros(rb.shape[1], rb.dtype), (L, Lsub, rb))
+        yB = _tri(LBB, rB - jnp.einsum("klb,kb->l", LB, y))
+        xB = _tri(LBB, yB, trans=True)
+        tt = y - jnp.einsum("klb,l->kb", LB, xB)
+
+        def bwd(xn, inp):
+            Lk, Lsn, tk = inp
+            x = _tri(Lk, tk - Lsn.T @ xn, trans=True)
+            return x, x
+
+        _, x = lax.scan(bwd, jnp.zeros(rb.shape[1], rb.dtype), (L, _shift_up(Lsub), tt),
+                        reverse=True)
+        return x, xB
+
+    def _reduced_solve(self, fac, S, rxb, rxB, rs, rc):
+        """Solve with the condensed factor; vectors: x blocked, slacks (m,)
+        (zero on equality rows), rows (m,)."""
+        J, dc, p = fac["J"], fac["dc"], fac["p"]
+        d = J.d
+        g = rc / dc - d / (dc * p) * (rs + d * rc / dc)
+        gb, gB = J.x_rmatvec(_rows_to_blocks(S, g))
+        dxb, dxB = self._chol_solve(fac, rxb + gb, rxB + gB)
+        Jdx = _rows_from_blocks(S, J.x_matvec(dxb, dxB))
+        ds = (rs + d * rc / dc - d * Jdx / dc) / p
+        ds = jnp.where(_tables(S)["row_ineq"], ds, 0.0)
+        dy = (Jdx + d * ds - rc) / dc
+        return dxb, dxB, ds, dy
+
+    def solve(self, fac, r_x, r_c):
+        J = fac["J"]
+        S = J.structure
+        n, me = S.n, S.m_eq
+        H, dc, w = fac["H"], fac["dc"], fac["w"]
+        ineq = _tables(S)["row_ineq"]
+        rxb, rxB = _x_to_blocks(S, r_x[:n])
+        rs = jnp.concatenate([jnp.zeros(me, r_x.dtype), r_x[n:]])
+        wb = jnp.where(_tables(S)["var_pad"], 0.0, fac["wx_b"])
+
+        def refine(_, sol):
+            # Residual of the unreduced system, then a condensed correction.
+            # Starting from zero, the first pass is the plain condensed solve
+            # (one traced copy of the solve keeps compile time down).
+            dxb, dxB, ds, dy = sol
+            hb, hB = H.matvec(dxb, dxB)
+            jb, jB = J.x_rmatvec(_rows_to_blocks(S, dy))
+            ex_b = rxb - (hb + wb * dxb + jb)
+            ex_B = rxB - (hB + fac["wx_B"] * dxB + jB)
+            es = jnp.where(ineq, rs - (w * ds + J.d * dy), 0.0)
+            Jdx = _rows_from_blocks(S, J.x_matvec(dxb, dxB))
+            ec = r_c - (Jdx + J.d * ds - dc * dy)
+            cb, cB, cs, cy = self._reduced_solve(fac, S, ex_b, ex_B, es, ec)
+            return dxb + cb, dxB + cB, ds + cs, dy + cy
+
+        zero = (jnp.zeros_like(rxb), jnp.zeros_like(rxB), jnp.zeros_like(rs),
+                jnp.zeros_like(r_c))
+        dxb, dxB, ds, dy = lax.fori_loop(0, self.refinement_steps + 1, refine, zero)
+        dx = jnp.concatenate([_x_from_blocks(S, dxb, dxB), ds[me:]])
+        return dx, dy
+
+    def factor_and_solve(self, H, J, sigma, delta_w, delta_c, r_x, r_c):
+        fac, ok = self.factor(H, J, sigma, delta_w, delta_c)
+        return self.solve(fac, r_x, r_c), ok
