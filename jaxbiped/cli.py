@@ -241,6 +241,63 @@ def _cmd_simulate(args):
     return 0
 
 
+def _parse_range(text: str):
+    """'60:100:5' -> [60, 65, ..., 100]; '80' -> [80]."""
+    import numpy as np
+
+    parts = text.split(":")
+    try:
+        vals = [float(p) for p in parts]
+    except ValueError:
+        raise ValueError(f"--wn must be a number or start:stop:step, got {text!r}") from None
+    if len(vals) == 1:
+        out = vals
+    elif len(vals) == 3 and vals[2] > 0:
+        out = list(np.arange(vals[0], vals[1] + 1e-9, vals[2]))
+    else:
+        raise ValueError(f"--wn must be a number or start:stop:step with step > 0, got {text!r}")
+    if any(v <= 0 for v in out):
+        raise ValueError(f"--wn values must be positive, got {text!r}")
+    return out
+
+
+def _cmd_stability(args):
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from . import stability
+    from .control import PFL, Reference
+
+    _enable_compilation_cache()
+    gains = _parse_range(args.wn)
+    params, label, t, traj, cot_opt = _load_or_optimize_gait(args)
+    ref = Reference(t=jnp.asarray(t), q=traj.q, dq=traj.dq, u=traj.u[: len(t) - 1], hold=args.hold)
+    x0 = jnp.concatenate([jnp.asarray(traj.q[0]), jnp.asarray(traj.dq[0])])
+
+    def one(wn):
+        return stability.fixed_point(params, PFL(ref, wn), x0, ref.t)
+
+    res = jax.block_until_ready(jax.jit(jax.vmap(one))(jnp.asarray(gains)))
+    rows = []
+    for i, wn in enumerate(gains):
+        rows.append({"wn": float(wn), "lambda": float(res.spectral_radius[i]),
+                     "converged": bool(res.converged[i]), "cot_sim": float(res.step.cot[i]),
+                     "cot_ratio": float(res.step.cot[i] / cot_opt) if cot_opt else None,
+                     "step_duration_s": float(res.step.duration[i]),
+                     "fixed_point_residual": float(res.residual[i])})
+    if args.json:
+        print(json.dumps({"params": label, "hold": args.hold, "cot_optimized": cot_opt, "gains": rows}))
+    else:
+        print(f"Poincare stability of the PFL walk, {label}, hold={args.hold}")
+        print("    wn   lambda   COT_sim   ratio  fixed point")
+        for r in rows:
+            ratio = f"{r['cot_ratio']:.3f}" if r["cot_ratio"] else "  -  "
+            print(f" {r['wn']:5.1f}  {r['lambda']:.4f}  {r['cot_sim']:.5f}  {ratio}  "
+                  f"{'found' if r['converged'] else 'NOT found'} ({r['fixed_point_residual']:.1e})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="jaxbiped", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -282,6 +339,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("stability", help="Poincare rate of convergence against the PFL gain")
+    _add_mass_args(p)
+    p.add_argument("--gait", type=Path, default=None, help=".npz gait (default: optimize now)")
+    p.add_argument("--wn", default="60:100:5", help="gain or start:stop:step (default 60:100:5)")
+    p.add_argument("--hold", choices=("still", "torque"), default="still")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_cmd_stability)
     return parser
 
 

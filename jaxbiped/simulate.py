@@ -135,6 +135,13 @@ def _fall_cond(t, y, args, min_hip_height):
     return jnp.min(jnp.stack([pts[1, 1], pts[2, 1] - min_hip_height, pts[3, 1], pts[5, 1]]))
 
 
+def _state_norm(y):
+    # The work integrand sum |u dq| has kinks where a joint power changes sign;
+    # under error control they would force tiny steps. Control the error of
+    # the state only; the work rides along at the state's step sizes.
+    return jnp.sqrt(jnp.mean(y[:10] ** 2))
+
+
 def _solve_segment(controller, params, y0, t0, t1, k, armed, opts: SimOptions, save_ts=None):
     term = diffrax.ODETerm(_vector_field)
 
@@ -154,7 +161,7 @@ def _solve_segment(controller, params, y0, t0, t1, k, armed, opts: SimOptions, s
     saveat = diffrax.SaveAt(subs=subs)
     sol = diffrax.diffeqsolve(
         term, diffrax.Dopri8(), t0, t1, None, y0, args=(controller, params, k),
-        stepsize_controller=diffrax.PIDController(rtol=opts.rtol, atol=opts.atol),
+        stepsize_controller=diffrax.PIDController(rtol=opts.rtol, atol=opts.atol, norm=_state_norm),
         event=event, saveat=saveat, max_steps=opts.max_steps, throw=False,
         adjoint=diffrax.ForwardMode() if opts.adjoint == "forward" else diffrax.RecursiveCheckpointAdjoint(),
     )

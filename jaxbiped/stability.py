@@ -51,9 +51,21 @@ def spectral_radius(J):
     return jnp.max(jnp.abs(ev))
 
 
-def fixed_point(params: BipedParams, controller, x0, t_knots, *, tol: float = 1e-10,
-                max_steps: int = 30, options: SimOptions = SimOptions()) -> PoincareResult:
-    """Newton solve of P(x) = x from `x0` (e.g. the nominal gait's first state)."""
+def fixed_point(params: BipedParams, controller, x0, t_knots, *, warmup_steps: int = 0,
+                tol: float = 1e-10, max_steps: int = 30,
+                options: SimOptions = SimOptions()) -> PoincareResult:
+    """Newton solve of P(x) = x from `x0` (e.g. the nominal gait's first state).
+
+    A periodic gait can have several closed-loop orbits (an unstable one near
+    the nominal touchdown and a stable one with late touchdown, FORMULATION.md
+    section 3). Newton finds the one nearest to its start; `warmup_steps` > 0
+    first walks that many steps from `x0`, which lands near a stable orbit if
+    one attracts x0.
+    """
+    if warmup_steps > 0:
+        from .simulate import walk
+
+        x0 = walk(params, controller, x0, t_knots, warmup_steps, options=options).x_plus[-1]
 
     def residual(x, args):
         params, controller = args
