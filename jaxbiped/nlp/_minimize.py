@@ -14,7 +14,7 @@ from jax import lax
 
 from . import interior_point
 from ._options import SolverOptions
-from ._results import Multipliers, Result
+from ._results import Result
 from .implicit import implicit_layer
 
 
@@ -75,7 +75,11 @@ def minimize(fun, x0, *, eq=None, ineq=None, lower=None, upper=None, args=(),
         combine with a small ``options.mu_init``).
 
     Returns:
-      :class:`Result`.  Works under ``jit``/``vmap``/``grad``.
+      :class:`Result`.  Works under ``jit``/``vmap``/``grad``.  Derivatives
+      are those of the KKT point reached; they are meaningful only where
+      ``res.converged`` (and strict complementarity) holds.  The compiled
+      solver is cached per (function objects, shapes, options): define
+      ``fun``/``eq``/``ineq`` once rather than as fresh lambdas per call.
     """
     options = SolverOptions() if options is None else options
     if not isinstance(options, SolverOptions):

@@ -4,9 +4,18 @@ from __future__ import annotations
 
 import equinox as eqx
 import jax
-import jax.numpy as jnp
 
 # Status codes (int32 in ``Result.status``).  -1 only appears inside the loop.
+#   converged            scaled KKT error <= tol and all unscaled tolerances met
+#   max_iterations       iteration limit reached
+#   infeasible           restoration stalled at a point of positive violation
+#                        (local minimiser of infeasibility; see max_violation)
+#   nonfinite            NaN/inf in f, c or their derivatives at an iterate,
+#                        or every line-search trial point was non-finite
+#   line_search_failed   feasible point where no trial step is acceptable
+#   restoration_failed   restoration exceeded max_resto_iter
+#   linear_solver_failed inertia correction exceeded delta_w_max
+#   diverging            |x| > 1e20
 RUNNING = -1
 CONVERGED = 0
 MAX_ITERATIONS = 1
@@ -87,7 +96,3 @@ class Result(eqx.Module):
     @property
     def status_name(self):
         return status_name(self.status)
-
-
-def _is_status(res: Result, code: int) -> jax.Array:
-    return jnp.asarray(res.status) == code

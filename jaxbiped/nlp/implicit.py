@@ -12,8 +12,9 @@ static (vmap-friendly).  ``M`` is applied through its pseudo-inverse so that
 redundant active constraints (rank-deficient ``dG/dx``) still give the
 minimum-norm multiplier sensitivity and the correct ``dx``.
 
-Cost: one dense ``(n + m_eq + m_in + 2n)^2`` SVD per JVP; fine for the dense
-solver's problem sizes.
+Cost: one dense symmetric eigendecomposition of size ``n + m_eq + m_in + 2n``
+per JVP; fine for the dense solver's problem sizes, seconds at ~10^3
+variables (a structured active-set solve would be the next step).
 """
 
 from __future__ import annotations
@@ -68,14 +69,18 @@ def _implicit_jvp(spec, primals, tangents):
     G, nu, mask = _parts(spec, x, mult, args, lower, upper)
 
     def F(x_, nu_, args_, l_, u_):
-        lag = lambda xx: spec.fun(xx, *args_) + jnp.dot(nu_, G(xx, args_, l_, u_))
+        # Masking nu here makes M = dF/d(x, nu) symmetric (inactive columns
+        # vanish), so the cheaper Hermitian (eigh-based) pseudo-inverse applies.
+        lag = lambda xx: spec.fun(xx, *args_) + jnp.dot(jnp.where(mask, nu_, 0.0),
+                                                        G(xx, args_, l_, u_))
         return jnp.concatenate([jax.grad(lag)(x_), jnp.where(mask, G(x_, args_, l_, u_), nu_)])
 
     M = jax.jacobian(lambda v: F(v[:n], v[n:], args, lower, upper))(
         jnp.concatenate([x, nu]))
     _, rhs = jax.jvp(lambda a, l_, u_: F(x, nu, a, l_, u_), (args, lower, upper),
                      (dargs, dl, du))
-    d = -jnp.linalg.pinv(M, rtol=1e-12) @ rhs
+    M = 0.5 * (M + M.T)  # symmetric up to rounding
+    d = -jnp.linalg.pinv(M, rtol=1e-12, hermitian=True) @ rhs
     dx, dnu = d[:n], jnp.where(mask, d[n:], 0.0)
     dlam = -dnu[me:]
     dmult = R.Multipliers(eq=dnu[:me], ineq=dlam[:mi], lower=dlam[mi:mi + n],

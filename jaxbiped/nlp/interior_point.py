@@ -14,6 +14,26 @@ phase minimises ``0.5 ||c||^2`` (Levenberg-Marquardt steps with a vanishing
 barrier on the bounds) until the filter accepts the point again; if it
 stalls at a positive infeasibility the problem is declared ``infeasible``.
 
+Design notes (deviations from IPOPT, and why):
+
+* ``delta_c = delta_c_base * mu**kappa_c > 0`` in every factorisation (IPOPT
+  only adds it after detecting singularity): the KKT matrix is then always
+  quasi-definite, which makes the Cholesky inertia test of :mod:`.linalg`
+  exact and handles redundant constraints without a pivoting LDL^T.  The
+  perturbation of the Newton step is ``delta_c * dy`` and vanishes with the
+  step, so local convergence is kept.
+* Restoration is not IPOPT's l1 penalty NLP but Levenberg-Marquardt steps on
+  ``0.5 ||c||^2`` with a geometrically vanishing barrier ``mu_r`` on the
+  bounds, solved through the same KKT solver (``H = 0``, ``delta_c = 1``).
+  It exits when ``theta <= 0.9 theta_entry`` and the filter accepts the
+  point; multipliers are then reset (``z = mu / slack``, least-squares ``y``).
+  It declares ``infeasible`` when ``theta`` stalls (5 iterations with
+  relative decrease < 1e-6) after ``mu_r`` reached its floor.
+* One second-order correction per iteration; no watchdog; no "acceptable"
+  termination level.
+* Non-finite trial points are rejected by the line search (backtracking);
+  non-finite values at an accepted iterate end the solve as ``nonfinite``.
+
 Reference: A. Waechter, L. T. Biegler, "On the implementation of an
 interior-point filter line-search algorithm for large-scale nonlinear
 programming", Math. Program. 106 (2006).  Code written from the paper.
@@ -398,6 +418,10 @@ def solve(spec, opt, x0, lower, upper, init, args):
         status = jnp.where(infeas, R.INFEASIBLE, st.status)
         status = jnp.where((st.resto_it + 1 >= opt.max_resto_iter) & ~exit_ & ~infeas,
                            R.RESTORATION_FAILED, status)
+        # Already feasible, yet neither the filter nor the restoration line
+        # search accepts any step: nothing left to try.
+        stuck = (~ok_) & (_amax(st.c) <= 0.1 * opt.feas_tol) & ~exit_
+        status = jnp.where(stuck, R.LINE_SEARCH_FAILED, status)
         dLn, dUn = dists(zt)
         zl = jnp.where(exit_, jnp.where(hasL, mu / dLn, 0.0), st.zl)
         zu = jnp.where(exit_, jnp.where(hasU, mu / dUn, 0.0), st.zu)

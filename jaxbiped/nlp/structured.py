@@ -280,9 +280,23 @@ class StructuredDerivatives:
     ``S.n_jac_colors + 1`` tangents, ``hessian(lag, z)`` one batched
     forward-over-reverse HVP with ``S.n_hess_colors`` tangents.
     ``z`` is ``(x, s)`` with ``x`` of size ``S.n`` and ``S.m_in`` slacks.
+
+    ``jvp_batch`` / ``hvp_batch``: how the seeds are pushed through: ``None``
+    (default) vmaps all of them at once; an integer ``k`` uses
+    ``lax.map(..., batch_size=k)`` (``k`` at a time, sequentially).  Some
+    models batch badly under ``vmap`` (for the biped transcription a vmapped
+    HVP costs ~100x a sequential one); ``hvp_batch=1`` avoids that.
     """
 
     structure: BlockStructure
+    jvp_batch: int | None = None
+    hvp_batch: int | None = None
+
+    @staticmethod
+    def _push(f, seeds, batch):
+        if batch is None:
+            return jax.vmap(f)(seeds)
+        return lax.map(f, seeds, batch_size=int(batch))
 
     def _check(self, z):
         S = self.structure
@@ -302,7 +316,8 @@ class StructuredDerivatives:
         seeds[:-1, :n] = t["jseed"]
         seeds[-1, n:] = 1.0
         seeds = jnp.asarray(seeds, z.dtype)
-        out = jax.vmap(lambda v: jax.jvp(c, (z,), (v,))[1])(seeds)  # (nc + 1, m)
+        out = self._push(lambda v: jax.jvp(c, (z,), (v,))[1], seeds,
+                         self.jvp_batch)  # (nc + 1, m)
         d = jnp.where(t["row_ineq"], out[-1], 0.0)
         flat = jnp.concatenate([out[:-1].ravel(), jnp.zeros(1, out.dtype)])
         return StructuredJacobian(flat[t["Ja"]], flat[t["Jb"]], flat[t["JB"]], d, S)
@@ -317,7 +332,8 @@ class StructuredDerivatives:
         seeds = jnp.asarray(seeds, z.dtype)
         g = jax.grad(lag)
         if S.n_hess_colors:
-            out = jax.vmap(lambda v: jax.jvp(g, (z,), (v,))[1])(seeds)[:, :n]
+            out = self._push(lambda v: jax.jvp(g, (z,), (v,))[1], seeds,
+                             self.hvp_batch)[:, :n]
         else:  # linear Lagrangian
             out = jnp.zeros((0, n), z.dtype)
         flat = jnp.concatenate([out.ravel(), jnp.zeros(1, out.dtype)])

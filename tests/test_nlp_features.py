@@ -1,0 +1,235 @@
+"""Solver behaviour beyond the HS set: statuses, vmap, implicit gradients,
+warm start, redundant constraints, input validation, verbose output."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxbiped  # noqa: F401  (float64)
+from jaxbiped.nlp import (Multipliers, SolverOptions, minimize, status_name,
+                          STATUS_NAMES)
+
+
+# ---------------------------------------------------------------- statuses
+def test_infeasible_inequality_detected():
+    # x0^2 + x1^2 <= -1 has no solution; local infeasibility measure is 1.
+    res = minimize(lambda x: jnp.sum((x - 1.0) ** 2), jnp.array([0.5, 0.3]),
+                   ineq=lambda x: jnp.array([-1.0 - x[0] ** 2 - x[1] ** 2]))
+    assert res.status_name == "infeasible"
+    assert not bool(res.converged)
+    assert float(res.max_violation) == pytest.approx(1.0, abs=1e-4)
+
+
+def test_infeasible_equalities_detected():
+    res = minimize(lambda x: jnp.sum(x ** 2), jnp.array([0.5, 0.3]),
+                   eq=lambda x: jnp.array([x[0] - 1.0, x[0] - 2.0]))
+    assert res.status_name == "infeasible"
+    assert float(res.max_violation) == pytest.approx(0.5, abs=1e-4)
+
+
+def test_nan_at_start_is_nonfinite():
+    res = minimize(lambda x: jnp.sum(x ** 2) + jnp.log(x[0] - 10.0), jnp.array([0.5, 0.3]))
+    assert res.status_name == "nonfinite"
+    assert not bool(res.converged)
+
+
+def test_nan_during_iterations_is_nonfinite():
+    # Minimiser of (x-3)^2 lies where the function is NaN (x > 2): the line
+    # search only meets NaNs near x = 2 and must report it, not "converge".
+    res = minimize(lambda x: (x[0] - 3.0) ** 2 + 0.0 * jnp.sqrt(2.0 - x[0]), jnp.array([0.0]))
+    assert res.status_name == "nonfinite"
+    assert not bool(res.converged)
+
+
+def test_max_iterations():
+    rosen = lambda x: 100.0 * (x[1] - x[0] ** 2) ** 2 + (1 - x[0]) ** 2
+    res = minimize(rosen, jnp.array([-1.2, 1.0]), options=SolverOptions(max_iter=3))
+    assert res.status_name == "max_iterations" and int(res.iterations) == 3
+    assert not bool(res.converged)
+
+
+def test_status_names():
+    assert status_name(0) == "converged"
+    assert status_name(np.array([0, 2, 3])) == ["converged", "infeasible", "nonfinite"]
+    assert {"converged", "max_iterations", "infeasible", "nonfinite",
+            "line_search_failed"} <= set(STATUS_NAMES.values())
+
+
+def test_vmap_mixed_statuses():
+    def solve(p):
+        return minimize(lambda x, p: jnp.sum((x - 2.0) ** 2), jnp.array([0.1, 0.2]),
+                        ineq=lambda x, p: jnp.array([p - x[0] ** 2 - x[1] ** 2]), args=(p,))
+
+    ps = jnp.array([1.0, -1.0, 4.0])
+    res = jax.vmap(solve)(ps)
+    assert res.status_name == ["converged", "infeasible", "converged"]
+    np.testing.assert_allclose(res.x[0], [2 ** -0.5] * 2, atol=1e-7)
+    np.testing.assert_allclose(res.x[2], [2 ** 0.5] * 2, atol=1e-7)
+    # Each batch member equals its own unbatched solve.
+    single = solve(ps[2])
+    assert int(single.iterations) == int(res.iterations[2])
+    np.testing.assert_allclose(single.x, res.x[2], atol=1e-12)
+
+
+# ------------------------------------------------------ degenerate problems
+def test_duplicated_equality_constraint():
+    eq = lambda x: jnp.array([x[0] + x[1] - 1.0, x[0] + x[1] - 1.0, 2 * x[0] + 2 * x[1] - 2.0])
+    res = minimize(lambda x: jnp.sum(x ** 2) + x[2] ** 4, jnp.array([0.5, 0.3, 2.0]), eq=eq)
+    assert res.status_name == "converged"
+    np.testing.assert_allclose(res.x, [0.5, 0.5, 0.0], atol=1e-6)
+    # Stationarity with the reported (non-unique) multipliers.
+    g = jax.grad(lambda x: jnp.sum(x ** 2) + x[2] ** 4)(res.x)
+    r = g + jax.jacobian(eq)(res.x).T @ res.multipliers.eq
+    assert np.max(np.abs(r)) < 1e-7
+
+
+def test_fixed_variable():
+    res = minimize(lambda x: jnp.sum((x - 3.0) ** 2), jnp.array([0.0, 0.0]),
+                   lower=jnp.array([1.0, -jnp.inf]), upper=jnp.array([1.0, jnp.inf]))
+    assert res.status_name == "converged"
+    np.testing.assert_allclose(res.x, [1.0, 3.0], atol=1e-7)
+
+
+# ------------------------------------------------------------- warm start
+# Module-level functions: the compiled solver is cached per function object,
+# so repeated solves (finite differences, warm starts) do not recompile.
+def _hs71_f(x, p):
+    return x[0] * x[3] * (x[0] + x[1] + x[2]) + x[2]
+
+
+def _hs71_eq(x, p):
+    return jnp.array([jnp.sum(x ** 2) - p])
+
+
+def _hs71_ineq(x, p):
+    return jnp.array([jnp.prod(x) - 25.0])
+
+
+def _hs71_param():
+    return _hs71_f, dict(eq=_hs71_eq, ineq=_hs71_ineq, lower=jnp.ones(4), upper=5 * jnp.ones(4))
+
+
+def test_warm_start_fewer_iterations():
+    f, kw = _hs71_param()
+    x0 = jnp.array([1.0, 5.0, 5.0, 1.0])
+    r0 = minimize(f, x0, args=(40.0,), **kw)
+    cold = minimize(f, x0, args=(40.5,), **kw)
+    warm = minimize(f, r0.x, args=(40.5,), init_multipliers=r0.multipliers,
+                    options=SolverOptions(mu_init=1e-6), **kw)
+    assert cold.status_name == warm.status_name == "converged"
+    assert int(warm.iterations) <= int(cold.iterations) // 2
+    assert float(warm.fun) == pytest.approx(float(cold.fun), rel=1e-8)
+
+
+# ------------------------------------------------- implicit differentiation
+def _circle_f(x, p):
+    return (x[0] - p[0]) ** 2 + (x[1] - p[1]) ** 2
+
+
+def _circle_ineq(x, p):
+    return jnp.array([1.0 - x[0] ** 2 - x[1] ** 2, x[0] + 3.0])
+
+
+def _circle_solution(p):
+    # min |x - p|^2  s.t. 1 - |x|^2 >= 0 (ineq), x0 + 3 >= 0 (never active),
+    # x1 >= 0 (bound).
+    return minimize(_circle_f, jnp.array([0.1, 0.2]), ineq=_circle_ineq,
+                    lower=jnp.array([-jnp.inf, 0.0]), args=(p,))
+
+
+def _circle_x_and_f(p):
+    r = _circle_solution(p)
+    return jnp.concatenate([r.x, r.fun[None]])
+
+
+def _fd_check(fun, p, h=1e-6, tol=1e-5):
+    J = np.asarray(jax.jacobian(fun)(p))
+    cols = [(np.asarray(fun(p + h * e)) - np.asarray(fun(p - h * e))) / (2 * h)
+            for e in np.eye(p.shape[0])]
+    Jfd = np.stack(cols, axis=-1)
+    np.testing.assert_allclose(J, Jfd, atol=tol, rtol=tol)
+    return J
+
+
+@pytest.mark.parametrize("p, case", [
+    (jnp.array([2.0, 1.0]), "active inequality"),
+    (jnp.array([0.3, 0.2]), "slack inequality and bound"),
+    (jnp.array([0.5, -0.5]), "active bound"),
+    (jnp.array([2.0, -1.0]), "active inequality and bound"),
+])
+def test_implicit_gradients_vs_finite_differences(p, case):
+    assert _circle_solution(p).status_name == "converged"
+    J = _fd_check(_circle_x_and_f, p)  # rows: dx0, dx1, dfun
+    if case == "slack inequality and bound":
+        # Interior solution x = p: dx/dp = I.  Treating the slack inequality
+        # as active would give a rank-deficient (wrong) Jacobian.
+        np.testing.assert_allclose(J[:2], np.eye(2), atol=1e-6)
+    if case == "active inequality":
+        # x = p/|p| on the circle: dx/dp = (I - x x^T)/|p|.
+        x = np.asarray(p) / np.linalg.norm(p)
+        np.testing.assert_allclose(J[:2], (np.eye(2) - np.outer(x, x)) / np.linalg.norm(p),
+                                   atol=1e-6)
+
+
+def _sq2(x):
+    return jnp.sum((x - 2.0) ** 2)
+
+
+def test_grad_wrt_bounds_and_under_vmap():
+    # min (x - 2)^2 with x <= u: x* = u, d x*/du = 1, d f*/du = 2 (u - 2).
+    def sol(u):
+        return minimize(_sq2, jnp.array([0.0]), upper=jnp.array([u]))
+
+    g = jax.vmap(jax.grad(lambda u: sol(u).fun))(jnp.array([1.0, 3.0]))
+    np.testing.assert_allclose(g, [2 * (1.0 - 2.0), 0.0], atol=1e-6)
+    dx = jax.grad(lambda u: sol(u).x[0])(1.0)
+    assert float(dx) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_multiplier_sensitivity_hs71():
+    f, kw = _hs71_param()
+    x0 = jnp.array([1.0, 5.0, 5.0, 1.0])
+    sol = lambda p: minimize(f, x0, args=(p,), **kw)
+    # Envelope theorem: d f*/d p = -y_eq (eq is sum(x^2) - p).
+    g = jax.grad(lambda p: sol(p).fun)(40.0)
+    assert float(g) == pytest.approx(-float(sol(40.0).multipliers.eq[0]), rel=1e-6)
+    _fd_check(lambda p: sol(p[0]).x, jnp.array([40.0]), h=1e-5, tol=1e-4)
+
+
+# --------------------------------------------------------- input checking
+@pytest.mark.parametrize("kwargs, word", [
+    (dict(x0=jnp.ones((2, 2))), "x0"),
+    (dict(x0=jnp.array([1.0, jnp.nan])), "x0"),
+    (dict(lower=jnp.zeros(3)), "lower"),
+    (dict(upper=jnp.zeros(3)), "upper"),
+    (dict(lower=jnp.array([1.0, 0.0]), upper=jnp.array([0.0, 1.0])), "lower"),
+])
+def test_bad_input_raises(kwargs, word):
+    args = dict(x0=jnp.ones(2)) | kwargs
+    x0 = args.pop("x0")
+    with pytest.raises(ValueError, match=word):
+        minimize(lambda x: jnp.sum(x ** 2), x0, **args)
+
+
+def test_verbose_prints_iteration_table(capfd):
+    minimize(lambda x: jnp.sum((x - 1.0) ** 2), jnp.array([0.0, 0.0]),
+             lower=jnp.zeros(2), options=SolverOptions(verbose=True))
+    out = capfd.readouterr().out
+    assert "inf_pr" in out and "inf_du" in out and "alpha_pr" in out
+    assert len(out.strip().splitlines()) >= 3
+
+
+def _dup_f(x, p):
+    return (x[0] - p) ** 2 + x[1] ** 2
+
+
+def _dup_eq(x, p):
+    return jnp.array([x[0] + x[1] - 1.0, 2.0 * x[0] + 2.0 * x[1] - 2.0])
+
+
+def test_implicit_gradient_with_redundant_equalities():
+    # x0 = (p + 1)/2, x1 = (1 - p)/2 despite the rank-deficient Jacobian.
+    sol = lambda p: minimize(_dup_f, jnp.array([0.0, 0.0]), eq=_dup_eq, args=(p,)).x
+    J = jax.jacobian(sol)(0.3)
+    np.testing.assert_allclose(J, [0.5, -0.5], atol=1e-7)
