@@ -172,12 +172,14 @@ def walk_angles(res, reference, path=None):
     plt = _plt()
     t, x, _, _ = _walk_series(res)
     fig, axes = plt.subplots(5, 1, figsize=(8, 9), sharex=True)
-    T = float(reference.t[-1])
-    steps = int(np.ceil(t[-1] / T)) if t.size else 0
+    durations = np.asarray(res.duration)
+    fell = np.asarray(res.fell)
+    n_steps = int(np.argmax(fell)) + 1 if fell.any() else len(durations)
+    starts = np.concatenate([[0.0], np.cumsum(durations[: n_steps - 1])])
     for i, ax in enumerate(axes):
         ax.plot(t, x[:, i], label="simulated")
-        for s in range(steps):
-            ax.plot(s * T + np.asarray(reference.t), np.asarray(reference.q[:, i]), "k:", lw=1,
+        for s, t0 in enumerate(starts):  # the reference clock restarts at every impact
+            ax.plot(t0 + np.asarray(reference.t), np.asarray(reference.q[:, i]), "k:", lw=1,
                     label="reference" if s == 0 else None)
         ax.set_ylabel(JOINT_LABELS[i].split()[-1])
         ax.grid(alpha=0.3)

@@ -145,13 +145,19 @@ def _state_norm(y):
 def _solve_segment(controller, params, y0, t0, t1, k, armed, opts: SimOptions, save_ts=None):
     term = diffrax.ODETerm(_vector_field)
 
-    def td(t, y, args, **kw):
+    def td(t, y, args):
         return jnp.where(armed, _touchdown_cond(t, y, args), 1.0)
 
-    def fall(t, y, args, **kw):
+    def fall(t, y, args):
         return _fall_cond(t, y, args, opts.min_hip_height)
 
-    event = diffrax.Event(cond_fn=[td, fall],
+    # One condition, the minimum of both: with several conditions, diffrax's
+    # implicit derivative of the event time meets the constant (zero) value of
+    # the untriggered one and its linear solve fails under forward-mode AD.
+    def cond(t, y, args, **kw):
+        return jnp.minimum(td(t, y, args), fall(t, y, args))
+
+    event = diffrax.Event(cond_fn=cond,
                           root_finder=optx.Newton(rtol=opts.rtol * 1e-3, atol=opts.atol * 1e-3))
     # the end state and the samples in separate sub-saves: after an event the
     # unreached sample slots are inf-filled, and must not hide the end state
@@ -165,8 +171,11 @@ def _solve_segment(controller, params, y0, t0, t1, k, armed, opts: SimOptions, s
         event=event, saveat=saveat, max_steps=opts.max_steps, throw=False,
         adjoint=diffrax.ForwardMode() if opts.adjoint == "forward" else diffrax.RecursiveCheckpointAdjoint(),
     )
-    mask = sol.event_mask
-    return sol, mask[0], mask[1]
+    y_end = sol.ys[0][-1]
+    hit = sol.event_mask
+    args = (controller, params, k)
+    is_td = td(sol.ts[0][-1], y_end, args) <= fall(sol.ts[0][-1], y_end, args)
+    return sol, hit & is_td, hit & ~is_td
 
 
 def simulate_step(params: BipedParams, controller, x0, t_knots, *, push: Push | None = None,

@@ -104,3 +104,36 @@ def test_care_matches_scipy(rng):
     # the closed loop is stable
     K = np.linalg.solve(R, B.T @ P)
     assert np.linalg.eigvals(A - B @ K).real.max() < 0
+
+
+GAIT_FILE = str(__import__("pathlib").Path(__file__).parent / "data" / "set5_gait.npz")
+
+
+@pytest.mark.slow
+def test_simulate_cli_json(capsys):
+    import json
+
+    from jaxbiped import cli
+
+    assert cli.main(["simulate", "--gait", GAIT_FILE, "--steps", "2", "--wn", "80", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["steps"]) == 2
+    first = out["steps"][0]
+    assert first["touchdown"] and not first["fell"]
+    assert abs(first["step_length_m"] - 0.6) < 0.01
+    assert first["cot"] > 0
+
+
+def test_simulate_cli_bad_input(tmp_path, capsys):
+    from jaxbiped import cli
+
+    assert cli.main(["simulate", "--gait", GAIT_FILE, "--wn", "0"]) == 2
+    assert "--wn" in capsys.readouterr().err
+    assert cli.main(["simulate", "--gait", str(tmp_path / "none.npz")]) == 2
+    assert "not found" in capsys.readouterr().err
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, q=np.zeros((5, 4)), dq=np.zeros((5, 5)), u=np.zeros((4, 4)))
+    assert cli.main(["simulate", "--gait", str(bad)]) == 2
+    assert "shape" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli.main(["simulate", "--gait", GAIT_FILE, "--push", "elbow"])

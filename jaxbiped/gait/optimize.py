@@ -85,9 +85,39 @@ def _problem(key):
     return spec, fun, eq, ineq
 
 
-def solver_options(spec: GaitSpec, **overrides) -> nlp.SolverOptions:
-    """Default `SolverOptions` for the gait problem (override any field)."""
-    return nlp.SolverOptions(**({"max_iter": 1000} | overrides))
+@functools.lru_cache(maxsize=16)
+def _structure(key):
+    """Block-tridiagonal-plus-border structure of the gait NLP (knot blocks).
+
+    Found once per static spec from the sparsity of the derivatives at the
+    default guess for paper set 5 (the pattern does not depend on the values).
+    """
+    from ..model import paper_params
+    from ..nlp.structured import block_structure, stacked_var_block
+    from .guess import default_guess
+
+    spec, fun, eq, ineq = _problem(key)
+    params = paper_params(5)
+    z0 = tr.flatten(default_guess(params, spec))
+    data = tr.GaitData.make(params, spec)
+    var_block = stacked_var_block((spec.knots + 1, 5), (spec.knots + 1, 5), (spec.n_inputs, 4))
+    return block_structure(fun, eq, ineq, z0, var_block, (data, jnp.array([0.5, 0.5, 0.1])))
+
+
+def solver_options(spec: GaitSpec, *, structured: bool = True, **overrides) -> nlp.SolverOptions:
+    """Default `SolverOptions` for the gait problem (override any field).
+
+    `structured`: exploit the knot-by-knot sparsity (colored derivatives and a
+    block-tridiagonal KKT factorisation, cost linear in N); False uses the
+    dense linear algebra (cubic in N), for checking.
+    """
+    opts = {"max_iter": 1000}
+    if structured:
+        from ..nlp.structured import StructuredDerivatives, StructuredKKTSolver
+
+        S = _structure(_static_key(spec))
+        opts |= {"derivatives": StructuredDerivatives(S), "kkt_solver": StructuredKKTSolver()}
+    return nlp.SolverOptions(**(opts | overrides))
 
 
 def _check_init(init, spec: GaitSpec) -> Trajectory:

@@ -14,6 +14,13 @@ the number of blocks (collocation knots)::
                          kkt_solver=StructuredKKTSolver())
     res = minimize(fun, x0, eq=eq, ineq=ineq, args=args, options=opts)
 
+Reuse the same ``BlockStructure`` object across solves: it is hashed by
+identity, so a new one recompiles the solver.  For the biped transcription
+use ``StructuredDerivatives(S, hvp_batch=1)`` (its model batches badly under
+``vmap``) and, if the setup time matters, ``block_structure(...,
+hessian="from_jacobian")`` (15 s instead of minutes, 48 instead of 22 Hessian
+colours).
+
 How the solver's problem maps onto the structure
 ------------------------------------------------
 The interior-point loop works on ``z = (x, s)`` with one slack per

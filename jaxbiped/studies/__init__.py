@@ -1,0 +1,1 @@
+"""The paper's studies (section IV) as batched computations."""
