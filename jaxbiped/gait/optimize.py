@@ -101,7 +101,10 @@ def _structure(key):
     z0 = tr.flatten(default_guess(params, spec))
     data = tr.GaitData.make(params, spec)
     var_block = stacked_var_block((spec.knots + 1, 5), (spec.knots + 1, 5), (spec.n_inputs, 4))
-    return block_structure(fun, eq, ineq, z0, var_block, (data, jnp.array([0.5, 0.5, 0.1])))
+    # the Hessian pattern is taken from the Jacobian's (a superset): detecting it
+    # exactly costs minutes of dense Hessians at N = 60
+    return block_structure(fun, eq, ineq, z0, var_block, (data, jnp.array([0.5, 0.5, 0.1])),
+                           hessian="from_jacobian")
 
 
 def solver_options(spec: GaitSpec, *, structured: bool = True, **overrides) -> nlp.SolverOptions:
@@ -116,7 +119,9 @@ def solver_options(spec: GaitSpec, *, structured: bool = True, **overrides) -> n
         from ..nlp.structured import StructuredDerivatives, StructuredKKTSolver
 
         S = _structure(_static_key(spec))
-        opts |= {"derivatives": StructuredDerivatives(S), "kkt_solver": StructuredKKTSolver()}
+        # sequential Hessian-vector products: vmapped ones are ~20x slower on this model
+        opts |= {"derivatives": StructuredDerivatives(S, hvp_batch=1),
+                 "kkt_solver": StructuredKKTSolver()}
     return nlp.SolverOptions(**(opts | overrides))
 
 
