@@ -47,7 +47,7 @@ def gain_study(params, t, q, dq, u, gains, *, hold="still", warmup_steps=12, pus
                "step_length_m": float(fp.step.step_length[i])}
         for point, (fell, err) in pushes.items():
             e = np.asarray(err[i])
-            recovered = (not bool(fell[i])) and bool(np.isfinite(e[-1])) and e[-1] < recover_tol
+            recovered = bool((not bool(fell[i])) and np.isfinite(e[-1]) and e[-1] < recover_tol)
             ratios = e[2:] / e[1:-1] if e.size > 3 else np.array([np.nan])
             ok = np.isfinite(ratios) & (e[1:-1] > 1e-9)
             row[f"push_{point}_recovered"] = recovered
