@@ -56,34 +56,31 @@ def stick_figure(sol, path=None, every: int = 5):
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(f"Optimized step, COT = {sol.cot:.4f}")
-    ax.legend(loc="upper right")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0))
+    return _finish(fig, path)
+
+
+def _joint_series(t, values, labels, ylabel, path):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for i in range(values.shape[1]):
+        ax.plot(t, values[:, i], label=labels[i])
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
     return _finish(fig, path)
 
 
 def joint_angles(sol, path=None):
     """Paper Fig. 3: joint angles against time."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for i in range(5):
-        ax.plot(sol.t, sol.q[:, i], label=JOINT_LABELS[i])
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("angle (rad)")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    return _finish(fig, path)
+    return _joint_series(sol.t, sol.q, JOINT_LABELS, "angle (rad)", path)
 
 
 def joint_velocities(sol, path=None):
     """Paper Fig. 4: joint velocities against time."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for i in range(5):
-        ax.plot(sol.t, sol.dq[:, i], label=JOINT_LABELS[i].replace("q", "dq"))
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("velocity (rad/s)")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    return _finish(fig, path)
+    labels = [name.replace("q", "dq") for name in JOINT_LABELS]
+    return _joint_series(sol.t, sol.dq, labels, "velocity (rad/s)", path)
 
 
 def torques(sol, path=None):
