@@ -69,12 +69,7 @@ def _problem(key):
     spec = GaitSpec(**dict(key))
 
     def fun(z, data, w):
-        traj = tr.unflatten(z, spec)
-        value = w[0] * tr.torque_squared(traj, data, spec) / tr.U2_SCALE
-        value = value + w[1] * tr.cot(traj, data, spec, eps2=w[2])
-        if spec.rate_weight > 0:
-            value = value + spec.rate_weight * tr.torque_rate(traj, spec)
-        return value
+        return tr.objective(z, data, spec, w)
 
     def eq(z, data, w):
         return tr.equality(z, data, spec)
@@ -149,19 +144,6 @@ def solve_stage(params: BipedParams, spec: GaitSpec, z0, weights, options, multi
     data = tr.GaitData.make(params, spec)
     return nlp.minimize(fun, z0, eq=eq, ineq=ineq, lower=lower, upper=upper,
                         args=(data, weights), options=options, init_multipliers=multipliers)
-
-
-def solve_stages(params: BipedParams, spec: GaitSpec, z0, stages, options, warm_options,
-                 multipliers=None):
-    """Traceable: all continuation stages in sequence; returns the list of `nlp.Result`."""
-    results = []
-    z, mult = z0, multipliers
-    for i, (a, b, e2) in enumerate(stages):
-        opts = options if (i == 0 and multipliers is None) else warm_options
-        res = solve_stage(params, spec, z, jnp.array([a, b, e2], dtype=float), opts, mult)
-        results.append(res)
-        z, mult = res.x, res.multipliers
-    return results
 
 
 _solve_stage_jit = jax.jit(solve_stage, static_argnames=("options",))

@@ -266,14 +266,15 @@ def torque_rate(traj: Trajectory, spec: GaitSpec):
 U2_SCALE = 1e4
 
 
-def objective(z, data: GaitData, spec: GaitSpec, cost: str | None = None):
-    """The scalar cost minimised: COT (default) or u^2 / U2_SCALE, plus torque-rate term."""
+def objective(z, data: GaitData, spec: GaitSpec, weights):
+    """The scalar cost minimised, a * u^2 / U2_SCALE + b * COT(eps2) (+ torque-rate term).
+
+    `weights` = (a, b, eps2), traced, so every continuation stage shares one
+    compiled solve; (1, 0, .) is the u^2 cost, (0, 1, spec eps2) the COT.
+    """
     traj = unflatten(z, spec)
-    cost = spec.cost if cost is None else cost
-    if cost == "cot":
-        value = cot(traj, data, spec)
-    else:
-        value = torque_squared(traj, data, spec) / U2_SCALE
+    value = weights[0] * torque_squared(traj, data, spec) / U2_SCALE
+    value = value + weights[1] * cot(traj, data, spec, eps2=weights[2])
     if spec.rate_weight > 0:
         value = value + spec.rate_weight * torque_rate(traj, spec)
     return value
