@@ -35,8 +35,6 @@ def test_set5_converges_and_meets_every_constraint(set5_n20):
     assert [s.cost for s in sol.stages][0] == "u2"
 
 
-@pytest.mark.xfail(strict=True, reason="known weakness: measured 120 warm vs 351 cold iterations "
-                   "(34 %; IPOPT needs 6); the target is under 25 %")
 def test_warm_start_from_the_optimum_is_cheap(set5_n20):
     """Re-solving a slightly heavier torso from the set-5 optimum (primal + dual)."""
     masses = np.array(model.PAPER_MASS_SETS[5]) + np.array([0, 0, 0, 0, 0.5])

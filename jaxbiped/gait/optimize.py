@@ -96,10 +96,10 @@ def _structure(key):
     z0 = tr.flatten(default_guess(params, spec))
     data = tr.GaitData.make(params, spec)
     var_block = stacked_var_block((spec.knots + 1, 5), (spec.knots + 1, 5), (spec.n_inputs, 4))
-    # the Hessian pattern is taken from the Jacobian's (a superset): detecting it
-    # exactly costs minutes of dense Hessians at N = 60
+    # the exact Hessian pattern (22 colours at N = 60) rather than the
+    # Jacobian-derived superset (48): twice the setup time, half the HVPs
     return block_structure(fun, eq, ineq, z0, var_block, (data, jnp.array([0.5, 0.5, 0.1])),
-                           hessian="from_jacobian")
+                           hessian="detect")
 
 
 def solver_options(spec: GaitSpec, *, structured: bool = True, **overrides) -> nlp.SolverOptions:
@@ -114,8 +114,7 @@ def solver_options(spec: GaitSpec, *, structured: bool = True, **overrides) -> n
         from ..nlp.structured import StructuredDerivatives, StructuredKKTSolver
 
         S = _structure(_static_key(spec))
-        # sequential Hessian-vector products: vmapped ones are ~20x slower on this model
-        opts |= {"derivatives": StructuredDerivatives(S, hvp_batch=1),
+        opts |= {"derivatives": StructuredDerivatives(S),
                  "kkt_solver": StructuredKKTSolver()}
     return nlp.SolverOptions(**(opts | overrides))
 
@@ -137,16 +136,36 @@ def _check_init(init, spec: GaitSpec) -> Trajectory:
                       u=jnp.asarray(init.u, float))
 
 
-def solve_stage(params: BipedParams, spec: GaitSpec, z0, weights, options, multipliers=None):
-    """Traceable core: one solve of the blended objective with `weights` = (a, b, eps2)."""
+def neutral_multipliers(params: BipedParams, spec: GaitSpec) -> nlp.Multipliers:
+    """A start for the duals carrying no information: zero equality
+    multipliers, unit inequality and bound multipliers (IPOPT's cold start).
+
+    Starting the first stage from these, rather than with no multipliers at
+    all, lets every stage of a continuation run the same compiled program."""
+    lower, upper = tr.bounds(spec)
+    z, data = tr.flatten(tr.zero_trajectory(spec)), tr.GaitData.make(params, spec)
+    m_eq = jax.eval_shape(tr.equality, z, data, spec).shape[0]
+    m_in = jax.eval_shape(tr.inequality, z, data, spec).shape[0]
+    return nlp.Multipliers(eq=jnp.zeros(m_eq), ineq=jnp.ones(m_in),
+                           lower=jnp.where(jnp.isfinite(lower), 1.0, 0.0),
+                           upper=jnp.where(jnp.isfinite(upper), 1.0, 0.0))
+
+
+def solve_stage(params: BipedParams, spec: GaitSpec, z0, weights, options, multipliers,
+                mu_init, bound_push):
+    """Traceable core: one solve of the blended objective with `weights` = (a, b, eps2),
+    started from `multipliers` with barrier `mu_init` and push `bound_push`."""
     _, fun, eq, ineq = _problem(_static_key(spec))
     lower, upper = tr.bounds(spec)
     data = tr.GaitData.make(params, spec)
     return nlp.minimize(fun, z0, eq=eq, ineq=ineq, lower=lower, upper=upper,
-                        args=(data, weights), options=options, init_multipliers=multipliers)
+                        args=(data, weights), options=options, init_multipliers=multipliers,
+                        mu_init=mu_init, bound_push=bound_push)
 
 
 _solve_stage_jit = jax.jit(solve_stage, static_argnames=("options",))
+# compiled stage solves of this process, by (static spec, options, params tree)
+_COMPILED: dict = {}
 
 
 def optimize(
@@ -168,8 +187,9 @@ def optimize(
       multipliers included); default `default_guess(params, spec)`.
     - `continuation`: stage schedule; default `Continuation()` from a cold guess and
       a single stage when warm-starting from a `GaitSolution`.
-    - `options`: `SolverOptions` of the first stage (later stages start from
-      `continuation.warm_mu`).
+    - `options`: `SolverOptions` (its `mu_init` / `bound_push` start a cold first
+      stage; warm-started stages use `continuation.warm_mu` and
+      `options.warm_start_bound_push`).
     - `verbose`: print the solver's iteration table.
 
     **Returns:** a `GaitSolution` (check `.converged` / `.status`).
@@ -191,26 +211,36 @@ def optimize(
     continuation = Continuation() if continuation is None else continuation
     options = solver_options(spec) if options is None else options
     options = dataclasses.replace(options, verbose=verbose or options.verbose)
-    warm = dataclasses.replace(options, mu_init=continuation.warm_mu)
     stages = continuation.stages(spec)
 
     z0 = tr.flatten(traj0)
-    # One compiled solve per options object (cold, warm), reused by every stage:
-    # unrolling the stages into one program would multiply the compile time.
+    # Every stage runs one compiled program: weights, start multipliers,
+    # barrier and bound push are traced (unrolling the stages into one
+    # program, or compiling cold and warm starts apart, multiplies compile time).
     compile_seconds, wall = 0.0, 0.0
-    compiled, results = {}, []
+    compiled, results = None, []
+    neutral = neutral_multipliers(params, spec)
     for i, (a, b, e2) in enumerate(stages):
         cold = i == 0 and multipliers is None
-        opts = options if cold else warm
         w = jnp.array([a, b, e2], dtype=float)
-        mult = multipliers if i == 0 else results[-1].multipliers
-        z = z0 if i == 0 else results[-1].x
-        if cold not in compiled:
-            t0 = time.perf_counter()
-            compiled[cold] = _solve_stage_jit.lower(params, spec, z, w, opts, mult).compile()
-            compile_seconds += time.perf_counter() - t0
+        if i == 0:
+            mult, z = (neutral if cold else multipliers), z0
+        else:
+            mult, z = results[-1].multipliers, results[-1].x
+        mu = jnp.asarray(options.mu_init if cold else continuation.warm_mu, float)
+        push = jnp.asarray(options.bound_push if cold else options.warm_start_bound_push,
+                           float)
+        if compiled is None:
+            key = (_static_key(spec), options, jax.tree_util.tree_structure(params))
+            compiled = _COMPILED.get(key)
+            if compiled is None:
+                t0 = time.perf_counter()
+                compiled = _solve_stage_jit.lower(params, spec, z, w, options, mult, mu,
+                                                  push).compile()
+                compile_seconds += time.perf_counter() - t0
+                _COMPILED[key] = compiled
         t0 = time.perf_counter()
-        res = jax.block_until_ready(compiled[cold](params, spec, z, w, mult))
+        res = jax.block_until_ready(compiled(params, spec, z, w, mult, mu, push))
         wall += time.perf_counter() - t0
         results.append(res)
     return build_solution(params, spec, results, stages, wall_seconds=wall,

@@ -17,6 +17,7 @@ respect to `params`.
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -71,12 +72,8 @@ def gravity_vector(q, params: BipedParams):
     return _T.T @ (-params.g * jnp.sin(th) * mA)
 
 
-def _cholesky_solve(M, b):
-    """Solve M x = b for a small SPD M by an unrolled Cholesky.
-
-    For 5x5 systems this fuses into a few dozen scalar ops, cheaper in XLA
-    than a LAPACK call, and it vectorises cleanly under vmap.
-    """
+def _cholesky(M):
+    """Lower Cholesky factor of a small SPD M as nested lists of scalars."""
     n = M.shape[0]
     L = [[None] * n for _ in range(n)]
     for j in range(n):
@@ -85,6 +82,12 @@ def _cholesky_solve(M, b):
         for i in range(j + 1, n):
             s = M[i, j] - sum(L[i][k] * L[j][k] for k in range(j))
             L[i][j] = s / L[j][j]
+    return L
+
+
+def _triangular_solves(L, b):
+    """x with L L^T x = b (linear in b)."""
+    n = len(L)
     y = [None] * n
     for i in range(n):
         y[i] = (b[i] - sum(L[i][k] * y[k] for k in range(i))) / L[i][i]
@@ -92,6 +95,28 @@ def _cholesky_solve(M, b):
     for i in reversed(range(n)):
         x[i] = (y[i] - sum(L[k][i] * x[k] for k in range(i + 1, n))) / L[i][i]
     return jnp.stack(x)
+
+
+@jax.custom_jvp
+def _cholesky_solve(M, b):
+    """Solve M x = b for a small SPD M by an unrolled Cholesky.
+
+    For 5x5 systems this fuses into a few dozen scalar ops, cheaper in XLA
+    than a LAPACK call (which also wedged XLA's CPU thread pool under large
+    vmaps here). The derivative rule reuses the factor,
+    dx = M^-1 (db - dM x): differentiating through the unrolled factorisation
+    instead made the NLP's Hessian-vector products 17x slower.
+    """
+    return _triangular_solves(_cholesky(M), b)
+
+
+@_cholesky_solve.defjvp
+def _cholesky_solve_jvp(primals, tangents):
+    M, b = primals
+    dM, db = tangents
+    L = _cholesky(M)
+    x = _triangular_solves(L, b)
+    return x, _triangular_solves(L, db - dM @ x)
 
 
 def forward_dynamics(q, dq, u, params: BipedParams):

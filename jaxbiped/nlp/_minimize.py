@@ -59,7 +59,7 @@ def _out_size(name, f, x0, args):
 
 
 def minimize(fun, x0, *, eq=None, ineq=None, lower=None, upper=None, args=(),
-             options=None, init_multipliers=None) -> Result:
+             options=None, init_multipliers=None, mu_init=None, bound_push=None) -> Result:
     """Minimise ``fun(x, *args)`` s.t. ``eq(x, *args) == 0``,
     ``ineq(x, *args) >= 0`` and ``lower <= x <= upper``.
 
@@ -72,7 +72,12 @@ def minimize(fun, x0, *, eq=None, ineq=None, lower=None, upper=None, args=(),
         bounds) by implicit differentiation of the active-set KKT system.
       options: :class:`SolverOptions`.
       init_multipliers: :class:`Multipliers` of a previous solve (warm start;
-        combine with a small ``options.mu_init``).
+        combine with a small ``mu_init``).
+      mu_init, bound_push: initial barrier parameter and the relative push of
+        ``x0`` into the interior, as (traceable) scalars overriding
+        ``options.mu_init`` and ``options.bound_push`` /
+        ``options.warm_start_bound_push``: unlike options they do not
+        recompile, so a continuation can run every stage in one program.
 
     Returns:
       :class:`Result`.  Works under ``jit``/``vmap``/``grad``.  Derivatives
@@ -116,15 +121,26 @@ def minimize(fun, x0, *, eq=None, ineq=None, lower=None, upper=None, args=(),
                 raise ValueError(f"init_multipliers.{k} must have shape {shp}, got {got}")
         init_multipliers = jax.tree_util.tree_map(
             lambda a: jnp.asarray(a, jnp.float64), init_multipliers)
+    for name, v in (("mu_init", mu_init), ("bound_push", bound_push)):
+        if v is None:
+            continue
+        if jnp.shape(v) != ():
+            raise ValueError(f"{name} must be a scalar, got shape {jnp.shape(v)}")
+        if _concrete(v) and not float(v) > 0:
+            raise ValueError(f"{name} must be > 0, got {float(v)}")
     spec = _Spec(fun, eq if me else None, ineq if mi else None, n, me, mi)
-    return _minimize_jit(spec, options, x0a, lo, up, init_multipliers, args)
+    return _minimize_jit(spec, options, x0a, lo, up, init_multipliers, args, mu_init,
+                         bound_push)
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1))
-def _minimize_jit(spec, options, x0, lower, upper, init, args):
+def _minimize_jit(spec, options, x0, lower, upper, init, args, mu_init=None,
+                  bound_push=None):
     sg = lax.stop_gradient
     res = interior_point.solve(spec, options, sg(x0), sg(lower), sg(upper),
                                jax.tree_util.tree_map(sg, init),
-                               jax.tree_util.tree_map(sg, args))
+                               jax.tree_util.tree_map(sg, args),
+                               mu_init=None if mu_init is None else sg(mu_init),
+                               bound_push=None if bound_push is None else sg(bound_push))
     x, f, mult = implicit_layer(spec, res.x, res.multipliers, args, lower, upper)
     return eqx.tree_at(lambda r: (r.x, r.fun, r.multipliers), res, (x, f, mult))

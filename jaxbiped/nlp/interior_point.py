@@ -84,13 +84,18 @@ class _State(NamedTuple):
     alpha_du: jax.Array
     dnorm: jax.Array
     dw_used: jax.Array
+    # optimality measures at x (from the last `top`), reported at the end
+    kkt: jax.Array
+    dual_u: jax.Array
 
 
-def solve(spec, opt, x0, lower, upper, init, args):
+def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None):
     """Run the interior-point loop.  Returns a :class:`Result`.
 
     ``spec`` has ``fun, eq, ineq, n, m_eq, m_in``; ``init`` is ``None`` or a
-    :class:`Multipliers` (warm start).  No derivatives flow through here.
+    :class:`Multipliers` (warm start).  ``mu_init`` / ``bound_push``: traced
+    overrides of the options' values (None: use the options).  No
+    derivatives flow through here.
     """
     n, me, mi = spec.n, spec.m_eq, spec.m_in
     N, m = n + mi, me + mi
@@ -128,7 +133,9 @@ def solve(spec, opt, x0, lower, upper, init, args):
     nb = jnp.maximum(1, jnp.sum(hasL) + jnp.sum(hasU))
 
     warm = init is not None
-    push = opt.warm_start_bound_push if warm else opt.bound_push
+    if bound_push is None:
+        bound_push = opt.warm_start_bound_push if warm else opt.bound_push
+    push = jnp.asarray(bound_push, dt)
     z0 = jnp.concatenate([x0, in_x(x0)])
     pL = push * jnp.maximum(1.0, jnp.abs(xl))
     pU = push * jnp.maximum(1.0, jnp.abs(xu))
@@ -173,7 +180,7 @@ def solve(spec, opt, x0, lower, upper, init, args):
         bad = (_amax(y) > 1e3) | ~jnp.all(jnp.isfinite(y))
         return jnp.where(bad, 0.0, y)
 
-    mu0 = jnp.asarray(opt.mu_init, dt)
+    mu0 = jnp.asarray(opt.mu_init if mu_init is None else mu_init, dt)
     if warm:
         zl0 = jnp.concatenate([init.lower, init.ineq]).astype(dt) * df
         zu0 = jnp.concatenate([init.upper, jnp.zeros(mi, dt)]).astype(dt) * df
@@ -181,6 +188,10 @@ def solve(spec, opt, x0, lower, upper, init, args):
         zl0 = jnp.where(hasL, jnp.maximum(zl0, floor), 0.0)
         zu0 = jnp.where(hasU, jnp.maximum(zu0, floor), 0.0)
         y0 = jnp.concatenate([init.eq, -init.ineq]).astype(dt) * df / Dc
+        # all-zero equality multipliers carry no information: estimate them
+        # by least squares, as a cold start does
+        y_ls = mult_estimate(df * g_raw0, D.jacobian(c_s, z0), zl0, zu0)
+        y0 = jnp.where(jnp.all(init.eq == 0) & jnp.all(jnp.isfinite(y_ls)), y_ls, y0)
     else:
         zl0 = jnp.where(hasL, 1.0, 0.0).astype(dt)
         zu0 = jnp.where(hasU, 1.0, 0.0).astype(dt)
@@ -432,7 +443,8 @@ def solve(spec, opt, x0, lower, upper, init, args):
 
     def body(st):
         T = top(st)
-        st = st._replace(y=T["y"], reinit_y=jnp.asarray(False))
+        st = st._replace(y=T["y"], reinit_y=jnp.asarray(False), kkt=T["E0"],
+                         dual_u=T["dual_u"])
         if opt.verbose:
             jax.debug.print(
                 "{it:4d} {r:1d} {f: .7e} {pr:.2e} {du:.2e} {lmu:5.1f} {d:.2e} {lrg:5.1f} "
@@ -475,19 +487,22 @@ def solve(spec, opt, x0, lower, upper, init, args):
         resto_th0=jnp.asarray(0.0, dt), mu_r=mu0, stall=jnp.asarray(0, i32),
         resto_it=jnp.asarray(0, i32), reinit_y=jnp.asarray(False),
         alpha_pr=jnp.asarray(0.0, dt), alpha_du=jnp.asarray(0.0, dt),
-        dnorm=jnp.asarray(0.0, dt), dw_used=jnp.asarray(0.0, dt))
+        dnorm=jnp.asarray(0.0, dt), dw_used=jnp.asarray(0.0, dt),
+        kkt=jnp.asarray(jnp.inf, dt), dual_u=jnp.asarray(jnp.inf, dt))
     if opt.verbose:
         jax.debug.print("iter    objective    inf_pr   inf_du lg(mu)  ||d||  lg(rg) "
                         "alpha_du alpha_pr   (r: restoration)", ordered=True)
     st = lax.while_loop(lambda s: s.status == R.RUNNING, body, st0)
-    T = top(st, hess=False)
+    # The loop stops in the `body` call whose `top` evaluated the final
+    # iterate, so st.y / st.kkt / st.dual_u belong to st.x: no second copy of
+    # the derivative code is compiled for the report.
     x = st.x[:n]
     mult = R.Multipliers(
-        eq=(Dc[:me] * T["y"][:me]) / df,
+        eq=(Dc[:me] * st.y[:me]) / df,
         ineq=st.zl[n:] / df,
         lower=jnp.where(jnp.isfinite(lower), st.zl[:n] / df, 0.0),
         upper=jnp.where(jnp.isfinite(upper), st.zu[:n] / df, 0.0))
     return R.Result(
         x=x, fun=f_raw(st.x), converged=st.status == R.CONVERGED, status=st.status,
-        iterations=st.it, max_violation=violation(st.x, st.c), kkt_residual=T["E0"],
-        dual_infeasibility=T["dual_u"], mu=st.mu, multipliers=mult)
+        iterations=st.it, max_violation=violation(st.x, st.c), kkt_residual=st.kkt,
+        dual_infeasibility=st.dual_u, mu=st.mu, multipliers=mult)
