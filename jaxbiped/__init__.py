@@ -34,5 +34,7 @@ from .simulate import simulate_step as simulate_step  # noqa: E402
 from .simulate import walk as walk  # noqa: E402
 from .stability import PoincareResult as PoincareResult  # noqa: E402
 from .stability import fixed_point as fixed_point  # noqa: E402
+from .studies import GaitSweep as GaitSweep  # noqa: E402
+from .studies import sweep_gaits as sweep_gaits  # noqa: E402
 
 __version__ = "0.1.0"

@@ -1,0 +1,293 @@
+"""Batched, sharded, resumable sweeps of gait optimizations over mass distributions.
+
+A sweep solves the gait problem for P mass distributions as *one* batched
+computation per continuation stage: the stage solve is `vmap`ped over the
+parameters, and the batch is laid out over the available devices with a
+`jax.sharding.NamedSharding` (one mesh axis, ``"points"``), so the same code
+runs on one CPU, several CPU devices
+(``XLA_FLAGS=--xla_force_host_platform_device_count=k``), a GPU, or several
+hosts after `jax.distributed.initialize`.
+
+Points are processed in chunks; each finished point is written at once
+(atomically) to ``out_dir/points/NNNNN.npz``, so an interrupted sweep, even
+one killed with SIGKILL, resumes with the finished points loaded from disk.
+Every point keeps its own solver status: a failed point is reported as
+failed, never dropped or averaged in.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from .. import io, nlp
+from ..gait import transcription as tr
+from ..gait.guess import default_guess
+from ..gait.optimize import (Continuation, NO_CONTINUATION, neutral_multipliers, solve_stage,
+                             solver_options)
+from ..gait.solution import GaitSolution
+from ..gait.spec import GaitSpec
+from ..model import BipedParams, from_masses
+
+__all__ = ["GaitSweep", "sweep_gaits"]
+
+
+@dataclasses.dataclass(frozen=True)
+class GaitSweep:
+    """Results of `sweep_gaits`, one row per point (P points).
+
+    `masses (P, 5)` kg; `status` (P,) names; `converged (P,)`;
+    `iterations (P,)` (all stages); `cot`, `cot_unregularised`,
+    `max_violation (P,)`; trajectories `q, dq (P, N+1, 5)`, `u (P, N, 4)`
+    (NaN rows where a point failed before producing a finite iterate).
+    """
+
+    masses: np.ndarray
+    status: tuple
+    converged: np.ndarray
+    iterations: np.ndarray
+    cot: np.ndarray
+    cot_unregularised: np.ndarray
+    max_violation: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    u: np.ndarray
+    wall_seconds: float
+    compile_seconds: float
+
+    @property
+    def failed(self) -> np.ndarray:
+        """Indices of the points that did not converge."""
+        return np.flatnonzero(~self.converged)
+
+    def rows(self):
+        """One dict per point (for tables and JSON)."""
+        return [dict(masses=self.masses[i].tolist(), status=self.status[i],
+                     converged=bool(self.converged[i]), iterations=int(self.iterations[i]),
+                     cot=float(self.cot[i]), cot_unregularised=float(self.cot_unregularised[i]),
+                     max_violation=float(self.max_violation[i]))
+                for i in range(len(self.status))]
+
+
+def _check_masses(masses) -> np.ndarray:
+    m = np.asarray(masses, dtype=float)
+    if m.ndim == 1:
+        m = m[None]
+    if m.ndim != 2 or m.shape[1] != 5 or m.shape[0] < 1:
+        raise ValueError(f"masses must have shape (P, 5), got {np.shape(masses)}")
+    if not np.all(np.isfinite(m)) or np.any(m <= 0):
+        raise ValueError("masses must be finite and positive")
+    return m
+
+
+def _stack(trees):
+    return jax.tree_util.tree_map(lambda *a: jnp.stack(a), *trees)
+
+
+def _sweep_key(masses_row, spec: GaitSpec, warm: bool) -> str:
+    h = hashlib.sha1()
+    h.update(np.asarray(masses_row, float).tobytes())
+    h.update(repr(sorted((f.name, getattr(spec, f.name)) for f in dataclasses.fields(spec))).encode())
+    h.update(b"warm" if warm else b"cold")
+    return h.hexdigest()[:16]
+
+
+class _Progress:
+    """A one-line progress bar on stderr: points done, failures, time left."""
+
+    def __init__(self, total, done=0, enabled=True):
+        self.total, self.done, self.failed = total, done, 0
+        self.t0, self.start_done, self.enabled = time.perf_counter(), done, enabled
+        self.show()
+
+    def update(self, n_done, n_failed):
+        self.done += n_done
+        self.failed += n_failed
+        self.show()
+
+    def show(self):
+        if not self.enabled:
+            return
+        el = time.perf_counter() - self.t0
+        new = self.done - self.start_done
+        left = el / new * (self.total - self.done) if new else float("nan")
+        w = 30
+        fill = int(w * self.done / max(self.total, 1))
+        eta = f"{left:6.0f} s left" if np.isfinite(left) else "  ...   "
+        sys.stderr.write(f"\r[{'#' * fill}{'.' * (w - fill)}] {self.done}/{self.total} points, "
+                         f"{self.failed} failed, {el:6.0f} s, {eta}")
+        if self.done >= self.total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _batched_solve(spec: GaitSpec, options):
+    def one(params, z, w, mult, mu, push):
+        return solve_stage(params, spec, z, w, options, mult, mu, push)
+
+    return jax.jit(jax.vmap(one, in_axes=(0, 0, None, 0, None, None)))
+
+
+_BATCHED: dict = {}
+_COMPILED: dict = {}  # compiled batched solves by (problem, options, chunk, devices)
+
+
+def _point_summary(spec, params, x):
+    traj = tr.unflatten(x, spec)
+    data = tr.GaitData.make(params, spec)
+    return traj, tr.cot(traj, data, spec), tr.cot_unregularised(traj, data, spec)
+
+
+def sweep_gaits(
+    masses,
+    spec: GaitSpec = GaitSpec(),
+    *,
+    init: GaitSolution | None = None,
+    continuation: Continuation | None = None,
+    options: nlp.SolverOptions | None = None,
+    chunk: int | None = None,
+    out_dir=None,
+    devices=None,
+    progress: bool = True,
+) -> GaitSweep:
+    """Optimize the gait for each mass distribution, batched under `vmap`.
+
+    **Arguments:**
+
+    - `masses`: `(P, 5)` link masses in kg (paper order: stance tibia, stance
+      femur, swing femur, swing tibia, torso); lengths are the paper's.
+    - `spec`: the gait problem, shared by all points.
+    - `init`: a `GaitSolution` to warm-start every point from (one stage at
+      the spec's cost, its primal and dual values); default: the default
+      guess of each point and the full `continuation`.
+    - `chunk`: points per batched solve (default: all, rounded up to a
+      multiple of the device count). Smaller chunks save finished points sooner.
+    - `out_dir`: directory for point-by-point results; a rerun with the
+      same arguments loads the finished points and solves only the rest.
+    - `devices`: devices to shard each chunk over (default `jax.devices()`).
+    - `progress`: show a progress bar on stderr.
+
+    **Returns:** a `GaitSweep`.
+    """
+    m = _check_masses(masses)
+    if not isinstance(spec, GaitSpec):
+        raise ValueError(f"spec must be a GaitSpec, got {type(spec).__name__}")
+    if init is not None and not isinstance(init, GaitSolution):
+        raise ValueError("init must be a GaitSolution or None")
+    P = m.shape[0]
+    devices = list(jax.devices() if devices is None else devices)
+    nd = len(devices)
+    chunk = P if chunk is None else int(chunk)
+    if chunk < 1:
+        raise ValueError(f"chunk must be >= 1, got {chunk}")
+    chunk = -(-chunk // nd) * nd  # a multiple of the device count
+    options = solver_options(spec) if options is None else options
+    if continuation is None:
+        continuation = NO_CONTINUATION if init is not None else Continuation()
+    stages = continuation.stages(spec)
+    warm = init is not None
+
+    points = None
+    if out_dir is not None:
+        points = Path(out_dir) / "points"
+        points.mkdir(parents=True, exist_ok=True)
+        io.atomic_write_json(Path(out_dir) / "sweep.json", dict(
+            masses=m, spec={f.name: getattr(spec, f.name) for f in dataclasses.fields(spec)},
+            warm_start=warm, stages=stages, versions=io.package_versions()))
+
+    n1, ni = spec.knots + 1, spec.n_inputs
+    out = dict(status=[None] * P, converged=np.zeros(P, bool), iterations=np.zeros(P, int),
+               cot=np.full(P, np.nan), cot_unregularised=np.full(P, np.nan),
+               max_violation=np.full(P, np.nan), q=np.full((P, n1, 5), np.nan),
+               dq=np.full((P, n1, 5), np.nan), u=np.full((P, ni, 4), np.nan))
+
+    def path(i):
+        return points / f"{i:05d}.npz"
+
+    todo = []
+    for i in range(P):
+        if points is not None and path(i).exists():
+            with np.load(path(i)) as f:
+                if str(f["key"]) == _sweep_key(m[i], spec, warm):
+                    for k in out:
+                        out[k][i] = f[k].item() if f[k].ndim == 0 and k != "status" else f[k]
+                    out["status"][i] = str(f["status"])
+                    continue
+        todo.append(i)
+
+    bar = _Progress(P, P - len(todo), enabled=progress)
+    bar.failed = int(sum(1 for i in range(P) if out["status"][i] is not None
+                         and not out["converged"][i]))
+    mesh = Mesh(np.array(devices), ("points",))
+    shard = NamedSharding(mesh, PartitionSpec("points"))
+    rep = NamedSharding(mesh, PartitionSpec())
+    key = (tuple(sorted((f.name, getattr(spec, f.name)) for f in dataclasses.fields(spec)
+                        if f.metadata.get("static", False))), options)
+    fn = _BATCHED.get(key)
+    if fn is None:
+        fn = _BATCHED[key] = _batched_solve(spec, options)
+    compile_s, wall = 0.0, 0.0
+    ckey = (key, chunk, tuple(devices), warm)
+
+    for c0 in range(0, len(todo), chunk):
+        idx = todo[c0:c0 + chunk]
+        padded = idx + [idx[-1]] * (chunk - len(idx))  # pad with copies, dropped below
+        params = [from_masses(m[i]) for i in padded]
+        if warm:
+            z = [tr.flatten(init.trajectory)] * chunk
+            mult = [init.result.multipliers] * chunk
+        else:
+            z = [tr.flatten(default_guess(p, spec)) for p in params]
+            mult = [neutral_multipliers(p, spec) for p in params]
+        pb = jax.device_put(_stack(params), shard)
+        z = jax.device_put(jnp.stack(z), shard)
+        mult = jax.device_put(_stack(mult), shard)
+        iters = np.zeros(chunk, int)
+        for s, (a, b, e2) in enumerate(stages):
+            cold = s == 0 and not warm
+            w = jax.device_put(jnp.array([a, b, e2], float), rep)
+            mu = jnp.asarray(options.mu_init if cold else continuation.warm_mu, float)
+            push = jnp.asarray(options.bound_push if cold else options.warm_start_bound_push,
+                               float)
+            if ckey not in _COMPILED:
+                t0 = time.perf_counter()
+                _COMPILED[ckey] = fn.lower(pb, z, w, mult, mu, push).compile()
+                compile_s += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            res = jax.block_until_ready(_COMPILED[ckey](pb, z, w, mult, mu, push))
+            wall += time.perf_counter() - t0
+            iters += np.asarray(res.iterations)
+            z, mult = res.x, res.multipliers
+        status = nlp.status_name(res.status)
+        conv = np.asarray(res.converged)
+        viol = np.asarray(res.max_violation)
+        xs = np.asarray(res.x)
+        n_fail = 0
+        for j, i in enumerate(idx):
+            p = params[j]
+            traj, c, cu = _point_summary(spec, p, jnp.asarray(xs[j]))
+            row = dict(status=status[j], converged=bool(conv[j]), iterations=int(iters[j]),
+                       cot=float(c), cot_unregularised=float(cu), max_violation=float(viol[j]),
+                       q=np.asarray(traj.q), dq=np.asarray(traj.dq), u=np.asarray(traj.u))
+            for k, v in row.items():
+                out[k][i] = v
+            n_fail += not row["converged"]
+            if points is not None:
+                io.atomic_savez(path(i), key=np.array(_sweep_key(m[i], spec, warm)),
+                                masses=m[i], **{k: np.asarray(v) for k, v in row.items()})
+        bar.update(len(idx), n_fail)
+
+    return GaitSweep(masses=m, status=tuple(out["status"]), converged=out["converged"],
+                     iterations=out["iterations"], cot=out["cot"],
+                     cot_unregularised=out["cot_unregularised"],
+                     max_violation=out["max_violation"], q=out["q"], dq=out["dq"], u=out["u"],
+                     wall_seconds=wall, compile_seconds=compile_s)

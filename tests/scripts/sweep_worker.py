@@ -1,0 +1,42 @@
+"""Subprocess side of tests/test_sweep.py (runs with its own XLA_FLAGS).
+
+usage: sweep_worker.py batched OUT_JSON   (needs 2 host devices)
+       sweep_worker.py resumable OUT_DIR
+"""
+import dataclasses
+import json
+import sys
+
+import jax
+import numpy as np
+
+import jaxbiped as jb
+from jaxbiped.model import PAPER_MASS_SETS
+from jaxbiped.studies.sweep import sweep_gaits
+
+SPEC = jb.GaitSpec(knots=12, exempt=2)
+SET5 = np.array(PAPER_MASS_SETS[5], float)
+# torso mass moved into the tibias and back: neighbours of set 5
+NEAR = np.array([SET5 + [0.3, 0, 0, 0.3, -0.6], SET5 + [-0.3, 0, 0, -0.3, 0.6]])
+RESUME = np.array([PAPER_MASS_SETS[5], PAPER_MASS_SETS[2], PAPER_MASS_SETS[1]], float)
+
+if __name__ == "__main__":
+    mode, out = sys.argv[1], sys.argv[2]
+    if mode == "batched":
+        assert len(jax.devices()) == 2, jax.devices()
+        base = jb.optimize(jb.from_masses(SET5), SPEC)
+        sharded = sweep_gaits(NEAR, SPEC, init=base, progress=False)
+        single = sweep_gaits(NEAR, SPEC, init=base, devices=jax.devices()[:1], progress=False)
+        separate = [jb.optimize(jb.from_masses(m), SPEC, init=base) for m in NEAR]
+        # a far point with a tight iteration limit: must come back marked failed
+        opts = dataclasses.replace(jb.gait.solver_options(SPEC), max_iter=3)
+        capped = sweep_gaits(np.array([SET5, PAPER_MASS_SETS[1]]), SPEC, init=base,
+                             options=opts, progress=False)
+        json.dump(dict(base=dict(status=base.status, iterations=base.iterations, cot=base.cot),
+                       sharded=sharded.rows(), single=single.rows(),
+                       separate=[dict(status=s.status, iterations=s.iterations, cot=s.cot,
+                                      q=s.q.tolist()) for s in separate],
+                       sharded_q=sharded.q.tolist(), capped=capped.rows()),
+                  open(out, "w"))
+    elif mode == "resumable":
+        sweep_gaits(RESUME, SPEC, chunk=1, out_dir=out, progress=True)
