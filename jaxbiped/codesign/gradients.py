@@ -1,0 +1,51 @@
+"""COT*(masses): the optimal cost of transport as a differentiable function.
+
+The optimum is re-solved from a nearby `GaitSolution` (one warm-started
+stage at the spec's own cost) and differentiated through the NLP solver's
+implicit layer: the active-set KKT sensitivities at the optimum, not an
+unrolled iteration. Valid where the active set does not change near
+`masses` (strict complementarity); check the returned result's `converged`.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+
+from .. import nlp
+from ..gait import transcription as tr
+from ..gait.optimize import Continuation, solve_stage, solver_options
+from ..gait.solution import GaitSolution
+from ..model import from_masses
+
+
+@functools.partial(jax.jit, static_argnames=("spec", "options", "warm_mu"))
+def _solve(masses, z0, mult, *, spec, options, warm_mu):
+    a, b = (1.0, 0.0) if spec.cost == "u2" else (0.0, 1.0)
+    w = jnp.array([a, b, spec.eps2], dtype=float)
+    res = solve_stage(from_masses(masses), spec, z0, w, options, mult,
+                      jnp.asarray(warm_mu, float),
+                      jnp.asarray(options.warm_start_bound_push, float))
+    return res.fun, res
+
+
+def optimal_cot(masses, warm: GaitSolution, *, options: nlp.SolverOptions | None = None,
+                warm_mu: float = Continuation().warm_mu):
+    """Optimal objective (regularised COT for the default spec) at link masses
+    `masses (5,)` kg, re-solved from `warm`; differentiable in `masses`
+    (`jax.grad`, `jax.jacfwd`) by implicit differentiation.
+
+    **Returns:** `(value, result)`: use `jax.value_and_grad(optimal_cot,
+    has_aux=True)`; `result` is the `nlp.Result` of the re-solve.
+    """
+    if not isinstance(warm, GaitSolution):
+        raise ValueError(f"warm must be a GaitSolution, got {type(warm).__name__}")
+    if jnp.shape(masses) != (5,):
+        raise ValueError(f"masses must have shape (5,), got {jnp.shape(masses)}")
+    spec = warm.spec
+    options = solver_options(spec) if options is None else options
+    z0 = tr.flatten(warm.trajectory)
+    return _solve(jnp.asarray(masses, float), z0, warm.result.multipliers, spec=spec,
+                  options=options, warm_mu=float(warm_mu))
