@@ -12,8 +12,10 @@ with the same continuation stages (u^2, then COT with eps^2 = 1, 0.3, 0.1,
 - IPOPT naive: plain MX with `casadi.solve` inside f, no code generation
   (`--naive`, slow; time-limited).
 
-Also a warm re-solve of set 5 (torso +0.5 kg) from the set-5 optimum,
-primal and dual, for both solvers. Writes JSON and prints a table.
+Also, for jaxbiped, a warm re-solve of each set with the torso 0.5 kg
+heavier from that set's optimum, primal and dual (IPOPT's figure for set 5,
+6 iterations / 0.11 s, is in benchmarks/casadi_biped/README.md). Writes JSON
+and prints a line per set.
 
     python benchmarks/gait_vs_ipopt.py [--sets 1 2 3 4 5] [--naive] [--repeat 3]
 """
@@ -48,7 +50,12 @@ def _jaxbiped(k, repeat):
     times = [sol.solve_seconds]
     for _ in range(repeat - 1):
         times.append(optimize(p, spec).solve_seconds)
+    heavier = model.from_masses(np.asarray(p.masses) + np.array([0, 0, 0, 0, 0.5]))
+    warm = [optimize(heavier, spec, init=sol) for _ in range(repeat)]
     return sol, {"status": sol.status, "converged": sol.converged, "iterations": sol.iterations,
+                 "warm_torso_plus_0.5kg": {
+                     "status": warm[0].status, "iterations": warm[0].iterations,
+                     "solve_seconds_median": statistics.median(w.solve_seconds for w in warm)},
                  "cot": sol.cot, "cot_unregularised": sol.cot_unregularised,
                  "max_violation": sol.report.max_violation,
                  "solve_seconds_median": statistics.median(times),
@@ -91,7 +98,9 @@ def main(argv=None):
         row["speed_ratio_ipopt_over_jaxbiped"] = irow["solve_seconds_median"] / jrow["solve_seconds_median"]
         rows.append(row)
         print(f"set {k}: jaxbiped {jrow['status']} {jrow['iterations']} it COT {jrow['cot']:.5f} "
-              f"{jrow['solve_seconds_median']:.2f} s (compile {jrow['compile_seconds_first_call']:.1f} s) | "
+              f"{jrow['solve_seconds_median']:.2f} s (compile {jrow['compile_seconds_first_call']:.1f} s; "
+              f"warm {jrow['warm_torso_plus_0.5kg']['iterations']} it "
+              f"{jrow['warm_torso_plus_0.5kg']['solve_seconds_median']:.2f} s) | "
               f"IPOPT {irow['status']} {irow['iterations']} it COT {irow['cot']:.5f} "
               f"{irow['solve_seconds_median']:.2f} s | paper {model.PAPER_COT[k]}", flush=True)
 
