@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import json
 import sys
 import time
 from pathlib import Path
@@ -32,11 +31,11 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from .. import io, nlp
 from ..gait import transcription as tr
 from ..gait.guess import default_guess
-from ..gait.optimize import (Continuation, NO_CONTINUATION, neutral_multipliers, solve_stage,
-                             solver_options)
+from ..gait.optimize import (Continuation, NO_CONTINUATION, _static_key, neutral_multipliers,
+                             solve_stage, solver_options)
 from ..gait.solution import GaitSolution
 from ..gait.spec import GaitSpec
-from ..model import BipedParams, from_masses
+from ..model import from_masses
 
 __all__ = ["GaitSweep", "sweep_gaits"]
 
@@ -230,8 +229,7 @@ def sweep_gaits(
     mesh = Mesh(np.array(devices), ("points",))
     shard = NamedSharding(mesh, PartitionSpec("points"))
     rep = NamedSharding(mesh, PartitionSpec())
-    key = (tuple(sorted((f.name, getattr(spec, f.name)) for f in dataclasses.fields(spec)
-                        if f.metadata.get("static", False))), options)
+    key = (_static_key(spec), options)
     fn = _BATCHED.get(key)
     if fn is None:
         fn = _BATCHED[key] = _batched_solve(spec, options)
