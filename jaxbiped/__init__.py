@@ -36,5 +36,7 @@ from .stability import PoincareResult as PoincareResult  # noqa: E402
 from .stability import fixed_point as fixed_point  # noqa: E402
 from .studies import GaitSweep as GaitSweep  # noqa: E402
 from .studies import sweep_gaits as sweep_gaits  # noqa: E402
+from .studies import ReproConfig as ReproConfig  # noqa: E402
+from .studies import reproduce as reproduce  # noqa: E402
 
 __version__ = "0.1.0"

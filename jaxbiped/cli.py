@@ -347,6 +347,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hold", choices=("still", "torque"), default="still")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_stability)
+
+    from .studies.reproduce import add_parser as _add_reproduce_parser
+
+    _add_reproduce_parser(sub)
     return parser
 
 

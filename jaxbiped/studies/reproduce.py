@@ -1,0 +1,156 @@
+"""`reproduce`: the paper's section-IV studies in one resumable run, and its report.
+
+Stages (each saved atomically under ``out_dir/stages/`` and reloaded on a
+rerun with the same grid; the mass sweeps also save point by point):
+
+1. ``gait_set{k}``: the optimal gait of each paper mass set (Table II);
+2. ``closed_loop_set{k}``: PFL gain study of each converged gait: Poincare
+   lambda, simulated COT, 10 N s pushes at hip, stance knee, torso (Figs. 7,
+   9, 10);
+3. ``energy``: walks at a few gains, energy over time (Fig. 8);
+4. ``lqr``: the TVLQR walk and the steps until it falls (section IV-A);
+5. ``sweep_femur``, ``sweep_tibia``: batched gait sweeps over leg masses,
+   warm-started from the anchor set's optimum (Fig. 12).
+
+Then the claims are checked (`claims.all_claims`) and ``report.md`` is
+written with its figures in ``out_dir/figures/``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from . import claims as claims_mod
+from . import report_md, report_plots
+from . import repro_stages as stages
+from .repro_config import SETS, ReproConfig, expected_seconds
+from .repro_store import StageStore
+
+__all__ = ["reproduce", "ReproConfig"]
+
+
+def _anchor(cfg, gaits):
+    """The set whose gait drives Fig. 8, the LQR walk and the sweeps: the anchor if it converged."""
+    if gaits[cfg.sweep_anchor]["converged"]:
+        return cfg.sweep_anchor
+    ok = [k for k in SETS if gaits[k]["converged"]]
+    return ok[0] if ok else None
+
+
+def reproduce(out_dir, quick: bool = False, progress: bool = True, config: ReproConfig | None = None):
+    """Run the section-IV studies and write ``out_dir/report.md`` (figures in ``out_dir/figures``).
+
+    `quick` selects `ReproConfig.quick()` (N = 20, three gains, three mass
+    points); `config` overrides both. Finished stages found in `out_dir`
+    with the same grid are loaded, not recomputed. Returns a dict with the
+    report path, the claims and the per-stage results.
+    """
+    cfg = config if config is not None else (ReproConfig.quick() if quick else ReproConfig.full())
+    if not isinstance(cfg, ReproConfig):
+        raise ValueError(f"config must be a ReproConfig, got {type(cfg).__name__}")
+    out = Path(out_dir)
+    store = StageStore(out, progress)
+    expected = expected_seconds(cfg)
+    store.log(f"grid N={cfg.knots}, {len(cfg.gains)} gains, "
+              f"{len(cfg.femur_masses) + len(cfg.tibia_masses)} sweep points; expected about "
+              f"{expected / 60:.0f} min on the 2-core VM (less for stages already saved in {out})")
+    t0 = time.perf_counter()
+    gait_key = cfg.key("knots", "exempt")
+
+    solutions = {}
+
+    def solve(k):
+        rec, sol = stages.solve_set(cfg, k)
+        solutions[k] = sol
+        return rec
+
+    gaits = {k: store.run(f"gait_set{k}", gait_key, lambda k=k: solve(k)) for k in SETS}
+
+    cl_key = cfg.key("knots", "exempt", "gains", "warmup_steps", "push_steps")
+    closed = {}
+    for k in SETS:
+        if gaits[k]["converged"]:
+            closed[k] = store.run(f"closed_loop_set{k}", cl_key, lambda k=k: stages.closed_loop(cfg, gaits[k]))
+        else:
+            store.log(f"closed_loop_set{k}: skipped, the gait solve failed ({gaits[k]['status']})")
+            closed[k] = []
+
+    anchor = _anchor(cfg, gaits)
+    energy, lqr = [], {}
+    if anchor is not None:
+        a_key = cfg.key("knots", "exempt", "sweep_anchor")
+        energy = store.run("energy", a_key + cfg.key("energy_gains", "energy_steps"),
+                           lambda: stages.energy_traces(cfg, gaits[anchor]))
+        lqr = {anchor: store.run("lqr", a_key + cfg.key("lqr_steps"),
+                                 lambda: stages.lqr_walk(cfg, gaits[anchor]))}
+
+    def anchor_solution():
+        if anchor is None:
+            return None
+        if anchor not in solutions:  # the gait stage was loaded from disk: re-solve (deterministic)
+            store.log(f"re-solving set {anchor} for the sweeps' warm start")
+            solutions[anchor] = stages.solve_set(cfg, anchor)[1]
+        return solutions[anchor]
+
+    sweeps = {}
+    for link, masses in (("femur", cfg.femur_sweep()), ("tibia", cfg.tibia_sweep())):
+        name = f"sweep_{link}"
+        key = cfg.key("knots", "exempt", "sweep_anchor", f"{link}_masses", "fixed_tibia", "fixed_femur")
+        sweeps[link] = store.run(name, key, lambda m=masses, n=name: stages.mass_sweep(
+            cfg, m, anchor_solution(), out_dir=str(store.dir / f"{n}_points"), progress=progress))
+
+    claims = claims_mod.all_claims(gaits, closed, sweeps["femur"], sweeps["tibia"], lqr)
+    figures = _figures(out / "figures", gaits, closed, energy, anchor, sweeps)
+    timing = dict(total=time.perf_counter() - t0, expected=expected, loaded=", ".join(store.loaded),
+                  stages=dict(store.seconds), quick=quick and config is None)
+    spec = stages.gait_spec(cfg).options_summary()
+    spec_text = (f"T = {spec['duration']} s, d = {spec['stride']} m, N = {spec['knots']}, "
+                 f"{spec['scheme']}, cost {spec['cost']} with eps^2 = {spec['eps2']}, clearance "
+                 f"{spec['clearance']} m except {spec['exempt']} knots at each end")
+    label = f"set {anchor}" if anchor is not None else "none"
+    text = report_md.build(cfg, spec_text, gaits, closed, label, lqr, sweeps["femur"], sweeps["tibia"],
+                           claims, {k: f"figures/{Path(v).name}" for k, v in figures.items()}, timing)
+    from .. import io
+
+    report = io.atomic_write_bytes(out / "report.md", text.encode())
+    store.log(f"report written: {report}")
+    return dict(report=str(report), claims=claims, gaits=gaits, closed_loop=closed, energy=energy,
+                lqr=lqr, sweeps=sweeps, config=cfg)
+
+
+def _figures(fig_dir, gaits, closed, energy, anchor, sweeps):
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    figs = {}
+    if any(closed.values()):
+        figs["fig7"] = report_plots.cot_vs_wn(closed, gaits, fig_dir / "fig7_cot_vs_wn.png")
+        figs["fig9"] = report_plots.lambda_vs_wn(closed, fig_dir / "fig9_lambda_vs_wn.png")
+        figs["fig10"] = report_plots.cot_vs_lambda(closed, fig_dir / "fig10_cot_vs_lambda.png")
+    if energy:
+        figs["fig8"] = report_plots.energy_over_time(energy, f"set {anchor}", fig_dir / "fig8_energy.png")
+    figs["fig12"] = report_plots.cot_vs_leg_mass(sweeps["femur"], sweeps["tibia"],
+                                                 fig_dir / "fig12_cot_vs_leg_mass.png")
+    return figs
+
+
+def add_parser(sub):
+    """Register ``jaxbiped reproduce [--quick] [--out DIR]`` on an argparse sub-parser set."""
+    p = sub.add_parser("reproduce", help="run the paper's section-IV studies and write a report")
+    p.add_argument("--quick", action="store_true", help="reduced grid (N = 20, 3 gains, 3 mass points)")
+    p.add_argument("--out", type=Path, default=Path("reproduce_out"),
+                   help="directory for the report, figures and saved stages (default reproduce_out)")
+    p.set_defaults(func=_cmd_reproduce)
+    return p
+
+
+def _cmd_reproduce(args):
+    from ..cli import _enable_compilation_cache
+
+    _enable_compilation_cache()
+    res = reproduce(args.out, quick=args.quick)
+    print(f"report: {res['report']}")
+    for c in res["claims"]:
+        print(f"  [{c.verdict:>14}] {c.text}: {c.evidence}")
+    sys.stdout.flush()
+    return 0
