@@ -83,8 +83,9 @@ def lambda_vs_wn(closed, path):
         ax.set_xlabel("wn (rad/s)")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("rate of convergence lambda")
-    axes[0].legend(fontsize=8)
+    axes[0].legend(fontsize=8, loc="best")
     fig.suptitle("Fig. 9: push-error decay per step (solid) and Poincare lambda (dotted), 10 N s pushes")
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
     return _save(fig, path)
 
 

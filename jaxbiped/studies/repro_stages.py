@@ -110,7 +110,7 @@ def lqr_walk(cfg: ReproConfig, rec: dict) -> dict:
     t, q, dq, u = _arrays(rec)
     params = from_masses(rec["masses"])
     ref = Reference(t=jnp.asarray(t), q=q, dq=dq, u=u)
-    ctrl = TVLQR.build(ref, params)
+    ctrl = jax.jit(TVLQR.build)(ref, params)
     x0 = jnp.concatenate([jnp.asarray(q[0]), jnp.asarray(dq[0])])
     res = jax.block_until_ready(jax.jit(lambda x: sim.walk(params, ctrl, x, ref.t, cfg.lqr_steps))(x0))
     fell = np.asarray(res.fell)

@@ -22,6 +22,7 @@ import sys
 import time
 from pathlib import Path
 
+from .. import io
 from . import claims as claims_mod
 from . import report_md, report_plots
 from . import repro_stages as stages
@@ -112,8 +113,6 @@ def reproduce(out_dir, quick: bool = False, progress: bool = True, config: Repro
     label = f"set {anchor}" if anchor is not None else "none"
     text = report_md.build(cfg, spec_text, gaits, closed, label, lqr, sweeps["femur"], sweeps["tibia"],
                            claims, {k: f"figures/{Path(v).name}" for k, v in figures.items()}, timing)
-    from .. import io
-
     report = io.atomic_write_bytes(out / "report.md", text.encode())
     store.log(f"report written: {report}")
     return dict(report=str(report), claims=claims, gaits=gaits, closed_loop=closed, energy=energy,
