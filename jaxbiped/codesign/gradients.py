@@ -49,3 +49,39 @@ def optimal_cot(masses, warm: GaitSolution, *, options: nlp.SolverOptions | None
     z0 = tr.flatten(warm.trajectory)
     return _solve(jnp.asarray(masses, float), z0, warm.result.multipliers, spec=spec,
                   options=options, warm_mu=float(warm_mu))
+
+
+@functools.partial(jax.jit, static_argnames=("spec",))
+def _lagrangian_grad(masses, z, mult, *, spec):
+    from ..gait.optimize import _problem, _static_key
+
+    _, fun, eq, ineq = _problem(_static_key(spec))
+    a, b = (1.0, 0.0) if spec.cost == "u2" else (0.0, 1.0)
+    w = jnp.array([a, b, spec.eps2], dtype=float)
+
+    def lagrangian(m):
+        data = tr.GaitData.make(from_masses(m), spec)
+        # stationarity convention of nlp.Multipliers: grad f + J_eq^T eq - J_in^T ineq = 0
+        return (fun(z, data, w) + jnp.dot(mult.eq, eq(z, data, w))
+                - jnp.dot(mult.ineq, ineq(z, data, w)))
+
+    return jax.grad(lagrangian)(masses)
+
+
+def optimal_cot_gradient(solution: GaitSolution):
+    """dCOT*/dm (5,) per kg at a converged optimum, by the envelope theorem.
+
+    At a KKT point the derivative of the optimal value with respect to a
+    parameter is the partial derivative of the Lagrangian,
+    dV/dm = d_m [f + eq . c_eq - ineq . c_in](z*, multipliers*; m): the KKT
+    multipliers are the optimum's sensitivities, and no linear system is
+    solved (the same first-order result as `optimal_cot` under `jax.grad`,
+    which also solves the KKT system for dz*/dm). Bounds do not depend on m.
+    Valid where the active set does not change; accurate to the solver's
+    tolerance.
+    """
+    if not isinstance(solution, GaitSolution):
+        raise ValueError(f"solution must be a GaitSolution, got {type(solution).__name__}")
+    return _lagrangian_grad(jnp.asarray(solution.params.masses, float),
+                            tr.flatten(solution.trajectory), solution.result.multipliers,
+                            spec=solution.spec)
