@@ -10,11 +10,22 @@ import jax as _jax
 _jax.config.update("jax_enable_x64", True)
 
 from . import control as control  # noqa: E402
+from . import codesign as codesign  # noqa: E402  (the module; codesign.codesign is the optimizer)
 from . import gait as gait  # noqa: E402
 from . import model as model  # noqa: E402
 from . import nlp as nlp  # noqa: E402
 from . import simulate as simulate  # noqa: E402
 from . import stability as stability  # noqa: E402
+from .codesign import CodesignOptions as CodesignOptions  # noqa: E402
+from .codesign import CodesignResult as CodesignResult  # noqa: E402
+from .codesign import DesignBounds as DesignBounds  # noqa: E402
+from .codesign import DesignMetrics as DesignMetrics  # noqa: E402
+from .codesign import Objective as Objective  # noqa: E402
+from .codesign import closed_loop_metrics as closed_loop_metrics  # noqa: E402
+from .codesign import design_metrics as design_metrics  # noqa: E402
+from .codesign import optimal_cot as optimal_cot  # noqa: E402
+from .codesign import optimal_cot_gradient as optimal_cot_gradient  # noqa: E402
+from .codesign import pareto_front as pareto_front  # noqa: E402
 from .control import PFL as PFL  # noqa: E402
 from .control import TVLQR as TVLQR  # noqa: E402
 from .control import Reference as Reference  # noqa: E402

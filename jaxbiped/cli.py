@@ -351,6 +351,10 @@ def build_parser() -> argparse.ArgumentParser:
     from .studies.reproduce import add_parser as _add_reproduce_parser
 
     _add_reproduce_parser(sub)
+
+    from .codesign.cli import add_parser as _add_codesign_parser
+
+    _add_codesign_parser(sub)
     return parser
 
 
