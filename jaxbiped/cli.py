@@ -162,19 +162,15 @@ def _cmd_optimize(args):
 
 
 def _load_or_optimize_gait(args):
-    """The gait to simulate: `--gait FILE`, or optimized now for the chosen masses."""
+    """The gait to simulate: `--gait FILE` (its own time grid, and the optimizer's COT
+    from the file or its metadata JSON), or optimized now for the chosen masses."""
     from .gait import GaitSpec, optimize
-    from .io import load_trajectory
+    from .io import load_gait
 
     params, label = _params_from_args(args)
     if args.gait is not None:
-        traj = load_trajectory(args.gait)
-        import numpy as np
-
-        n = traj.q.shape[0] - 1
-        spec = GaitSpec(knots=n)
-        t = np.linspace(0.0, float(spec.duration), n + 1)
-        return params, label, t, traj, None
+        t, traj, cot = load_gait(args.gait)
+        return params, label, t, traj, cot
     sol = optimize(params, GaitSpec())
     if not sol.converged:
         raise ValueError(f"the gait optimization for {label} failed: {sol.message()}")
@@ -206,16 +202,24 @@ def _cmd_simulate(args):
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
     params, label, t, traj, cot_opt = _load_or_optimize_gait(args)
     ref = Reference(t=jnp.asarray(t), q=traj.q, dq=traj.dq, u=traj.u[: len(t) - 1], hold=args.hold)
-    ctrl = PFL(ref, wn=args.wn) if args.controller == "pfl" else TVLQR.build(ref, params)
     push = None
     if args.push is not None:
-        push = sim.make_push(args.push, magnitude=args.push_impulse, knot=args.push_knot)
+        if not 0.0 <= args.push_time < float(t[-1]):
+            raise ValueError(f"--push-time must be in [0, T) = [0, {float(t[-1]):g}) s, got {args.push_time}")
+        push = sim.make_push(args.push, magnitude=args.push_impulse,
+                             direction=(np.cos(np.radians(args.push_angle)),
+                                        np.sin(np.radians(args.push_angle))),
+                             time=args.push_time)
+    ctrl = PFL(ref, wn=args.wn) if args.controller == "pfl" else TVLQR.build(ref, params)
     x0 = jnp.concatenate([jnp.asarray(traj.q[0]), jnp.asarray(traj.dq[0])])
     run = jax.jit(lambda x: sim.walk(params, ctrl, x, ref.t, args.steps, push=push, push_step=0))
     res = jax.block_until_ready(run(x0))
     records = [_step_record(res, i) for i in range(args.steps)]
     summary = {"params": label, "controller": args.controller, "wn": args.wn, "hold": args.hold,
-               "push": args.push, "cot_optimized": cot_opt, "steps": records,
+               "push": None if push is None else {
+                   "point": args.push, "impulse_Ns": np.asarray(push.impulse).tolist(),
+                   "time_s": args.push_time, "step": 0},
+               "cot_optimized": cot_opt, "steps": records,
                "fell": bool(np.any(np.asarray(res.fell)))}
     if args.out is not None:
         from . import plots
@@ -256,6 +260,8 @@ def _parse_range(text: str):
         out = list(np.arange(vals[0], vals[1] + 1e-9, vals[2]))
     else:
         raise ValueError(f"--wn must be a number or start:stop:step with step > 0, got {text!r}")
+    if not out:
+        raise ValueError(f"--wn start:stop:step gives no gains (stop < start?), got {text!r}")
     if any(v <= 0 for v in out):
         raise ValueError(f"--wn values must be positive, got {text!r}")
     return out
@@ -335,7 +341,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="reference past the nominal duration")
     p.add_argument("--push", choices=("hip", "knee", "torso"), default=None)
     p.add_argument("--push-impulse", type=float, default=10.0, help="N s (default 10)")
-    p.add_argument("--push-knot", type=int, default=10, help="knot of step 0 at which to push")
+    p.add_argument("--push-angle", type=float, default=0.0,
+                   help="push direction in degrees from +x (forward); 90 is up (default 0)")
+    p.add_argument("--push-time", type=float, default=0.1,
+                   help="s after the start of step 0 at which to push (default 0.1)")
     p.add_argument("--out", type=Path, default=None)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_simulate)

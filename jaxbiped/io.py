@@ -77,6 +77,39 @@ def load_trajectory(path, knots: int | None = None, n_inputs: int | None = None)
     return Trajectory(q=q, dq=dq, u=u)
 
 
+def load_gait(path):
+    """A gait written by ``jaxbiped optimize --out``: (t (N+1,) s, `Trajectory`, COT or None).
+
+    Needs t, q, dq, u in the `.npz` (`load_trajectory`'s checks, plus t starting
+    at 0 and strictly increasing: the reference clock restarts at 0 at every
+    impact). The optimizer's COT is the file's `cot` array if present, else
+    ``solver.cot`` of the metadata JSON beside it (``gait.json`` for
+    ``gait.npz``), else None.
+    """
+    path = Path(path)
+    traj = load_trajectory(path)
+    data = np.load(path)
+    if "t" not in data:
+        raise ValueError(f"trajectory file {path} has no array 't' (needs t, q, dq, u)")
+    t = np.asarray(data["t"], dtype=float)
+    n = traj.q.shape[0] - 1
+    if t.shape != (n + 1,):
+        raise ValueError(f"trajectory file {path}: 't' must have shape {(n + 1,)}, got {t.shape}")
+    if not (np.all(np.isfinite(t)) and abs(t[0]) < 1e-12 and np.all(np.diff(t) > 0)):
+        raise ValueError(f"trajectory file {path}: 't' must start at 0 and increase strictly")
+    cot = None
+    if "cot" in data and np.asarray(data["cot"]).shape == () and np.isfinite(data["cot"]):
+        cot = float(data["cot"])
+    else:
+        meta = path.with_suffix(".json")
+        if meta.is_file():
+            try:
+                cot = float(json.loads(meta.read_text())["solver"]["cot"])
+            except (ValueError, KeyError, TypeError) as exc:
+                raise ValueError(f"metadata {meta}: no readable solver.cot ({exc})") from None
+    return t, traj, cot
+
+
 def package_versions() -> dict:
     from importlib.metadata import PackageNotFoundError, version
 

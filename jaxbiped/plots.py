@@ -186,14 +186,24 @@ def walk_angles(res, reference, path=None):
 
 
 def walk_energy(res, path=None):
-    """Mechanical energy over time and cumulative actuator work per step."""
+    """Actuator energy used (cumulative work sum |u dq|, J) and mechanical energy over time."""
     plt = _plt()
     t, _, e, _ = _walk_series(res)
-    fig, ax = plt.subplots(figsize=(7, 3.5))
-    ax.plot(t, e)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("kinetic + potential energy (J)")
-    ax.grid(alpha=0.3)
+    used, w0 = [], 0.0  # work restarts at 0 every step: add up the previous steps'
+    for i in range(np.asarray(res.duration).shape[0]):
+        w = np.asarray(res.work_samples[i])
+        used.append(w0 + w[np.isfinite(np.asarray(res.ts[i]))])
+        if bool(np.asarray(res.fell[i])):
+            break
+        w0 += float(res.work[i])
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    ax1.plot(t, np.concatenate(used))
+    ax1.set_ylabel("energy used (J)")
+    ax2.plot(t, e)
+    ax2.set_ylabel("kinetic + potential (J)")
+    ax2.set_xlabel("t (s)")
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
     return _finish(fig, path) and path
 
 

@@ -57,11 +57,12 @@ class SimOptions(eqx.Module):
 
 
 class Push(eqx.Module):
-    """An impulse `impulse` (2,) N s at `point` (hip, knee = stance knee, torso COM),
-    applied at the start of interval `knot` of the step."""
+    """An impulse `impulse` (2,) N s (F dt, world frame) at `point` (hip, knee = stance
+    knee, torso COM), applied at `time` s after the start of the step (0 <= time < T;
+    any other time, e.g. -1, means no push)."""
 
     impulse: jax.Array
-    knot: jax.Array
+    time: jax.Array
     point: str = eqx.field(default="hip", static=True)
 
     def __check_init__(self):
@@ -69,12 +70,16 @@ class Push(eqx.Module):
             raise ValueError(f"Push.point must be one of {PUSH_POINTS}, got {self.point!r}")
 
 
-def make_push(point="hip", magnitude=10.0, direction=(1.0, 0.0), knot=10) -> Push:
-    """A push of `magnitude` N s along `direction` (normalised) at `point`."""
+def make_push(point="hip", magnitude=10.0, direction=(1.0, 0.0), time=0.1) -> Push:
+    """A push of `magnitude` N s along `direction` (normalised) at `point`, `time` s
+    into the step."""
     d = jnp.asarray(direction, dtype=float)
     if d.shape != (2,):
         raise ValueError(f"push direction must have shape (2,), got {d.shape}")
-    return Push(impulse=magnitude * d / jnp.linalg.norm(d), knot=jnp.asarray(knot), point=point)
+    if not isinstance(time, jax.core.Tracer) and not float(time) >= 0.0:
+        raise ValueError(f"push time must be >= 0 s, got {time}")
+    return Push(impulse=magnitude * d / jnp.linalg.norm(d), time=jnp.asarray(time, dtype=float),
+                point=point)
 
 
 def push_velocity_change(q, push: Push, params: BipedParams):
@@ -96,7 +101,8 @@ class StepResult(eqx.Module):
     `step_length` (m, swing-foot x at touchdown); `work` (J, integral of
     sum |u dq|); `cot` (work / (M g step_length)); `impulse` (2,) N s;
     `touchdown`, `fell` (bool); `ts` (2N,) and `xs` (2N, 10) samples at the knot
-    grid (NaN after the step ended); `energy` (2N,) mechanical energy at the samples.
+    grid (NaN after the step ended); `energy` (2N,) mechanical energy (J) and
+    `work_samples` (2N,) actuator work done since the step began (J) at the samples.
     """
 
     x_start: jax.Array
@@ -112,6 +118,7 @@ class StepResult(eqx.Module):
     ts: jax.Array
     xs: jax.Array
     energy: jax.Array
+    work_samples: jax.Array
 
 
 def _vector_field(t, y, args):
@@ -185,34 +192,55 @@ def simulate_step(params: BipedParams, controller, x0, t_knots, *, push: Push | 
     n = t_knots.shape[0] - 1
     arm_from = int(round(options.arm_fraction * n))
     y0 = jnp.concatenate([jnp.asarray(x0, dtype=float), jnp.zeros(1)])
+    T = t_knots[-1]
+
+    def segment(y, t0, t1, k):
+        sol, hit_td, hit_fall = _solve_segment(controller, params, y, t0, t1, k, k >= arm_from, options)
+        ok = (sol.result == diffrax.RESULTS.successful) | (sol.result == diffrax.RESULTS.event_occurred)
+        return sol.ys[0][-1], sol.ts[0][-1], hit_td, hit_fall | ~ok
+
+    def kick(y):
+        return y.at[5:10].add(push_velocity_change(y[:5], push, params))
 
     def interval(carry, k):
         y, t_end, done, td, fell = carry
-        if push is not None:
-            dv = push_velocity_change(y[:5], push, params)
-            kick = (k == push.knot) & ~done
-            y = y.at[5:10].add(jnp.where(kick, dv, 0.0))
+        t0, t1 = t_knots[k], t_knots[k + 1]
 
         def run(y):
-            sol, hit_td, hit_fall = _solve_segment(controller, params, y, t_knots[k], t_knots[k + 1],
-                                                   k, k >= arm_from, options)
-            ok = sol.result == diffrax.RESULTS.successful
-            ok = ok | (sol.result == diffrax.RESULTS.event_occurred)
-            return sol.ys[0][-1], sol.ts[0][-1], hit_td, hit_fall | ~ok
+            if push is None:
+                return segment(y, t0, t1, k)
+            # A push inside the interval splits it at the push time: solve to
+            # tp, kick, solve on. `inner` depends on k and the push only, not
+            # on the (possibly vmapped) state, so it stays a real branch and
+            # the second solve runs only in the pushed interval.
+            tp, eps = push.time, 1e-12 * T
+            here = (t0 - eps <= tp) & (tp < t1 - eps)
+            inner = here & (tp > t0 + eps)
+            y = jnp.where(here & ~inner, kick(y), y)  # push at the interval's start
+            tm = jnp.where(inner, tp, t1)
+            first = segment(y, t0, tm, k)
+
+            def second(first):
+                ya, ta, tda, fa = first
+                ended = tda | fa  # touchdown or fall before the push: no push
+                yb, tb, tdb, fb = segment(jnp.where(ended, ya, kick(ya)), tm, t1, k)
+                return (jnp.where(ended, ya, yb), jnp.where(ended, ta, tb),
+                        tda | (~ended & tdb), fa | (~ended & fb))
+
+            return jax.lax.cond(inner, second, lambda f: f, first)
 
         def skip(y):
             return y, t_end, jnp.array(False), jnp.array(False)
 
-        y1, t1, hit_td, hit_fall = jax.lax.cond(done, skip, run, y)
-        new = (y1, t1, done | hit_td | hit_fall, td | hit_td, fell | hit_fall)
+        y1, t1_, hit_td, hit_fall = jax.lax.cond(done, skip, run, y)
+        new = (y1, t1_, done | hit_td | hit_fall, td | hit_td, fell | hit_fall)
         sample = jnp.where(done, jnp.nan, y1)
-        return new, (jnp.where(done, jnp.nan, t1), sample)
+        return new, (jnp.where(done, jnp.nan, t1_), sample)
 
     init = (y0, t_knots[0], jnp.array(False), jnp.array(False), jnp.array(False))
     (y, t_end, done, td, fell), (ts1, ys1) = jax.lax.scan(interval, init, jnp.arange(n))
 
     # past T: reference held, up to max_duration_factor * T
-    T = t_knots[-1]
     h = T / n
     late_ts = T + h * jnp.arange(1, n + 1) * (options.max_duration_factor - 1.0)
 
@@ -240,7 +268,8 @@ def simulate_step(params: BipedParams, controller, x0, t_knots, *, push: Push | 
     step_length = model.swing_foot_position(q_minus, params)[0]
     work = y[10]
     ts = jnp.concatenate([ts1, ts2])
-    xs = jnp.concatenate([ys1, ys2])[:, :10]
+    ys = jnp.concatenate([ys1, ys2])
+    xs = ys[:, :10]
     energy = jax.vmap(lambda x: model.total_energy(x[:5], x[5:], params))(jnp.nan_to_num(xs))
     energy = jnp.where(jnp.isfinite(ts), energy, jnp.nan)
     return StepResult(
@@ -248,6 +277,7 @@ def simulate_step(params: BipedParams, controller, x0, t_knots, *, push: Push | 
         step_length=step_length, work=work,
         cot=work / (params.total_mass * params.g * step_length),
         impulse=imp.impulse, touchdown=td, fell=fell, ts=ts, xs=xs, energy=energy,
+        work_samples=ys[:, 10],
     )
 
 
@@ -267,7 +297,7 @@ def walk(params: BipedParams, controller, x0, t_knots, steps: int, *, push: Push
         def go(x):
             if push is None:
                 return simulate_step(params, controller, x, t_knots, options=options)
-            no_push = eqx.tree_at(lambda p: p.knot, push, jnp.asarray(-1))
+            no_push = eqx.tree_at(lambda p: p.time, push, jnp.asarray(-1.0))
             this = jax.tree_util.tree_map(
                 lambda a, b: jnp.where(i == push_step, a, b), push, no_push)
             return simulate_step(params, controller, x, t_knots, push=this, options=options)

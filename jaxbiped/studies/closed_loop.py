@@ -1,13 +1,22 @@
 """Closed-loop study of one gait against the PFL gain (paper section IV-B/C).
 
-For each gain wn (one vmapped computation over the gains) and each hold mode:
-the Poincare fixed point (after a warm-up walk), lambda, the simulated COT
-and its ratio to the optimizer's COT, and for pushes of 10 N s at the hip,
-the stance knee and the torso (applied at knot `push_knot` of the first step
-from the fixed point): whether the robot recovers (walks `push_steps` steps
-without falling and returns to within `recover_tol` of the fixed point) and
-the geometric decay rate of the error, max_k (e_{k+1} / e_k) over the last
-steps, to compare with lambda.
+For each gain wn (one jitted, vmapped computation over the gains):
+
+- a walk of `warmup_steps` steps from the gait's own initial state (the
+  simulated COT of each step, the first of which is the one comparable with
+  the optimizer's, and whether it fell);
+- the Poincare fixed point found by Newton from where that walk ended, its
+  lambda, and the simulated COT on that orbit;
+- how the actuator work accrues within the fixed-point step: the fraction
+  done in the first `early_fraction` of the nominal duration (the paper's
+  "steep rise at the start");
+- pushes of `push_impulse` N s (forward) at the hip, the stance knee and the
+  torso `push_time` s into the first step from the fixed point, walked on
+  for `push_steps` steps: whether it fell (and at which step), the error
+  max|x_k - x*| after the last step, and the geometric decay rate of the error
+  (median of e_{k+1} / e_k), to compare with lambda.
+
+"Recovered" means: no fall and the error back below `recover_tol`.
 """
 
 from __future__ import annotations
@@ -21,53 +30,96 @@ from .. import stability
 from ..control import PFL, Reference
 
 
-def gain_study(params, t, q, dq, u, gains, *, hold="still", warmup_steps=12, push_points=("hip", "knee", "torso"),
-               push_impulse=10.0, push_knot=10, push_steps=12, recover_tol=1e-3):
-    """Rows (one per gain) of lambda, simulated COT and push recovery. See module docstring."""
+def nominal_work_fraction(t, dq, u, fraction):
+    """Fraction of the optimizer's actuator work sum |u_k dq_k| dt done by fraction * T.
+
+    Knot data: `t` (N+1,) s, `dq` (N+1, 5) rad/s, `u` (N, 4) N m (zero-order hold,
+    joint power averaged over each interval as the trapezoid rule does).
+    """
+    t, dq, u = np.asarray(t), np.asarray(dq), np.asarray(u)
+    h = np.diff(t)
+    w = h * np.sum(np.abs(u * 0.5 * (dq[:-1, :4] + dq[1:, :4])), axis=1)
+    k = int(round(fraction * (len(t) - 1)))
+    return float(np.sum(w[:k]) / np.sum(w))
+
+
+def gain_study(params, t, q, dq, u, gains, *, hold="still", warmup_steps=12,
+               push_points=("hip", "knee", "torso"), push_impulse=10.0, push_time=0.1,
+               push_steps=12, recover_tol=1e-3, early_fraction=0.1):
+    """Rows (one per gain, JSON-ready dicts). See the module docstring.
+
+    `t` (N+1,) s, `q`, `dq` (N+1, 5), `u` (N, 4): the optimized gait.
+    """
     ref = Reference(t=jnp.asarray(t), q=q, dq=dq, u=u, hold=hold)
     x0 = jnp.concatenate([jnp.asarray(q[0]), jnp.asarray(dq[0])])
+    n = ref.knots
+    k_early = int(round(early_fraction * n)) - 1  # sample index of t_{round(f N)}
 
     def one(wn):
         ctrl = PFL(ref, wn)
-        fp = stability.fixed_point(params, ctrl, x0, ref.t, warmup_steps=warmup_steps)
+        w0 = sim.walk(params, ctrl, x0, ref.t, warmup_steps)
+        fp = stability.fixed_point(params, ctrl, w0.x_plus[-1], ref.t)
+        early = fp.step.work_samples[k_early] / fp.step.work
         pushes = {}
         for point in push_points:
-            push = sim.make_push(point, magnitude=push_impulse, knot=push_knot)
+            push = sim.make_push(point, magnitude=push_impulse, time=push_time)
             w = sim.walk(params, ctrl, fp.fixed_point, ref.t, push_steps, push=push, push_step=0)
             err = jnp.max(jnp.abs(w.x_plus - fp.fixed_point), axis=1)
-            pushes[point] = (jnp.any(w.fell), err)
-        return fp, pushes
+            pushes[point] = (w.fell, err)
+        return w0, fp, early, pushes
 
-    fp, pushes = jax.jit(jax.vmap(one))(jnp.asarray(gains, dtype=float))
+    w0, fp, early, pushes = jax.jit(jax.vmap(one))(jnp.asarray(gains, dtype=float))
     rows = []
     for i, wn in enumerate(gains):
+        walk_fell = np.asarray(w0.fell[i])
         row = {"wn": float(wn), "hold": hold, "lambda": float(fp.spectral_radius[i]),
-               "fixed_point_found": bool(fp.converged[i]), "cot_sim": float(fp.step.cot[i]),
+               "fixed_point_found": bool(fp.converged[i]),
+               "fixed_point_residual": float(fp.residual[i]),
+               "cot_sim": float(fp.step.cot[i]),
                "step_duration_s": float(fp.step.duration[i]),
-               "step_length_m": float(fp.step.step_length[i])}
+               "step_length_m": float(fp.step.step_length[i]),
+               "early_work_fraction": float(early[i]),
+               "walk_from_nominal_fell": bool(walk_fell.any()),
+               "early_fraction": early_fraction,
+               # steps after a fall carry meaningless numbers
+               "walk_from_nominal_cot": [None if f else float(c) for f, c in
+                                         zip(walk_fell, np.asarray(w0.cot[i]))],
+               "walk_from_nominal_duration_s": np.asarray(w0.duration[i]).tolist()}
         for point, (fell, err) in pushes.items():
-            e = np.asarray(err[i])
-            recovered = bool((not bool(fell[i])) and np.isfinite(e[-1]) and e[-1] < recover_tol)
+            f, e = np.asarray(fell[i]), np.asarray(err[i])
+            fell_any = bool(f.any())
+            recovered = bool(not fell_any and np.isfinite(e[-1]) and e[-1] < recover_tol)
             ratios = e[2:] / e[1:-1] if e.size > 3 else np.array([np.nan])
             ok = np.isfinite(ratios) & (e[1:-1] > 1e-9)
+            row[f"push_{point}_fell_at_step"] = int(np.argmax(f)) if fell_any else None
+            row[f"push_{point}_final_error"] = float(e[-1]) if not fell_any else None
             row[f"push_{point}_recovered"] = recovered
             row[f"push_{point}_decay"] = float(np.median(ratios[ok])) if ok.any() else float("nan")
         rows.append(row)
     return rows
 
 
+def _push_cell(r, p):
+    if r[f"push_{p}_fell_at_step"] is not None:
+        return f"fell (step {r[f'push_{p}_fell_at_step']})"
+    word = "recovered" if r[f"push_{p}_recovered"] else "no fall"
+    return f"{word}, err {r[f'push_{p}_final_error']:.0e} (decay {r[f'push_{p}_decay']:.2f})"
+
+
 def markdown_table(rows, cot_opt):
-    """A Markdown table of `gain_study` rows."""
-    points = sorted({k.split("_")[1] for r in rows for k in r if k.startswith("push_")})
-    head = "| wn | hold | lambda | COT_sim | COT_sim / COT_opt | " + " | ".join(
-        f"push {p} (decay)" for p in points) + " |"
-    sep = "|" + "---|" * (5 + len(points))
+    """A Markdown table of `gain_study` rows; `cot_opt` the optimizer's COT."""
+    points = [k[len("push_"):-len("_recovered")] for k in rows[0] if k.endswith("_recovered")]
+    head = ("| wn | hold | lambda | COT_sim (orbit) | orbit / COT_opt | COT_sim step 1 | "
+            f"step 1 / COT_opt | work in first {100 * rows[0]['early_fraction']:.0f} % of T | "
+            + " | ".join(f"push {p}" for p in points) + " |")
+    sep = "|" + "---|" * (8 + len(points))
     lines = [head, sep]
     for r in rows:
-        push = " | ".join(
-            f"{'recovered' if r[f'push_{p}_recovered'] else 'not recovered'} ({r[f'push_{p}_decay']:.2f})"
-            for p in points)
         lam = f"{r['lambda']:.3f}" if r["fixed_point_found"] else f"{r['lambda']:.3f} (no fixed point)"
+        c1 = r["walk_from_nominal_cot"][0]
+        c1 = float("nan") if c1 is None else c1
+        push = " | ".join(_push_cell(r, p) for p in points)
         lines.append(f"| {r['wn']:.0f} | {r['hold']} | {lam} | {r['cot_sim']:.4f} | "
-                     f"{r['cot_sim'] / cot_opt:.2f} | {push} |")
+                     f"{r['cot_sim'] / cot_opt:.2f} | {c1:.4f} | {c1 / cot_opt:.2f} | "
+                     f"{100 * r['early_work_fraction']:.0f} % | {push} |")
     return "\n".join(lines)
