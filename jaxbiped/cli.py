@@ -281,8 +281,11 @@ def _cmd_stability(args):
     ref = Reference(t=jnp.asarray(t), q=traj.q, dq=traj.dq, u=traj.u[: len(t) - 1], hold=args.hold)
     x0 = jnp.concatenate([jnp.asarray(traj.q[0]), jnp.asarray(traj.dq[0])])
 
+    if args.warmup_steps < 0:
+        raise ValueError(f"--warmup-steps must be >= 0, got {args.warmup_steps}")
+
     def one(wn):
-        return stability.fixed_point(params, PFL(ref, wn), x0, ref.t)
+        return stability.fixed_point(params, PFL(ref, wn), x0, ref.t, warmup_steps=args.warmup_steps)
 
     res = jax.block_until_ready(jax.jit(jax.vmap(one))(jnp.asarray(gains)))
     rows = []
@@ -291,11 +294,16 @@ def _cmd_stability(args):
                      "converged": bool(res.converged[i]), "cot_sim": float(res.step.cot[i]),
                      "cot_ratio": float(res.step.cot[i] / cot_opt) if cot_opt else None,
                      "step_duration_s": float(res.step.duration[i]),
+                     "step_length_m": float(res.step.step_length[i]),
+                     "eigenvalue_moduli": sorted(np.abs(np.asarray(res.eigenvalues[i])).tolist(),
+                                                 reverse=True),
                      "fixed_point_residual": float(res.residual[i])})
     if args.json:
-        print(json.dumps({"params": label, "hold": args.hold, "cot_optimized": cot_opt, "gains": rows}))
+        print(json.dumps({"params": label, "hold": args.hold, "warmup_steps": args.warmup_steps,
+                          "cot_optimized": cot_opt, "gains": rows}))
     else:
-        print(f"Poincare stability of the PFL walk, {label}, hold={args.hold}")
+        print(f"Poincare stability of the PFL walk, {label}, hold={args.hold}, "
+              f"Newton from the state after {args.warmup_steps} steps")
         print("    wn   lambda   COT_sim   ratio  fixed point")
         for r in rows:
             ratio = f"{r['cot_ratio']:.3f}" if r["cot_ratio"] else "  -  "
@@ -354,6 +362,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gait", type=Path, default=None, help=".npz gait (default: optimize now)")
     p.add_argument("--wn", default="60:100:5", help="gain or start:stop:step (default 60:100:5)")
     p.add_argument("--hold", choices=("still", "torque"), default="still")
+    p.add_argument("--warmup-steps", type=int, default=12,
+                   help="steps walked from the gait's initial state before Newton starts, so it "
+                        "finds the orbit the walk settles on (0: the orbit nearest the nominal)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_stability)
 

@@ -97,3 +97,8 @@ def test_simulate_rejects_bad_push_and_gain(capsys):
     with pytest.raises(SystemExit):
         cli.main(["simulate", "--gait", str(GAIT_FILE), "--push", "elbow"])
     assert "invalid choice: 'elbow'" in capsys.readouterr().err
+
+
+def test_stability_rejects_negative_warmup(capsys):
+    assert cli.main(["stability", "--gait", str(GAIT_FILE), "--wn", "80", "--warmup-steps", "-1"]) == 2
+    assert "--warmup-steps" in capsys.readouterr().err
