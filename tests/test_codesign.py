@@ -1,4 +1,7 @@
-"""dCOT*/dm by implicit differentiation against central differences of re-solved optima."""
+"""dCOT*/dm by implicit differentiation (and by the envelope theorem) against
+central differences of re-solved optima: relative 1e-4 per component, at a
+point where the active set does not change (the re-solves converge in a few
+iterations from the optimum)."""
 
 import jax
 import jax.numpy as jnp
@@ -6,10 +9,10 @@ import numpy as np
 import pytest
 
 import jaxbiped as jb
-from jaxbiped.codesign import optimal_cot
+from jaxbiped.codesign import optimal_cot, optimal_cot_gradient
 from jaxbiped.model import PAPER_MASS_SETS
 
-SPEC = jb.GaitSpec(knots=12, exempt=2)
+SPEC = jb.GaitSpec(knots=12, exempt=1)  # the CLI's exempt for N = 12
 
 
 def test_optimal_cot_gradient_matches_finite_differences():
@@ -28,9 +31,11 @@ def test_optimal_cot_gradient_matches_finite_differences():
         (vp, rp), (vm, rm) = f(m5 + e), f(m5 - e)
         assert bool(rp.converged) and bool(rm.converged)
         fd[i] = (float(vp) - float(vm)) / (2 * h)
-    # relative to the largest component: the torso entry is 5x smaller than the rest
-    np.testing.assert_allclose(grad, fd, rtol=0, atol=1e-4 * np.max(np.abs(fd)))
-    assert np.max(np.abs(fd)) > 1e-4  # a real slope, not two zeros agreeing
+    # relative 1e-4, component by component
+    np.testing.assert_allclose(grad, fd, rtol=1e-4, atol=0)
+    assert np.min(np.abs(fd)) > 1e-5  # real slopes, not zeros agreeing
+    # the envelope theorem (Lagrangian partial derivative, no linear solve) at the optimum
+    np.testing.assert_allclose(np.asarray(optimal_cot_gradient(base)), fd, rtol=1e-4, atol=0)
 
 
 def test_optimal_cot_bad_input():

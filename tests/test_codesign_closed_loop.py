@@ -1,0 +1,116 @@
+"""Closed-loop co-design metrics: dlambda/dwn, dlambda/dm, dCOT_sim against
+central finite differences of re-solved fixed points and re-optimized gaits;
+the outer optimizer's monotone descent; input checks.
+
+One N = 12 gait (paper set 5) is optimized once for the module; every
+derivative and every finite difference uses the same compiled programs.
+"""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxbiped as jb
+from jaxbiped.codesign import (CodesignOptions, DesignBounds, Objective, codesign, design_metrics,
+                               dominant_eigen)
+from jaxbiped.model import PAPER_MASS_SETS
+
+pytestmark = pytest.mark.slow
+
+SPEC = jb.GaitSpec(knots=12, exempt=1)
+WN = 100.0  # a gain where the nominal-orbit fixed point exists and the dominant eigenvalue is simple
+
+
+@pytest.fixture(scope="module")
+def base():
+    m = PAPER_MASS_SETS[5]
+    sol = jb.optimize(jb.from_masses(jnp.array(m, float)), SPEC)
+    assert sol.converged, sol.message()
+    d = np.array([m[0], m[2], WN])
+    dm = design_metrics(d, sol)
+    assert dm.converged
+    return sol, d, dm
+
+
+def _fd(sol, d, dm, i, h):
+    e = np.zeros(3)
+    e[i] = h
+    x0 = dm.closed_loop.fixed_point
+    p = design_metrics(d + e, sol, x_guess=x0)
+    q = design_metrics(d - e, sol, x_guess=x0)
+    assert p.converged and q.converged
+    return (float(p.lam) - float(q.lam)) / (2 * h), (float(p.cot_sim) - float(q.cot_sim)) / (2 * h)
+
+
+def test_dominant_eigenvalue_is_simple_at_the_test_point(base):
+    _, _, dm = base
+    ev = np.asarray(dm.closed_loop.eigenvalues)
+    assert float(dm.closed_loop.gap) > 0.5, ev  # far from a crossing: the formula applies
+    assert abs(float(dm.lam) - np.abs(ev).max()) < 1e-9 * np.abs(ev).max()
+
+
+# lambda's derivatives agree with central differences to ~1e-5 (wn) and ~1e-6
+# (masses) at this point. The simulated COT's derivative has a known bias of a
+# few per cent: the work integrand |u dq| has kinks that the integrator's
+# steps (sized by the state error alone, simulate.py) do not resolve, so the
+# derivative of the discretised work is only first-order accurate in the step
+# size (docs/codesign.md). Its check is correspondingly loose.
+LAM_RTOL, COT_RTOL = 1e-3, 5e-2
+
+
+def test_dlambda_dwn_matches_finite_differences(base):
+    sol, d, dm = base
+    fd_lam, fd_cot = _fd(sol, d, dm, 2, 1e-2)
+    g_lam, g_cot = float(dm.grad_lam[2]), float(dm.grad_cot_sim[2])
+    assert abs(fd_lam) > 1e-3  # a real slope
+    assert abs(g_lam - fd_lam) < LAM_RTOL * abs(fd_lam), (g_lam, fd_lam)
+    assert abs(g_cot - fd_cot) < COT_RTOL * abs(fd_cot), (g_cot, fd_cot)
+
+
+@pytest.mark.parametrize("i", [0, 1], ids=["femur", "tibia"])
+def test_dlambda_dmass_matches_finite_differences_of_reoptimized_gaits(base, i):
+    sol, d, dm = base
+    fd_lam, fd_cot = _fd(sol, d, dm, i, 1e-3)
+    g_lam, g_cot = float(dm.grad_lam[i]), float(dm.grad_cot_sim[i])
+    assert abs(fd_lam) > 1e-3
+    assert abs(g_lam - fd_lam) < LAM_RTOL * abs(fd_lam), (g_lam, fd_lam)
+    assert abs(g_cot - fd_cot) < COT_RTOL * abs(fd_cot), (g_cot, fd_cot)
+
+
+def test_outer_optimizer_descends_monotonically(base):
+    sol, d, dm = base
+    opts = CodesignOptions(iterations=3, step=0.01)
+    r = codesign(Objective(weight=0.5), d, warm=sol, x_guess=dm.closed_loop.fixed_point,
+                 options=opts, verbose=False)
+    assert r.status in ("converged", "max_iterations"), r.status
+    assert len(r.objective) >= 2  # at least one accepted step
+    assert np.all(np.diff(r.objective) < 0), r.objective
+    f0 = 0.5 * float(dm.cot_sim) + 0.5 * float(dm.lam)
+    assert abs(r.objective[0] - f0) < 1e-9 * abs(f0)
+
+
+def test_dominant_eigen_conjugate_pair_and_gap():
+    # rotation-scaling block (pair 0.9 e^{+-i}) and a real 0.5
+    c, s = 0.9 * np.cos(1.0), 0.9 * np.sin(1.0)
+    J = jnp.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 0.5]])
+    lam, u, v, gap, ev = dominant_eigen(J)
+    assert np.isclose(abs(complex(lam)), 0.9) and complex(lam).imag > 0
+    assert np.isclose(float(gap), (0.9 - 0.5) / 0.9)
+    np.testing.assert_allclose(np.asarray(J @ u), np.asarray(lam * u), atol=1e-12)
+    np.testing.assert_allclose(np.asarray(v @ J), np.asarray(lam * v), atol=1e-12)
+
+
+def test_bad_inputs_name_the_field():
+    b = DesignBounds()
+    with pytest.raises(ValueError, match="femur_mass"):
+        b.check([0.5, 3.0, 100.0])
+    with pytest.raises(ValueError, match="tibia_mass"):
+        b.check([7.0, 0.9, 100.0])
+    with pytest.raises(ValueError, match="torso"):
+        b.check([20.0, 15.0, 100.0])
+    with pytest.raises(ValueError, match="wn"):
+        b.check([7.0, 3.0, 160.0])
+    with pytest.raises(ValueError, match="weight"):
+        Objective(weight=1.5)
+    np.testing.assert_allclose(b.project([20.0, 18.0, 200.0]), [18.25, 16.25, 150.0])
+    np.testing.assert_allclose(b.project([40.0, 0.0, 10.0]), [33.5, 1.0, 40.0])
