@@ -26,8 +26,8 @@ def _gaits(cots, failed=()):
             for k, c in cots.items()}
 
 
-def _row(wn, lam, cot, found=True):
-    return dict(wn=wn, **{"lambda": lam}, cot_sim=cot, fixed_point_found=found)
+def _row(wn, lam, cot, found=True, step=0.6):
+    return dict(wn=wn, **{"lambda": lam}, cot_sim=cot, fixed_point_found=found, step_length_m=step)
 
 
 # ---------------------------------------------------------------- claims
@@ -56,7 +56,8 @@ def test_pareto_sets_and_fastest_convergence():
     closed = {2: [_row(60, 0.2, 0.30), _row(80, 0.25, 0.25)],
               3: [_row(60, 0.4, 0.20)],
               5: [_row(60, 0.6, 0.10)],
-              1: [_row(60, 0.5, 0.35), _row(80, 0.1, 0.9, found=False)],  # no fixed point: ignored
+              1: [_row(60, 0.5, 0.35), _row(80, 0.1, 0.9, found=False),  # no fixed point: ignored
+                  _row(100, 0.05, -3.0, step=-0.2)],  # an orbit stepping backwards: ignored
               4: [_row(60, 0.7, 0.40)]}
     assert cl.pareto_sets(closed).verdict == cl.REPRODUCED
     assert cl.fastest_convergence(closed).verdict == cl.REPRODUCED
@@ -175,7 +176,7 @@ class FakeStages:
         rows = []
         for wn in cfg.gains:
             r = _row(wn, 0.2 + 0.05 * k + 0.001 * wn, rec["cot"] * (3 - wn / 100))
-            r.update(hold="still", fixed_point_residual=1e-12, step_duration_s=0.6, step_length_m=0.6,
+            r.update(hold="still", fixed_point_residual=1e-12, step_duration_s=0.6,
                      early_work_fraction=0.2, walk_from_nominal_fell=False, early_fraction=0.1,
                      walk_from_nominal_cot=[rec["cot"] * 1.1], walk_from_nominal_duration_s=[0.6])
             for p in ("hip", "knee", "torso"):

@@ -56,13 +56,21 @@ def lowest_cot(gaits, expected=5) -> Claim:
     return Claim(text, REPRODUCED if best == expected else NOT_REPRODUCED, f"lowest is set {best} ({ev})")
 
 
+def walking_orbit(row) -> bool:
+    """A closed-loop row describes a walking orbit: a fixed point was found, with finite
+    lambda and a forward step (step length > 0, so COT > 0). Newton can also converge to
+    orbits that step backwards (negative step length and COT); those are not gaits."""
+    return (bool(row["fixed_point_found"]) and math.isfinite(row["lambda"])
+            and math.isfinite(row["cot_sim"]) and row["cot_sim"] > 0
+            and row.get("step_length_m", 1.0) > 0)
+
+
 def _valid_rows(rows):
-    return [r for r in rows if r["fixed_point_found"] and math.isfinite(r["lambda"])
-            and math.isfinite(r["cot_sim"])]
+    return [r for r in rows if walking_orbit(r)]
 
 
 def mean_lambda(closed):
-    """{set: mean lambda over the gains with a fixed point} (sets without any left out)."""
+    """{set: mean lambda over the gains with a walking orbit} (sets without any left out)."""
     out = {}
     for k, rows in closed.items():
         v = _valid_rows(rows)
@@ -76,7 +84,7 @@ def fastest_convergence(closed, expected=2) -> Claim:
     lam = mean_lambda(closed)
     text = f"Set {expected} converges fastest (smallest lambda, mean over wn)"
     if expected not in lam:
-        return Claim(text, INCONCLUSIVE, f"set {expected} has no closed-loop fixed point")
+        return Claim(text, INCONCLUSIVE, f"set {expected} has no walking closed-loop orbit at any gain")
     best = min(lam, key=lam.get)
     ev = ", ".join(f"set {k}: {v:.3f}" for k, v in sorted(lam.items()))
     return Claim(text, REPRODUCED if best == expected else NOT_REPRODUCED, f"smallest is set {best} ({ev})")
@@ -93,7 +101,7 @@ def pareto_mask(x, y):
 
 
 def pareto_points(closed):
-    """(set, wn, lambda, cot_sim, on_front) for every closed-loop point with a fixed point."""
+    """(set, wn, lambda, cot_sim, on_front) for every closed-loop point with a walking orbit."""
     pts = [(k, r["wn"], r["lambda"], r["cot_sim"]) for k, rows in sorted(closed.items())
            for r in _valid_rows(rows)]
     if not pts:
@@ -107,7 +115,7 @@ def pareto_sets(closed, expected=(2, 3, 5)) -> Claim:
     pts = pareto_points(closed)
     text = f"The COT-lambda Pareto frontier is formed by sets {', '.join(map(str, expected))}"
     if not pts:
-        return Claim(text, INCONCLUSIVE, "no closed-loop fixed point at any gain")
+        return Claim(text, INCONCLUSIVE, "no walking closed-loop orbit at any gain")
     front = sorted({p[0] for p in pts if p[4]})
     ev = f"frontier sets {front} ({sum(p[4] for p in pts)} of {len(pts)} points on it)"
     return Claim(text, REPRODUCED if front == sorted(expected) else NOT_REPRODUCED, ev)
@@ -173,7 +181,7 @@ def cot_decreasing_in_wn(closed) -> Claim:
         if not mono:
             bad.append(k)
     if not per_set:
-        return Claim(text, INCONCLUSIVE, "no set has two gains with a fixed point")
+        return Claim(text, INCONCLUSIVE, "no set has two gains with a walking orbit")
     ev = (f"monotone for sets {[k for k in per_set if k not in bad]}, not for sets {bad}"
           if bad else f"monotone for sets {per_set}")
     return Claim(text, NOT_REPRODUCED if bad else REPRODUCED, ev)
@@ -189,7 +197,7 @@ def lowest_ratio(closed, gaits, expected=5) -> Claim:
         if v and g and g["converged"]:
             ratios[k] = float(np.mean([r["cot_sim"] for r in v])) / g["cot"]
     if expected not in ratios:
-        return Claim(text, INCONCLUSIVE, f"set {expected} has no converged gait with a fixed point")
+        return Claim(text, INCONCLUSIVE, f"set {expected} has no converged gait with a walking orbit")
     best = min(ratios, key=ratios.get)
     ev = ", ".join(f"set {k}: {v:.2f}" for k, v in sorted(ratios.items()))
     return Claim(text, REPRODUCED if best == expected else NOT_REPRODUCED, f"lowest is set {best} ({ev})")

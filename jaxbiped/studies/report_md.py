@@ -71,11 +71,19 @@ def build(cfg, spec_summary, gaits, closed, energy_set, lqr, femur, tibia, claim
             "(FORMULATION.md defaults). Every gait starts from `jaxbiped.default_guess` with the "
             "default continuation; the problem has many local optima, so our COT values are those of "
             "the optima our solver reaches, not necessarily the paper's.", ""]
-    out += [f"Wall time: {timing['total']:.0f} s this run (expected up front: {timing['expected']:.0f} s); "
-            f"stages loaded from a previous run: {timing['loaded'] or 'none'}.", ""]
+    computed = sum(v for v in timing["stages"].values() if math.isfinite(v))
+    out += [f"Compute time: {computed:.0f} s, the sum of the stage times below (this invocation: "
+            f"{timing['total']:.0f} s; stages loaded from an earlier invocation: "
+            f"{timing['loaded'] or 'none'}). The estimate printed up front for this grid: "
+            f"{timing['expected']:.0f} s. Machine: the project's 2-core VM, shared with other jobs.", ""]
     out += ["## Claims", "", claims_table(claims), ""]
     out += ["## Table II: optimized COT", "", table_ii(gaits), ""]
-    out += ["## Closed loop (PFL, hold still): Figs. 7, 9, 10", ""]
+    out += ["## Closed loop (PFL, hold still): Figs. 7, 9, 10", "",
+            "Per gain: a walk of the warm-up steps from the gait's first state, then Newton on the "
+            "Poincare map from where it ended (lambda: spectral radius of its Jacobian), then "
+            "10 N s forward pushes from that fixed point. The figures and claims use walking orbits "
+            "only (fixed point found, forward step, COT > 0); Newton sometimes lands on orbits that "
+            "step backwards (negative COT in the tables), which are shown here but not used.", ""]
     for k in SETS:
         if not closed.get(k):
             out += [f"Set {k}: skipped (its gait solve failed).", ""]

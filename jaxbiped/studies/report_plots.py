@@ -7,18 +7,16 @@ Failed points are drawn hollow or left out with a note, never averaged in.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..plots import _finish, _plt
-from .claims import pareto_points, sweep_trend
+from .claims import pareto_points, sweep_trend, walking_orbit
 
 _COLORS = {1: "tab:blue", 2: "tab:orange", 3: "tab:green", 4: "tab:red", 5: "tab:purple"}
 
 
 def _valid(rows):
-    return [r for r in rows if r["fixed_point_found"] and math.isfinite(r["lambda"])]
+    return [r for r in rows if walking_orbit(r)]
 
 
 def cot_vs_wn(closed, gaits, path):
