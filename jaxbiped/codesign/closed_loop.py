@@ -54,8 +54,9 @@ class ClosedLoopMetrics(eqx.Module):
     COT of one step from x* (differentiable); `fixed_point` x* (10,)
     (differentiable, by the IFT); `eigenvalues` (10,) complex, by decreasing
     modulus; `gap` relative modulus gap of the dominant eigenvalue (pair);
-    `residual` |P(x*) - x*|_inf; `step_duration` s; `converged` (Newton
-    converged, residual small, no fall).
+    `residual` |P(x*) - x*|_inf; `step_duration` s; `step_length` m;
+    `converged` (Newton converged, residual small, no fall, and a forward
+    step: Newton can also land on orbits that walk backwards).
     """
 
     lam: jax.Array
@@ -65,6 +66,7 @@ class ClosedLoopMetrics(eqx.Module):
     gap: jax.Array
     residual: jax.Array
     step_duration: jax.Array
+    step_length: jax.Array
     converged: jax.Array
 
 
@@ -139,6 +141,8 @@ def closed_loop_metrics(params, controller, x_guess, t_knots, *, warmup_steps: i
     lam = jnp.abs(jnp.dot(v, Ju) / jnp.dot(v, u))
 
     residual = jnp.max(jnp.abs(_sg(step.x_plus) - xs))
-    ok = (sol.result == optx.RESULTS.successful) & (residual < 1e3 * tol) & ~step.fell
+    ok = ((sol.result == optx.RESULTS.successful) & (residual < 1e3 * tol) & ~step.fell
+          & (step.step_length > 0))
     return ClosedLoopMetrics(lam=lam, cot=cot, fixed_point=x, eigenvalues=eigenvalues, gap=gap,
-                             residual=residual, step_duration=_sg(step.duration), converged=ok)
+                             residual=residual, step_duration=_sg(step.duration),
+                             step_length=_sg(step.step_length), converged=ok)
