@@ -122,9 +122,14 @@ def closed_loop_metrics(params, controller, x_guess, t_knots, *, warmup_steps: i
 
     if warmup_steps > 0:
         x0 = walk(p0, c0, x0, t_knots, warmup_steps, options=options).x_plus[-1]
-    sol = optx.root_find(lambda x, _: step_at(p0, c0, x)[0] - x,
-                         optx.Newton(rtol=tol, atol=tol), x0, max_steps=max_steps, throw=False)
-    xs = _sg(sol.value)
+    def residual(x, _):
+        r = step_at(p0, c0, x)[0] - x
+        # a failed simulation (NaN) must not reach the linear solver, which raises on it
+        return jnp.where(jnp.isfinite(r), r, 1e3)
+
+    sol = optx.root_find(residual, optx.Newton(rtol=tol, atol=tol), x0, max_steps=max_steps,
+                         throw=False)
+    xs = _sg(jnp.where(jnp.all(jnp.isfinite(sol.value)), sol.value, x0))
     # J = dP/dx and cot_x at x*, constants of the surrogates
     J, cot_x = jax.jacfwd(lambda x: step_at(p0, c0, x))(xs)
     lam1, u, v, gap, eigenvalues = dominant_eigen(J)

@@ -138,8 +138,12 @@ def _fmt(i, n, f, m: DesignMetrics, note, t):
 
 
 def _evaluate(design, warm, x_guess, bounds, warmup_steps, sim_options):
-    m = design_metrics(design, warm, x_guess=x_guess, bounds=bounds,
-                       warmup_steps=warmup_steps, sim_options=sim_options)
+    try:
+        m = jax.block_until_ready(design_metrics(design, warm, x_guess=x_guess, bounds=bounds,
+                                                 warmup_steps=warmup_steps,
+                                                 sim_options=sim_options))
+    except jax.errors.JaxRuntimeError:  # a runtime check inside the solvers fired
+        return None, False
     ok = m.converged and np.isfinite(float(m.lam)) and np.isfinite(float(m.cot_sim))
     return m, ok
 
@@ -181,6 +185,8 @@ def codesign(objective: Objective, init, bounds: DesignBounds = DesignBounds(), 
                      float(m.cot_opt), float(m.closed_loop.gap), g))
         return f, g
 
+    if m is None:
+        raise ValueError(f"the metrics at init {list(d)} failed with a runtime error")
     if not ok:
         f, g = record(m)
         log(_fmt(0, n, f, m, "start FAILED (gait or fixed point)", time.perf_counter() - t0))

@@ -11,6 +11,7 @@ point in both COT_sim and lambda.
 
 from __future__ import annotations
 
+import jax
 import numpy as np
 
 from ..gait.optimize import optimize
@@ -51,8 +52,14 @@ def paper_designs(gains, *, spec: GaitSpec, bounds: DesignBounds = DesignBounds(
             d = np.array([m[0], m[2], float(wn)])
             row = {"set": k, "femur_mass": m[0], "tibia_mass": m[2], "torso_mass": m[4],
                    "wn": float(wn), "gait_converged": sol.converged}
+            dm = None
             if sol.converged:
-                dm = design_metrics(d, sol, bounds=bounds, warmup_steps=warmup_steps)
+                try:
+                    dm = jax.block_until_ready(
+                        design_metrics(d, sol, bounds=bounds, warmup_steps=warmup_steps))
+                except jax.errors.JaxRuntimeError:  # a runtime check inside the solvers fired
+                    dm = None
+            if dm is not None:
                 row |= {"cot_sim": float(dm.cot_sim), "lambda": float(dm.lam),
                         "cot_opt": float(dm.cot_opt), "converged": dm.converged}
             else:
