@@ -229,6 +229,7 @@ def _cmd_simulate(args):
         summary["files"] = {
             "angles": plots.walk_angles(res, ref, path=str(out / "sim_joint_angles.png")),
             "energy": plots.walk_energy(res, path=str(out / "sim_energy.png")),
+            "stick_figure": plots.walk_stick_figure(res, params, path=str(out / "sim_stick_figure.png")),
             "animation": plots.walk_gif(res, params, str(out / "sim_walk.gif")),
         }
     if args.json:

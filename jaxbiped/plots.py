@@ -207,6 +207,25 @@ def walk_energy(res, path=None):
     return _finish(fig, path) and path
 
 
+def walk_stick_figure(res, params, path=None, every: int = 6):
+    """Stick-figure snapshots of a simulated walk in the world frame, with the hip path."""
+    plt = _plt()
+    t, x, _, off = _walk_series(res)
+    pts = np.stack([np.asarray(model.joint_positions(q, params)) for q in x[:, :5]]) + off[:, None]
+    fig, ax = plt.subplots(figsize=(10, 3.5))
+    for k in range(0, len(t), every):
+        shade = 0.2 + 0.7 * k / max(1, len(t) - 1)
+        ax.plot(pts[k, [0, 1, 2, 3, 4], 0], pts[k, [0, 1, 2, 3, 4], 1], "-", color=(0.1, 0.3, shade), lw=1)
+        ax.plot(pts[k, [2, 5], 0], pts[k, [2, 5], 1], "-", color=(shade, 0.3, 0.1), lw=1.3)
+    ax.plot(pts[:, 2, 0], pts[:, 2, 1], "k--", lw=1, label="hip")
+    ax.axhline(0.0, color="0.5", lw=0.8)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return _finish(fig, path) and path
+
+
 def walk_gif(res, params, path, stride_every: int = 2):
     """Animated GIF of a simulated walk (world frame)."""
     _, x, _, off = _walk_series(res)

@@ -204,7 +204,11 @@ def simulate_step(params: BipedParams, controller, x0, t_knots, *, push: Push | 
 
     def interval(carry, k):
         y, t_end, done, td, fell = carry
-        t0, t1 = t_knots[k], t_knots[k + 1]
+        # Once the step has ended the interval is skipped; under vmap `cond`
+        # becomes `select` and evaluates `run` anyway, so make it a zero-length
+        # solve rather than an integration of the post-event state.
+        t0 = t_knots[k]
+        t1 = jnp.where(done, t0, t_knots[k + 1])
 
         def run(y):
             if push is None:
@@ -237,7 +241,11 @@ def simulate_step(params: BipedParams, controller, x0, t_knots, *, push: Push | 
         sample = jnp.where(done, jnp.nan, y1)
         return new, (jnp.where(done, jnp.nan, t1_), sample)
 
-    init = (y0, t_knots[0], jnp.array(False), jnp.array(False), jnp.array(False))
+    # a step that starts fallen (or not finite: after a fall, `walk` goes on
+    # from garbage) ends at once
+    fallen0 = (_fall_cond(t_knots[0], y0, (controller, params, 0), options.min_hip_height) < 0.0) | \
+        ~jnp.all(jnp.isfinite(y0))
+    init = (y0, t_knots[0], fallen0, jnp.array(False), fallen0)
     (y, t_end, done, td, fell), (ts1, ys1) = jax.lax.scan(interval, init, jnp.arange(n))
 
     # past T: reference held, up to max_duration_factor * T
@@ -245,9 +253,10 @@ def simulate_step(params: BipedParams, controller, x0, t_knots, *, push: Push | 
     late_ts = T + h * jnp.arange(1, n + 1) * (options.max_duration_factor - 1.0)
 
     def late(y):
-        sol, hit_td, hit_fall = _solve_segment(controller, params, y, T,
-                                               options.max_duration_factor * T, n, True,
-                                               options, save_ts=late_ts)
+        # zero length where the step has already ended (vmap: see `interval`)
+        t_late = jnp.where(done, T, options.max_duration_factor * T)
+        sol, hit_td, hit_fall = _solve_segment(controller, params, y, T, t_late, n, True,
+                                               options, save_ts=jnp.where(done, T, late_ts))
         ok = (sol.result == diffrax.RESULTS.successful) | (sol.result == diffrax.RESULTS.event_occurred)
         ys = jnp.where(jnp.isfinite(sol.ys[1]), sol.ys[1], jnp.nan)
         ts = jnp.where(jnp.isfinite(sol.ts[1]), sol.ts[1], jnp.nan)

@@ -153,7 +153,7 @@ def test_simulate_cli_json(capsys, tmp_path):
     assert first["touchdown"] and not first["fell"]
     assert 0.5 < first["step_length_m"] < 0.7  # a forward step (the push changes its length)
     assert first["cot"] > 0
-    for name in ("angles", "energy", "animation"):
+    for name in ("angles", "energy", "stick_figure", "animation"):
         assert Path(out["files"][name]).stat().st_size > 1000
 
 
