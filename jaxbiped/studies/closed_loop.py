@@ -5,8 +5,9 @@ For each gain wn (one jitted, vmapped computation over the gains):
 - a walk of `warmup_steps` steps from the gait's own initial state (the
   simulated COT of each step, the first of which is the one comparable with
   the optimizer's, and whether it fell);
-- the Poincare fixed point found by Newton from where that walk ended, its
-  lambda, and the simulated COT on that orbit;
+- the Poincare fixed point found by Newton from where that walk ended (from
+  the nominal state if the walk fell), its lambda, and the simulated COT on
+  that orbit;
 - how the actuator work accrues within the fixed-point step: the fraction
   done in the first `early_fraction` of the nominal duration (the paper's
   "steep rise at the start");
@@ -58,7 +59,10 @@ def gain_study(params, t, q, dq, u, gains, *, hold="still", warmup_steps=12,
     def one(wn):
         ctrl = PFL(ref, wn)
         w0 = sim.walk(params, ctrl, x0, ref.t, warmup_steps)
-        fp = stability.fixed_point(params, ctrl, w0.x_plus[-1], ref.t)
+        # Newton from where the walk ended (near the orbit it settles on), or
+        # from the nominal state if it fell (the orbit nearest the optimum)
+        start = jnp.where(jnp.any(w0.fell), x0, w0.x_plus[-1])
+        fp = stability.fixed_point(params, ctrl, start, ref.t)
         early = fp.step.work_samples[k_early] / fp.step.work
         pushes = {}
         for point in push_points:
@@ -90,7 +94,7 @@ def gain_study(params, t, q, dq, u, gains, *, hold="still", warmup_steps=12,
             fell_any = bool(f.any())
             recovered = bool(not fell_any and np.isfinite(e[-1]) and e[-1] < recover_tol)
             ratios = e[2:] / e[1:-1] if e.size > 3 else np.array([np.nan])
-            ok = np.isfinite(ratios) & (e[1:-1] > 1e-9)
+            ok = np.isfinite(ratios) & (e[1:-1] > 1e-9) & ~f[2:]
             row[f"push_{point}_fell_at_step"] = int(np.argmax(f)) if fell_any else None
             row[f"push_{point}_final_error"] = float(e[-1]) if not fell_any else None
             row[f"push_{point}_recovered"] = recovered
@@ -107,19 +111,29 @@ def _push_cell(r, p):
 
 
 def markdown_table(rows, cot_opt):
-    """A Markdown table of `gain_study` rows; `cot_opt` the optimizer's COT."""
+    """A Markdown table of `gain_study` rows; `cot_opt` the optimizer's COT. Steps are
+    numbered from 0; a negative step COT means the swing foot touched down behind
+    the stance foot (a stumble the fall rules do not count)."""
     points = [k[len("push_"):-len("_recovered")] for k in rows[0] if k.endswith("_recovered")]
-    head = ("| wn | hold | lambda | COT_sim (orbit) | orbit / COT_opt | COT_sim step 1 | "
-            f"step 1 / COT_opt | work in first {100 * rows[0]['early_fraction']:.0f} % of T | "
+    head = ("| wn | hold | walk from the nominal state | lambda | COT_sim (orbit) | orbit / COT_opt | "
+            f"orbit: work in first {100 * rows[0]['early_fraction']:.0f} % of T | "
+            "COT_sim step 0 | step 0 / COT_opt | "
             + " | ".join(f"push {p}" for p in points) + " |")
-    sep = "|" + "---|" * (8 + len(points))
+    sep = "|" + "---|" * (9 + len(points))
     lines = [head, sep]
     for r in rows:
-        lam = f"{r['lambda']:.3f}" if r["fixed_point_found"] else f"{r['lambda']:.3f} (no fixed point)"
+        found = r["fixed_point_found"]
+        lam = f"{r['lambda']:.3f}" if found else "no fixed point"
+        cots = r["walk_from_nominal_cot"]  # None from the step that fell on
+        walk = f"fell in step {cots.index(None)}" if None in cots else f"no fall in {len(cots)} steps"
+        back = [i for i, c in enumerate(cots) if c is not None and c < 0]  # touchdown behind the stance foot
+        walk += f" (steps back from step {back[0]})" if back else ""
         c1 = r["walk_from_nominal_cot"][0]
         c1 = float("nan") if c1 is None else c1
-        push = " | ".join(_push_cell(r, p) for p in points)
-        lines.append(f"| {r['wn']:.0f} | {r['hold']} | {lam} | {r['cot_sim']:.4f} | "
-                     f"{r['cot_sim'] / cot_opt:.2f} | {c1:.4f} | {c1 / cot_opt:.2f} | "
-                     f"{100 * r['early_work_fraction']:.0f} % | {push} |")
+        # pushes start from the fixed point: without one they mean nothing
+        push = " | ".join(_push_cell(r, p) if found else "-" for p in points)
+        orbit = (f"{r['cot_sim']:.4f} | {r['cot_sim'] / cot_opt:.2f} | "
+                 f"{100 * r['early_work_fraction']:.0f} %") if found else "- | - | -"
+        lines.append(f"| {r['wn']:.0f} | {r['hold']} | {walk} | {lam} | {orbit} | {c1:.4f} | "
+                     f"{c1 / cot_opt:.2f} | {push} |")
     return "\n".join(lines)
