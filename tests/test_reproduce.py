@@ -7,10 +7,12 @@ resume, failed solves kept in the tables, figures and the report file.
 """
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from jaxbiped.model.params import PAPER_MASS_SETS
 from jaxbiped.studies import claims as cl
 from jaxbiped.studies import repro_stages, reproduce
 from jaxbiped.studies.repro_config import SETS, ReproConfig, expected_seconds
@@ -148,6 +150,7 @@ def test_stage_store_resumes_and_rekeys(tmp_path):
 
 # ---------------------------------------------------------------- reproduce, synthetic stages
 
+PAPER_MASSES_5 = PAPER_MASS_SETS[5]
 PAPER_LIKE = {1: 0.099, 2: 0.0996, 3: 0.0861, 4: 0.0853, 5: 0.0705}
 
 
@@ -244,3 +247,32 @@ def test_reproduce_report_and_resume(tmp_path, monkeypatch):
     assert fake3.calls == []  # everything loaded
     saved = json.loads((tmp_path / "stages" / "gait_set4.json").read_text())
     assert saved["result"]["converged"] is False
+
+
+# ---------------------------------------------------------------- one real stage
+
+
+def test_lqr_stage_on_a_real_gait():
+    """The LQR stage on the IPOPT set-5 optimum (N = 60): plain-data record, fall count consistent."""
+    data = np.load(Path(__file__).parent / "data" / "set5_gait.npz")
+    rec = dict(masses=list(PAPER_MASSES_5), t=data["t"].tolist(), q=data["q"].tolist(),
+               dq=data["dq"].tolist(), u=data["u"].tolist())
+    cfg = ReproConfig(lqr_steps=2)
+    out = repro_stages.lqr_walk(cfg, rec)
+    json.dumps(out)  # JSON-ready
+    assert out["steps"] == 2 and len(out["fell"]) == 2
+    assert out["steps_before_fall"] == repro_stages.steps_before_fall(out["fell"])
+    assert out["step_duration"][0] > 0
+
+
+def test_energy_stage_on_a_real_gait():
+    """Fig. 8's data: one PFL step of the set-5 optimum; time increases, work accrues, energy finite."""
+    data = np.load(Path(__file__).parent / "data" / "set5_gait.npz")
+    rec = dict(masses=list(PAPER_MASSES_5), t=data["t"].tolist(), q=data["q"].tolist(),
+               dq=data["dq"].tolist(), u=data["u"].tolist())
+    (tr,) = repro_stages.energy_traces(ReproConfig(energy_gains=(80.0,), energy_steps=1), rec)
+    json.dumps(tr)
+    t, w, e = (np.asarray(tr[k]) for k in ("t", "work", "energy"))
+    assert t.size > 10 and np.all(np.diff(t) > 0)
+    assert np.all(np.diff(w) >= -1e-9) and w[-1] > 0
+    assert np.all(np.isfinite(e))
