@@ -6,8 +6,13 @@ touchdown event. scipy calls a jitted JAX right-hand side (the natural way to
 use it with a JAX model; the per-call dispatch is part of its cost). Also the
 Poincare Jacobian: jaxbiped's forward-mode autodiff through the whole step
 against 20 central finite-difference simulations with scipy (21 with the
-nominal run). Medians of repeated runs after compilation; compile time
-reported separately. Writes JSON.
+nominal run), and the accuracy of both against a reference Jacobian (the
+saltation formula of `stability.saltation_jacobian` at rtol = atol = 1e-12,
+an assembly independent of diffrax's event derivative). Last, the stability
+sweep's core (the step and its Poincare Jacobian) for 9 gains wn = 60..100 as
+one jitted vmapped call, against 9 calls of the single-gain jitted function.
+Medians of repeated runs after compilation; compile time reported
+separately. Writes JSON.
 
     python benchmarks/sim_vs_scipy.py [--set 5] [--wn 80] [--gait FILE.npz]
 """
@@ -30,6 +35,7 @@ from scipy.integrate import solve_ivp
 import jaxbiped  # noqa: F401
 from jaxbiped import model
 from jaxbiped import simulate as sim
+from jaxbiped import stability
 from jaxbiped.control import PFL, Reference
 
 
@@ -43,11 +49,10 @@ def _median(fn, repeat=5):
 
 
 def _gait(args):
-    from jaxbiped.io import load_trajectory
+    from jaxbiped.io import load_gait
 
     if args.gait is not None:
-        traj = load_trajectory(args.gait)
-        t = np.linspace(0.0, 0.6, traj.q.shape[0])
+        t, traj, _ = load_gait(args.gait)  # the file's own time grid
         return t, traj
     from jaxbiped.gait import GaitSpec, optimize
 
@@ -104,11 +109,28 @@ def main(argv=None):
     r = jax.block_until_ready(step(x0))
     compile_step = time.perf_counter() - t0
     jax_step = _median(lambda: jax.block_until_ready(step(x0)))
-    jac = jax.jit(jax.jacfwd(lambda x: sim.simulate_step(params, ctrl, x, ref.t, options=opts).x_plus))
+
+    def step_and_jacobian(wn):  # what `jaxbiped stability` needs per gain
+        c = PFL(ref, wn=wn)
+        P = lambda x: sim.simulate_step(params, c, x, ref.t, options=opts).x_plus  # noqa: E731
+        return P(x0), jax.jacfwd(P)(x0)
+
+    jac_wn = jax.jit(step_and_jacobian)  # wn traced: one compilation for every gain
+    wn = jnp.asarray(args.wn)
     t0 = time.perf_counter()
-    J_ad = np.asarray(jax.block_until_ready(jac(x0)))
+    J_ad = np.asarray(jax.block_until_ready(jac_wn(wn))[1])
     compile_jac = time.perf_counter() - t0
-    jax_jac = _median(lambda: jax.block_until_ready(jac(x0)), repeat=3)
+    jax_jac = _median(lambda: jax.block_until_ready(jac_wn(wn)), repeat=3)
+
+    # reference Jacobian: saltation assembly at 1e-12 (valid for touchdown before T)
+    tight = sim.SimOptions(rtol=1e-12, atol=1e-12)
+    if float(r.duration) < float(ref.t[-1]):
+        ref_kind = "saltation formula, rtol = atol = 1e-12"
+        J_ref = np.asarray(jax.jit(lambda x: stability.saltation_jacobian(params, ctrl, x, ref.t, tight))(x0))
+    else:
+        ref_kind = "autodiff, rtol = atol = 1e-12 (touchdown after T: no saltation formula)"
+        J_ref = np.asarray(jax.jit(jax.jacfwd(
+            lambda x: sim.simulate_step(params, ctrl, x, ref.t, options=tight).x_plus))(x0))
 
     # --- scipy
     rhs_j = jax.jit(lambda t, x, k: sim._vector_field(t, jnp.concatenate([x, jnp.zeros(1)]),
@@ -139,6 +161,20 @@ def main(argv=None):
     J_fd = fd_jacobian()
     scipy_jac = time.perf_counter() - t0
     jac_diff = float(np.max(np.abs(J_fd - J_ad)) / max(1.0, np.max(np.abs(J_ad))))
+    scale = max(1.0, float(np.max(np.abs(J_ref))))
+    err_ad = float(np.max(np.abs(J_ad - J_ref)) / scale)
+    err_fd = float(np.max(np.abs(J_fd - J_ref)) / scale)
+
+    # --- 9 gains: one jitted vmapped call against 9 single-gain calls
+    gains = jnp.linspace(60.0, 100.0, 9)
+    sweep = jax.jit(jax.vmap(step_and_jacobian))
+    t0 = time.perf_counter()
+    xs_v, Js_v = jax.block_until_ready(sweep(gains))
+    compile_sweep = time.perf_counter() - t0
+    sweep_s = _median(lambda: jax.block_until_ready(sweep(gains)), repeat=3)
+    seq_s = _median(lambda: [jax.block_until_ready(jac_wn(w)) for w in gains], repeat=3)
+    one = [np.asarray(jac_wn(w)[1]) for w in gains]
+    sweep_diff = float(max(np.max(np.abs(np.asarray(Js_v[i]) - one[i])) for i in range(9)))
 
     res = {
         "benchmark": "sim_vs_scipy", "date": time.strftime("%Y-%m-%d"),
@@ -152,7 +188,14 @@ def main(argv=None):
         "poincare_jacobian_seconds": {"jaxbiped_autodiff": jax_jac, "scipy_21_fd_simulations": scipy_jac},
         "jacobian_speedup": scipy_jac / jax_jac,
         "jacobian_relative_difference_fd_vs_autodiff": jac_diff,
-        "compile_seconds": {"step": compile_step, "jacobian": compile_jac},
+        "jacobian_reference": ref_kind,
+        "jacobian_relative_error_vs_reference": {"jaxbiped_autodiff_1e-9": err_ad,
+                                                 "scipy_fd_1e-9_eps_1e-6": err_fd},
+        "sweep_9_gains": {"gains": np.asarray(gains).tolist(),
+                          "vmapped_one_jitted_call_seconds": sweep_s,
+                          "nine_single_gain_calls_seconds": seq_s,
+                          "max_abs_difference_vmapped_vs_single": sweep_diff},
+        "compile_seconds": {"step": compile_step, "jacobian": compile_jac, "sweep_9_gains": compile_sweep},
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(res, indent=2) + "\n")
@@ -161,6 +204,9 @@ def main(argv=None):
           f"touchdown states agree to {agree:.1e}")
     print(f"Poincare Jacobian: autodiff {jax_jac * 1e3:.1f} ms, 21 scipy simulations {scipy_jac:.2f} s "
           f"-> {res['jacobian_speedup']:.1f}x; difference {jac_diff:.1e}")
+    print(f"Jacobian error vs {ref_kind}: autodiff {err_ad:.1e}, scipy FD {err_fd:.1e}")
+    print(f"9 gains (step + Poincare Jacobian): one vmapped jitted call {sweep_s:.2f} s, "
+          f"9 single calls {seq_s:.2f} s; agree to {sweep_diff:.1e}")
     print(f"compile: step {compile_step:.1f} s, jacobian {compile_jac:.1f} s; wrote {args.out}")
 
 

@@ -365,7 +365,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hold", choices=("still", "torque"), default="still")
     p.add_argument("--warmup-steps", type=int, default=12,
                    help="steps walked from the gait's initial state before Newton starts, so it "
-                        "finds the orbit the walk settles on (0: the orbit nearest the nominal)")
+                        "finds the orbit the walk settles on (0, or a walk that falls: the orbit "
+                        "nearest the nominal state)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_stability)
 

@@ -60,12 +60,13 @@ def fixed_point(params: BipedParams, controller, x0, t_knots, *, warmup_steps: i
     the nominal touchdown and a stable one with late touchdown, FORMULATION.md
     section 3). Newton finds the one nearest to its start; `warmup_steps` > 0
     first walks that many steps from `x0`, which lands near a stable orbit if
-    one attracts x0.
+    one attracts x0; if that walk falls, Newton starts from `x0` itself.
     """
     if warmup_steps > 0:
         from .simulate import walk
 
-        x0 = walk(params, controller, x0, t_knots, warmup_steps, options=options).x_plus[-1]
+        w = walk(params, controller, x0, t_knots, warmup_steps, options=options)
+        x0 = jnp.where(jnp.any(w.fell), jnp.asarray(x0, dtype=float), w.x_plus[-1])
 
     def residual(x, args):
         params, controller = args
