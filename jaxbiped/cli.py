@@ -201,7 +201,8 @@ def _cmd_simulate(args):
     if args.steps < 1:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
     params, label, t, traj, cot_opt = _load_or_optimize_gait(args)
-    ref = Reference(t=jnp.asarray(t), q=traj.q, dq=traj.dq, u=traj.u[: len(t) - 1], hold=args.hold)
+    ref = Reference(t=jnp.asarray(t), q=traj.q, dq=traj.dq, u=traj.u[: len(t) - 1], hold=args.hold,
+                    interpolation=args.interpolation)
     push = None
     if args.push is not None:
         if not 0.0 <= args.push_time < float(t[-1]):
@@ -216,6 +217,7 @@ def _cmd_simulate(args):
     res = jax.block_until_ready(run(x0))
     records = [_step_record(res, i) for i in range(args.steps)]
     summary = {"params": label, "controller": args.controller, "wn": args.wn, "hold": args.hold,
+               "interpolation": args.interpolation,
                "push": None if push is None else {
                    "point": args.push, "impulse_Ns": np.asarray(push.impulse).tolist(),
                    "time_s": args.push_time, "step": 0},
@@ -279,7 +281,8 @@ def _cmd_stability(args):
     _enable_compilation_cache()
     gains = _parse_range(args.wn)
     params, label, t, traj, cot_opt = _load_or_optimize_gait(args)
-    ref = Reference(t=jnp.asarray(t), q=traj.q, dq=traj.dq, u=traj.u[: len(t) - 1], hold=args.hold)
+    ref = Reference(t=jnp.asarray(t), q=traj.q, dq=traj.dq, u=traj.u[: len(t) - 1], hold=args.hold,
+                    interpolation=args.interpolation)
     x0 = jnp.concatenate([jnp.asarray(traj.q[0]), jnp.asarray(traj.dq[0])])
 
     if args.warmup_steps < 0:
@@ -348,6 +351,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", choices=("pfl", "lqr"), default="pfl")
     p.add_argument("--hold", choices=("still", "torque"), default="still",
                    help="reference past the nominal duration")
+    p.add_argument("--interpolation", choices=("linear", "cubic"), default="linear",
+                   help="reference states between knots (default linear; torques are held)")
     p.add_argument("--push", choices=("hip", "knee", "torso"), default=None)
     p.add_argument("--push-impulse", type=float, default=10.0, help="N s (default 10)")
     p.add_argument("--push-angle", type=float, default=0.0,
@@ -363,6 +368,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gait", type=Path, default=None, help=".npz gait (default: optimize now)")
     p.add_argument("--wn", default="60:100:5", help="gain or start:stop:step (default 60:100:5)")
     p.add_argument("--hold", choices=("still", "torque"), default="still")
+    p.add_argument("--interpolation", choices=("linear", "cubic"), default="linear")
     p.add_argument("--warmup-steps", type=int, default=12,
                    help="steps walked from the gait's initial state before Newton starts, so it "
                         "finds the orbit the walk settles on (0, or a walk that falls: the orbit "

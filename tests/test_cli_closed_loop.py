@@ -102,3 +102,11 @@ def test_simulate_rejects_bad_push_and_gain(capsys):
 def test_stability_rejects_negative_warmup(capsys):
     assert cli.main(["stability", "--gait", str(GAIT_FILE), "--wn", "80", "--warmup-steps", "-1"]) == 2
     assert "--warmup-steps" in capsys.readouterr().err
+
+
+def test_interpolation_choice_reaches_the_parser():
+    for command in ("simulate", "stability"):
+        args = cli.build_parser().parse_args([command, "--interpolation", "cubic"])
+        assert args.interpolation == "cubic"
+        with pytest.raises(SystemExit):
+            cli.build_parser().parse_args([command, "--interpolation", "spline"])
