@@ -14,7 +14,8 @@ the returned values are *first-order-exact surrogates*: functions of theta
 metric, second derivatives not:
 
 - fixed point, implicit function theorem on x* = P(x*, theta):
-  ``x(theta) = x* + (I - J)^-1 (P(x*, theta) - x*)``, so
+  ``x(theta) = x* + (I - J)^-1 (P(x*, theta) - x*)`` with the value of the
+  correction dropped (so a residual ~tol never moves the values), so
   dx*/dtheta = (I - J)^-1 dP/dtheta (J = dP/dx at x*, held constant);
 - COT: ``cot(x*, theta) + cot_x . (x(theta) - x*)`` (total derivative);
 - lambda: with u, v the right and left eigenvectors of J for the dominant
@@ -135,8 +136,10 @@ def closed_loop_metrics(params, controller, x_guess, t_knots, *, warmup_steps: i
     lam1, u, v, gap, eigenvalues = dominant_eigen(J)
 
     step = simulate_step(params, controller, xs, t_knots, options=options)
-    x = xs + jnp.linalg.solve(jnp.eye(10) - J, step.x_plus - xs)  # IFT
-    cot = step.cot + jnp.dot(cot_x, x - xs)
+    dx = jnp.linalg.solve(jnp.eye(10) - J, step.x_plus - xs)  # IFT
+    dx = dx - _sg(dx)  # value 0 (a small residual must not move the values), tangent dx*/dtheta
+    x = xs + dx
+    cot = step.cot + jnp.dot(cot_x, dx)
 
     def jac_times(t):
         return jax.jvp(lambda y: step_at(params, controller, y)[0], (x,), (t,))[1]
