@@ -114,3 +114,13 @@ def test_bad_inputs_name_the_field():
         Objective(weight=1.5)
     np.testing.assert_allclose(b.project([20.0, 18.0, 200.0]), [18.25, 16.25, 150.0])
     np.testing.assert_allclose(b.project([40.0, 0.0, 10.0]), [33.5, 1.0, 40.0])
+
+
+@pytest.mark.parametrize("argv,field", [
+    (["--weight", "1.5"], "weight"), (["--init", "0.5", "3", "100"], "femur_mass"),
+    (["--init", "7", "3", "200"], "wn"), (["--pareto", "1"], "pareto")])
+def test_cli_rejects_bad_input_naming_the_field(argv, field, capsys):
+    from jaxbiped.cli import main
+
+    assert main(["codesign", *argv, "--paper-gains", ""]) == 2
+    assert field in capsys.readouterr().err
