@@ -36,11 +36,18 @@ class Continuation(eqx.Module):
       (values below it are dropped; it is appended if missing).
     - `start_with_u2`: solve the u^2 cost first (ignored when the spec's cost is u^2).
     - `warm_mu`: the barrier parameter a warm-started stage starts from.
+    - `fallback_warm_mu`: if the final stage fails, the whole schedule is run
+      again from the same start with each of these `warm_mu` values in turn,
+      until one ends converged. Every attempt's stages are reported and their
+      iterations count. (A more interior restart of each stage takes another
+      path past the near-feasible stalls of `docs/design.md`; retrying only
+      the final stage from its failed iterate did not help.)
     """
 
     eps2: tuple = eqx.field(default=(1.0, 0.3, 0.1, 0.03), static=True)
     start_with_u2: bool = eqx.field(default=True, static=True)
     warm_mu: float = eqx.field(default=1e-4, static=True)
+    fallback_warm_mu: tuple = eqx.field(default=(1e-2,), static=True)
 
     def stages(self, spec: GaitSpec):
         """[(a, b, eps2)] weights of the u^2 and COT terms per stage."""
@@ -52,7 +59,7 @@ class Continuation(eqx.Module):
         return out + [(0.0, 1.0, target)]
 
 
-NO_CONTINUATION = Continuation(eps2=(), start_with_u2=False)
+NO_CONTINUATION = Continuation(eps2=(), start_with_u2=False, fallback_warm_mu=())
 
 
 def _static_key(spec: GaitSpec):
@@ -218,16 +225,21 @@ def optimize(
     # barrier and bound push are traced (unrolling the stages into one
     # program, or compiling cold and warm starts apart, multiplies compile time).
     compile_seconds, wall = 0.0, 0.0
-    compiled, results = None, []
+    compiled, results, done = None, [], []
     neutral = neutral_multipliers(params, spec)
-    for i, (a, b, e2) in enumerate(stages):
+    attempts = [(s, warm_mu) for warm_mu in (continuation.warm_mu,) + continuation.fallback_warm_mu
+                for s in range(len(stages))]
+    for i, warm_mu in attempts:
+        a, b, e2 = stages[i]
+        if i == 0 and results and bool(results[-1].converged):
+            break  # the previous attempt ended converged: no fallback
         cold = i == 0 and multipliers is None
         w = jnp.array([a, b, e2], dtype=float)
         if i == 0:
             mult, z = (neutral if cold else multipliers), z0
         else:
             mult, z = results[-1].multipliers, results[-1].x
-        mu = jnp.asarray(options.mu_init if cold else continuation.warm_mu, float)
+        mu = jnp.asarray(options.mu_init if cold else warm_mu, float)
         push = jnp.asarray(options.bound_push if cold else options.warm_start_bound_push,
                            float)
         if compiled is None:
@@ -243,7 +255,8 @@ def optimize(
         res = jax.block_until_ready(compiled(params, spec, z, w, mult, mu, push))
         wall += time.perf_counter() - t0
         results.append(res)
-    return build_solution(params, spec, results, stages, wall_seconds=wall,
+        done.append(stages[i])
+    return build_solution(params, spec, results, done, wall_seconds=wall,
                           compile_seconds=compile_seconds)
 
 

@@ -425,7 +425,10 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         mu_r_new = jnp.maximum(0.1 * mu_r, 1e-12)
         exit_ = (th_new <= _KAPPA_RESTO * st.resto_th0) & ~in_filter(
             st, th_new, barrier(ft, zt, mu))
-        infeas = (stall >= 5) & (mu_r <= 1e-11) & (_amax(ct) > 0.1 * opt.feas_tol) & ~exit_
+        # A stall at a nearly feasible point (violation ~1e-7, seen on the gait
+        # problem) is a failure of the method, not evidence of infeasibility.
+        infeas = ((stall >= 5) & (mu_r <= 1e-11) & (violation(zt, ct) > 1e3 * opt.feas_tol)
+                  & ~exit_)
         status = jnp.where(infeas, R.INFEASIBLE, st.status)
         status = jnp.where((st.resto_it + 1 >= opt.max_resto_iter) & ~exit_ & ~infeas,
                            R.RESTORATION_FAILED, status)

@@ -247,24 +247,41 @@ def sweep_gaits(
             z = [tr.flatten(default_guess(p, spec)) for p in params]
             mult = [neutral_multipliers(p, spec) for p in params]
         pb = jax.device_put(_stack(params), shard)
-        z = jax.device_put(jnp.stack(z), shard)
-        mult = jax.device_put(_stack(mult), shard)
+        z0 = jax.device_put(jnp.stack(z), shard)
+        mult0 = jax.device_put(_stack(mult), shard)
         iters = np.zeros(chunk, int)
-        for s, (a, b, e2) in enumerate(stages):
-            cold = s == 0 and not warm
-            w = jax.device_put(jnp.array([a, b, e2], float), rep)
-            mu = jnp.asarray(options.mu_init if cold else continuation.warm_mu, float)
-            push = jnp.asarray(options.bound_push if cold else options.warm_start_bound_push,
-                               float)
-            if ckey not in _COMPILED:
+        res = None
+        # `optimize`'s fallback: points whose final stage failed take the
+        # result of the schedule rerun with the next warm_mu (the whole batch
+        # is rerun; converged points keep their first result)
+        for warm_mu in (continuation.warm_mu,) + continuation.fallback_warm_mu:
+            failed = None if res is None else ~np.asarray(res.converged)
+            if failed is not None and not failed.any():
+                break
+            z, mult, n_it = z0, mult0, np.zeros(chunk, int)
+            for s, (a, b, e2) in enumerate(stages):
+                cold = s == 0 and not warm
+                w = jax.device_put(jnp.array([a, b, e2], float), rep)
+                mu = jnp.asarray(options.mu_init if cold else warm_mu, float)
+                push = jnp.asarray(options.bound_push if cold else options.warm_start_bound_push,
+                                   float)
+                if ckey not in _COMPILED:
+                    t0 = time.perf_counter()
+                    _COMPILED[ckey] = fn.lower(pb, z, w, mult, mu, push).compile()
+                    compile_s += time.perf_counter() - t0
                 t0 = time.perf_counter()
-                _COMPILED[ckey] = fn.lower(pb, z, w, mult, mu, push).compile()
-                compile_s += time.perf_counter() - t0
-            t0 = time.perf_counter()
-            res = jax.block_until_ready(_COMPILED[ckey](pb, z, w, mult, mu, push))
-            wall += time.perf_counter() - t0
-            iters += np.asarray(res.iterations)
-            z, mult = res.x, res.multipliers
+                r = jax.block_until_ready(_COMPILED[ckey](pb, z, w, mult, mu, push))
+                wall += time.perf_counter() - t0
+                n_it += np.asarray(r.iterations)
+                z, mult = r.x, r.multipliers
+            if failed is None:
+                res, iters = r, n_it
+            else:
+                sel = jnp.asarray(failed)
+                res = jax.tree_util.tree_map(
+                    lambda new, old: jnp.where(sel.reshape((-1,) + (1,) * (new.ndim - 1)),
+                                               new, old), r, res)
+                iters = iters + np.where(failed, n_it, 0)
         status = nlp.status_name(res.status)
         conv = np.asarray(res.converged)
         viol = np.asarray(res.max_violation)
