@@ -41,6 +41,7 @@ import jaxbiped  # noqa: E402,F401
 from jaxbiped import model  # noqa: E402
 from jaxbiped.gait import GaitSpec, default_guess, optimize  # noqa: E402
 from jaxbiped.gait import transcription as tr  # noqa: E402
+from jaxbiped.io import atomic_write_bytes  # noqa: E402
 
 
 def _jaxbiped(k, repeat):
@@ -109,8 +110,7 @@ def main(argv=None):
                        "jax_device": str(jax.devices()[0])},
            "initial_guess": "jaxbiped.gait.default_guess (lift=1, lean=0)",
            "options": GaitSpec().options_summary(), "sets": rows}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(res, indent=2, default=float) + "\n")
+    atomic_write_bytes(args.out, (json.dumps(res, indent=2, default=float) + "\n").encode())
     print(f"wrote {args.out}")
 
 
