@@ -22,6 +22,7 @@ For each gain wn (one jitted, vmapped computation over the gains):
 
 from __future__ import annotations
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -44,18 +45,11 @@ def nominal_work_fraction(t, dq, u, fraction):
     return float(np.sum(w[:k]) / np.sum(w))
 
 
-def gain_study(params, t, q, dq, u, gains, *, hold="still", warmup_steps=12,
-               push_points=("hip", "knee", "torso"), push_impulse=10.0, push_time=0.1,
-               push_steps=12, recover_tol=1e-3, early_fraction=0.1):
-    """Rows (one per gain, JSON-ready dicts). See the module docstring.
-
-    `t` (N+1,) s, `q`, `dq` (N+1, 5), `u` (N, 4): the optimized gait.
-    """
-    ref = Reference(t=jnp.asarray(t), q=q, dq=dq, u=u, hold=hold)
-    x0 = jnp.concatenate([jnp.asarray(q[0]), jnp.asarray(dq[0])])
-    n = ref.knots
-    k_early = int(round(early_fraction * n)) - 1  # sample index of t_{round(f N)}
-
+@eqx.filter_jit
+def _study_batch(params, ref, x0, gains, push_impulse, push_time, k_early, *, warmup_steps,
+                 push_steps, push_points):
+    # The gait, masses and push enter as arguments, not closed-over constants, so
+    # one compilation serves every gait of the same knot count (and hold).
     def one(wn):
         ctrl = PFL(ref, wn)
         w0 = sim.walk(params, ctrl, x0, ref.t, warmup_steps)
@@ -72,7 +66,23 @@ def gain_study(params, t, q, dq, u, gains, *, hold="still", warmup_steps=12,
             pushes[point] = (w.fell, err)
         return w0, fp, early, pushes
 
-    w0, fp, early, pushes = jax.jit(jax.vmap(one))(jnp.asarray(gains, dtype=float))
+    return jax.vmap(one)(gains)
+
+
+def gain_study(params, t, q, dq, u, gains, *, hold="still", warmup_steps=12,
+               push_points=("hip", "knee", "torso"), push_impulse=10.0, push_time=0.1,
+               push_steps=12, recover_tol=1e-3, early_fraction=0.1):
+    """Rows (one per gain, JSON-ready dicts). See the module docstring.
+
+    `t` (N+1,) s, `q`, `dq` (N+1, 5), `u` (N, 4): the optimized gait.
+    """
+    ref = Reference(t=jnp.asarray(t), q=q, dq=dq, u=u, hold=hold)
+    x0 = jnp.concatenate([jnp.asarray(q[0]), jnp.asarray(dq[0])])
+    k_early = int(round(early_fraction * ref.knots)) - 1  # sample index of t_{round(f N)}
+    w0, fp, early, pushes = _study_batch(
+        params, ref, x0, jnp.asarray(gains, dtype=float), jnp.asarray(push_impulse, float),
+        jnp.asarray(push_time, float), jnp.asarray(k_early), warmup_steps=warmup_steps,
+        push_steps=push_steps, push_points=tuple(push_points))
     rows = []
     for i, wn in enumerate(gains):
         walk_fell = np.asarray(w0.fell[i])

@@ -113,7 +113,7 @@ def paper_table():
 
 #: Rough per-unit costs (s) measured on the project's 2-core VM while other jobs ran
 #: (load 4 to 8; the quick run of docs/reproduce_quick): compilations are per process
-#: (the closed loop's per set), solves and walks scale roughly with N.
+#: (the closed loop's once for all sets of one N), solves and walks scale roughly with N.
 _COST = dict(compile_gait=110.0, gait_per_knot=0.4, compile_closed_loop=250.0,
              closed_loop_per_gain_knot=1.0, walk_compile=150.0, walk_step_knot=0.05,
              sweep_compile=150.0, sweep_point_knot=0.5)
@@ -124,7 +124,7 @@ def expected_seconds(cfg: ReproConfig) -> float:
     c, n, s = _COST, cfg.knots, len(SETS)
     gaits = c["compile_gait"] + s * c["gait_per_knot"] * n
     per_gain = c["closed_loop_per_gain_knot"] * n * (cfg.warmup_steps + 3 * cfg.push_steps) / 48
-    closed = s * (c["compile_closed_loop"] + len(cfg.gains) * per_gain)
+    closed = c["compile_closed_loop"] + s * len(cfg.gains) * per_gain
     walks = 2 * c["walk_compile"] + c["walk_step_knot"] * n * (
         len(cfg.energy_gains) * cfg.energy_steps + cfg.lqr_steps)
     sweeps = c["sweep_compile"] + c["sweep_point_knot"] * n * (len(cfg.femur_masses) + len(cfg.tibia_masses))
