@@ -111,12 +111,13 @@ def paper_table():
     return {k: (list(PAPER_MASS_SETS[k]), PAPER_COT[k]) for k in SETS}
 
 
-#: Rough per-unit costs (s) measured on the project's 2-core VM while other jobs ran
-#: (load 4 to 8; the quick run of docs/reproduce_quick): compilations are per process
-#: (the closed loop's once for all sets of one N), solves and walks scale roughly with N.
-_COST = dict(compile_gait=110.0, gait_per_knot=0.4, compile_closed_loop=250.0,
-             closed_loop_per_gain_knot=1.0, walk_compile=150.0, walk_step_knot=0.05,
-             sweep_compile=150.0, sweep_point_knot=0.5)
+#: Rough per-unit costs (s), fitted to the full run of docs/reproduce_full (the
+#: project's 2-core VM, one other job running): compilations are per process
+#: (the closed loop's once for all sets of one N), solves and walks scale
+#: roughly with N.
+_COST = dict(compile_gait=35.0, gait_per_knot=0.32, compile_closed_loop=120.0,
+             closed_loop_per_gain_knot=0.08, walk_compile=15.0, walk_step_knot=0.005,
+             sweep_compile=70.0, sweep_point_knot=0.24)
 
 
 def expected_seconds(cfg: ReproConfig) -> float:
