@@ -56,6 +56,7 @@ def _jaxbiped(k, repeat):
     return sol, {"status": sol.status, "converged": sol.converged, "iterations": sol.iterations,
                  "warm_torso_plus_0.5kg": {
                      "status": warm[0].status, "iterations": warm[0].iterations,
+                     "cot": warm[0].cot, "stages": [s.__dict__ for s in warm[0].stages],
                      "solve_seconds_median": statistics.median(w.solve_seconds for w in warm)},
                  "cot": sol.cot, "cot_unregularised": sol.cot_unregularised,
                  "max_violation": sol.report.max_violation,
@@ -65,12 +66,23 @@ def _jaxbiped(k, repeat):
 
 
 def _ipopt(solver, k, repeat):
+    from casadi_biped import gait as cg
+
     p = model.paper_params(k)
     w0 = np.asarray(tr.flatten(default_guess(p, GaitSpec())))
     masses = np.asarray(p.masses)
     runs = [solver.solve(masses, w0=w0) for _ in range(repeat)]
     sol = runs[0]
+    # the same warm re-solve as jaxbiped's: torso 0.5 kg heavier, from this
+    # optimum (primal and dual), final stage only, IPOPT's warm-start options
+    heavier = masses + np.array([0, 0, 0, 0, 0.5])
+    warm = [solver.solve(heavier, stages=cg.DEFAULT_STAGES[-1:], x0=sol.x, lam_x0=sol.lam_x,
+                         lam_g0=sol.lam_g, refine=0) for _ in range(repeat)]
     return sol, {"status": "converged" if sol.success else "failed", "converged": bool(sol.success),
+                 "warm_torso_plus_0.5kg": {
+                     "status": "converged" if warm[0].success else "failed",
+                     "iterations": int(warm[0].iters), "cot": float(warm[0].cot_reg),
+                     "solve_seconds_median": statistics.median(w.solve_time for w in warm)},
                  "iterations": int(sol.iters), "cot": float(sol.cot_reg),
                  "cot_unregularised": float(sol.cot_abs), "max_violation": float(sol.violation["max"]),
                  "solve_seconds_median": statistics.median(r.solve_time for r in runs),
@@ -103,11 +115,13 @@ def main(argv=None):
               f"warm {jrow['warm_torso_plus_0.5kg']['iterations']} it "
               f"{jrow['warm_torso_plus_0.5kg']['solve_seconds_median']:.2f} s) | "
               f"IPOPT {irow['status']} {irow['iterations']} it COT {irow['cot']:.5f} "
-              f"{irow['solve_seconds_median']:.2f} s | paper {model.PAPER_COT[k]}", flush=True)
+              f"{irow['solve_seconds_median']:.2f} s (warm {irow['warm_torso_plus_0.5kg']['iterations']} it "
+              f"{irow['warm_torso_plus_0.5kg']['solve_seconds_median']:.2f} s) | paper {model.PAPER_COT[k]}", flush=True)
 
     res = {"benchmark": "gait_vs_ipopt", "date": time.strftime("%Y-%m-%d"),
            "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
-                       "jax_device": str(jax.devices()[0])},
+                       "jax_device": str(jax.devices()[0]),
+                       "load_average_at_end": os.getloadavg()},
            "initial_guess": "jaxbiped.gait.default_guess (lift=1, lean=0)",
            "options": GaitSpec().options_summary(), "sets": rows}
     atomic_write_bytes(args.out, (json.dumps(res, indent=2, default=float) + "\n").encode())

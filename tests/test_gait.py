@@ -7,6 +7,7 @@ import pytest
 
 from jaxbiped import cli, model
 from jaxbiped.gait import GaitSpec, optimize
+from jaxbiped.gait.optimize import NO_CONTINUATION
 from jaxbiped.gait import transcription as tr
 
 pytestmark = pytest.mark.slow
@@ -41,6 +42,13 @@ def test_warm_start_from_the_optimum_is_cheap(set5_n20):
     warm = optimize(model.from_masses(masses), SPEC20, init=set5_n20)
     assert warm.converged, warm.message()
     assert warm.iterations < 0.25 * set5_n20.iterations
+    # the default warm re-solve (barrier 1e-6, push 1e-8) lands on the optimum
+    # that the more interior warm start (barrier 1e-4) finds
+    interior = optimize(model.from_masses(masses), SPEC20, init=set5_n20,
+                        continuation=NO_CONTINUATION)
+    assert interior.converged, interior.message()
+    assert warm.cot == pytest.approx(interior.cot, rel=1e-6)
+    assert warm.iterations < interior.iterations
 
 
 def test_impossible_stride_is_reported_infeasible():

@@ -36,6 +36,9 @@ class Continuation(eqx.Module):
       (values below it are dropped; it is appended if missing).
     - `start_with_u2`: solve the u^2 cost first (ignored when the spec's cost is u^2).
     - `warm_mu`: the barrier parameter a warm-started stage starts from.
+    - `warm_push`: the relative bound push of the first attempt's warm-started
+      stages (None: `SolverOptions.warm_start_bound_push`; fallback attempts
+      always use that).
     - `fallback_warm_mu`: if the final stage fails, the whole schedule is run
       again from the same start with each of these `warm_mu` values in turn,
       until one ends converged. Every attempt's stages are reported and their
@@ -48,6 +51,7 @@ class Continuation(eqx.Module):
     start_with_u2: bool = eqx.field(default=True, static=True)
     warm_mu: float = eqx.field(default=1e-4, static=True)
     fallback_warm_mu: tuple = eqx.field(default=(1e-2,), static=True)
+    warm_push: float | None = eqx.field(default=None, static=True)
 
     def stages(self, spec: GaitSpec):
         """[(a, b, eps2)] weights of the u^2 and COT terms per stage."""
@@ -60,6 +64,15 @@ class Continuation(eqx.Module):
 
 
 NO_CONTINUATION = Continuation(eps2=(), start_with_u2=False, fallback_warm_mu=())
+
+#: `optimize`'s default for a re-solve from a `GaitSolution`: one stage started
+#: close to the optimum (barrier 1e-6, bound push 1e-8, as a warm-started IPOPT
+#: is usually run), falling back to the ordinary warm settings and then to a
+#: more interior restart if that fails. From a start far from the new optimum
+#: the small barrier can end in a different local optimum than the default
+#: warm settings would; pass `continuation=NO_CONTINUATION` to avoid it.
+WARM_RESOLVE = Continuation(eps2=(), start_with_u2=False, warm_mu=1e-6, warm_push=1e-8,
+                            fallback_warm_mu=(1e-4, 1e-2))
 
 
 def _static_key(spec: GaitSpec):
@@ -213,7 +226,7 @@ def optimize(
     if isinstance(init, GaitSolution):
         multipliers = init.result.multipliers
         if continuation is None:
-            continuation = NO_CONTINUATION
+            continuation = WARM_RESOLVE
     traj0 = default_guess(params, spec) if init is None else _check_init(init, spec)
     continuation = Continuation() if continuation is None else continuation
     options = solver_options(spec) if options is None else options
@@ -227,9 +240,12 @@ def optimize(
     compile_seconds, wall = 0.0, 0.0
     compiled, results, done = None, [], []
     neutral = neutral_multipliers(params, spec)
-    attempts = [(s, warm_mu) for warm_mu in (continuation.warm_mu,) + continuation.fallback_warm_mu
-                for s in range(len(stages))]
-    for i, warm_mu in attempts:
+    first_push = (options.warm_start_bound_push if continuation.warm_push is None
+                  else continuation.warm_push)
+    tries = [(continuation.warm_mu, first_push)] + [
+        (mu, options.warm_start_bound_push) for mu in continuation.fallback_warm_mu]
+    attempts = [(s, mu, push) for mu, push in tries for s in range(len(stages))]
+    for i, warm_mu, warm_push in attempts:
         a, b, e2 = stages[i]
         if i == 0 and results and bool(results[-1].converged):
             break  # the previous attempt ended converged: no fallback
@@ -240,8 +256,7 @@ def optimize(
         else:
             mult, z = results[-1].multipliers, results[-1].x
         mu = jnp.asarray(options.mu_init if cold else warm_mu, float)
-        push = jnp.asarray(options.bound_push if cold else options.warm_start_bound_push,
-                           float)
+        push = jnp.asarray(options.bound_push if cold else warm_push, float)
         if compiled is None:
             key = (_static_key(spec), options, jax.tree_util.tree_structure(params))
             compiled = _COMPILED.get(key)

@@ -254,7 +254,11 @@ def sweep_gaits(
         # `optimize`'s fallback: points whose final stage failed take the
         # result of the schedule rerun with the next warm_mu (the whole batch
         # is rerun; converged points keep their first result)
-        for warm_mu in (continuation.warm_mu,) + continuation.fallback_warm_mu:
+        first_push = (options.warm_start_bound_push if continuation.warm_push is None
+                      else continuation.warm_push)
+        tries = [(continuation.warm_mu, first_push)] + [
+            (mu, options.warm_start_bound_push) for mu in continuation.fallback_warm_mu]
+        for warm_mu, warm_push in tries:
             failed = None if res is None else ~np.asarray(res.converged)
             if failed is not None and not failed.any():
                 break
@@ -263,8 +267,7 @@ def sweep_gaits(
                 cold = s == 0 and not warm
                 w = jax.device_put(jnp.array([a, b, e2], float), rep)
                 mu = jnp.asarray(options.mu_init if cold else warm_mu, float)
-                push = jnp.asarray(options.bound_push if cold else options.warm_start_bound_push,
-                                   float)
+                push = jnp.asarray(options.bound_push if cold else warm_push, float)
                 if ckey not in _COMPILED:
                     t0 = time.perf_counter()
                     _COMPILED[ckey] = fn.lower(pb, z, w, mult, mu, push).compile()
