@@ -131,15 +131,21 @@ def _circle_ineq(x, p):
     return jnp.array([1.0 - x[0] ** 2 - x[1] ** 2, x[0] + 3.0])
 
 
-def _circle_solution(p):
+# Both sensitivity solves of nlp/implicit.py: the active-set pseudo-inverse
+# and the barrier KKT system through the solver's KKT factorisation.
+METHODS = ("pinv", "kkt")
+
+
+def _circle_solution(p, method="pinv"):
     # min |x - p|^2  s.t. 1 - |x|^2 >= 0 (ineq), x0 + 3 >= 0 (never active),
     # x1 >= 0 (bound).
     return minimize(_circle_f, jnp.array([0.1, 0.2]), ineq=_circle_ineq,
-                    lower=jnp.array([-jnp.inf, 0.0]), args=(p,))
+                    lower=jnp.array([-jnp.inf, 0.0]), args=(p,),
+                    options=SolverOptions(implicit_diff=method))
 
 
-def _circle_x_and_f(p):
-    r = _circle_solution(p)
+def _circle_x_and_f(p, method="pinv"):
+    r = _circle_solution(p, method)
     return jnp.concatenate([r.x, r.fun[None]])
 
 
@@ -152,15 +158,16 @@ def _fd_check(fun, p, h=1e-6, tol=1e-5):
     return J
 
 
+@pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("p, case", [
     (jnp.array([2.0, 1.0]), "active inequality"),
     (jnp.array([0.3, 0.2]), "slack inequality and bound"),
     (jnp.array([0.5, -0.5]), "active bound"),
     (jnp.array([2.0, -1.0]), "active inequality and bound"),
 ])
-def test_implicit_gradients_vs_finite_differences(p, case):
-    assert _circle_solution(p).status_name == "converged"
-    J = _fd_check(_circle_x_and_f, p)  # rows: dx0, dx1, dfun
+def test_implicit_gradients_vs_finite_differences(p, case, method):
+    assert _circle_solution(p, method).status_name == "converged"
+    J = _fd_check(lambda q: _circle_x_and_f(q, method), p)  # rows: dx0, dx1, dfun
     if case == "slack inequality and bound":
         # Interior solution x = p: dx/dp = I.  Treating the slack inequality
         # as active would give a rank-deficient (wrong) Jacobian.
@@ -176,10 +183,12 @@ def _sq2(x):
     return jnp.sum((x - 2.0) ** 2)
 
 
-def test_grad_wrt_bounds_and_under_vmap():
+@pytest.mark.parametrize("method", METHODS)
+def test_grad_wrt_bounds_and_under_vmap(method):
     # min (x - 2)^2 with x <= u: x* = u, d x*/du = 1, d f*/du = 2 (u - 2).
     def sol(u):
-        return minimize(_sq2, jnp.array([0.0]), upper=jnp.array([u]))
+        return minimize(_sq2, jnp.array([0.0]), upper=jnp.array([u]),
+                        options=SolverOptions(implicit_diff=method))
 
     g = jax.vmap(jax.grad(lambda u: sol(u).fun))(jnp.array([1.0, 3.0]))
     np.testing.assert_allclose(g, [2 * (1.0 - 2.0), 0.0], atol=1e-6)
@@ -187,10 +196,12 @@ def test_grad_wrt_bounds_and_under_vmap():
     assert float(dx) == pytest.approx(1.0, abs=1e-6)
 
 
-def test_multiplier_sensitivity_hs71():
+@pytest.mark.parametrize("method", METHODS)
+def test_multiplier_sensitivity_hs71(method):
     f, kw = _hs71_param()
     x0 = jnp.array([1.0, 5.0, 5.0, 1.0])
-    sol = lambda p: minimize(f, x0, args=(p,), **kw)
+    opts = SolverOptions(implicit_diff=method)
+    sol = lambda p: minimize(f, x0, args=(p,), options=opts, **kw)
     # Envelope theorem: d f*/d p = -y_eq (eq is sum(x^2) - p).
     g = jax.grad(lambda p: sol(p).fun)(40.0)
     assert float(g) == pytest.approx(-float(sol(40.0).multipliers.eq[0]), rel=1e-6)
@@ -228,8 +239,10 @@ def _dup_eq(x, p):
     return jnp.array([x[0] + x[1] - 1.0, 2.0 * x[0] + 2.0 * x[1] - 2.0])
 
 
-def test_implicit_gradient_with_redundant_equalities():
+@pytest.mark.parametrize("method", METHODS)
+def test_implicit_gradient_with_redundant_equalities(method):
     # x0 = (p + 1)/2, x1 = (1 - p)/2 despite the rank-deficient Jacobian.
-    sol = lambda p: minimize(_dup_f, jnp.array([0.0, 0.0]), eq=_dup_eq, args=(p,)).x
+    sol = lambda p: minimize(_dup_f, jnp.array([0.0, 0.0]), eq=_dup_eq, args=(p,),
+                             options=SolverOptions(implicit_diff=method)).x
     J = jax.jacobian(sol)(0.3)
     np.testing.assert_allclose(J, [0.5, -0.5], atol=1e-7)

@@ -348,3 +348,46 @@ def test_sequential_seed_batches_match():
     J, H = jax.jit(lambda z: (D.jacobian(C["c"], z), D.hessian(C["lag"], z)))(C["z"])
     np.testing.assert_allclose(J.todense(), C["ev"][4], atol=1e-12)
     np.testing.assert_allclose(H.todense(), C["ev"][3], atol=1e-12)
+
+
+def test_structured_implicit_tangent_matches_pinv_and_finite_differences():
+    """The "kkt" tangent (barrier KKT system through the block factorisation,
+    GMRES on the unregularised matrix) against the dense active-set
+    pseudo-inverse and central differences of re-solves, on the pendulum
+    with its mid-knot target angle as the parameter and a torque bound u <= 8
+    that is active at some knots (the unbounded optimum peaks at 9.4)."""
+    from jaxbiped.nlp import SolverOptions, minimize
+
+    fun, eq, ineq, x0, vb = pendulum_problem(N=10)
+    S = case("pendulum")["S"]
+    me = int(jax.eval_shape(eq, jnp.asarray(x0)).shape[0])
+    shift = jnp.zeros(me).at[-1].set(1.0)
+    # same Jacobian pattern as `eq`: only the constant of the last row moves
+    eq_p = lambda x, p: eq(x) + (0.8 - p) * shift  # noqa: E731
+    f_p = lambda x, p: fun(x)  # noqa: E731
+    in_p = lambda x, p: ineq(x)  # noqa: E731
+    kkt = SolverOptions(derivatives=StructuredDerivatives(S), kkt_solver=StructuredKKTSolver())
+    assert kkt.implicit_diff == "auto"  # resolves to "kkt" with the structured solver
+    pinv = SolverOptions(implicit_diff="pinv")
+
+    n = x0.shape[0]
+    upper = jnp.full(n, jnp.inf).at[2 * 11:].set(8.0)
+
+    def xstar(p, opts):
+        r = minimize(f_p, jnp.asarray(x0), eq=eq_p, ineq=in_p, upper=upper, args=(p,),
+                     options=opts)
+        return r.x, r.converged, r.multipliers.upper
+
+    p0 = 0.8
+    x, ok, lam = xstar(p0, kkt)
+    assert bool(ok)
+    assert int(jnp.sum(lam > 1e-3)) >= 2  # active bounds take part
+    d_kkt = jax.jacfwd(lambda p: xstar(p, kkt)[0])(p0)
+    d_pinv = jax.jacfwd(lambda p: xstar(p, pinv)[0])(p0)
+    h = 1e-5
+    fd = (xstar(p0 + h, kkt)[0] - xstar(p0 - h, kkt)[0]) / (2 * h)
+    assert float(jnp.max(jnp.abs(d_kkt))) > 0.1
+    # the barrier system holds an active bound through Sigma ~ z^2 / mu, not
+    # exactly: its tangent moves by ~1e-7 there (pinv: 0)
+    np.testing.assert_allclose(d_kkt, d_pinv, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(d_kkt, fd, rtol=1e-4, atol=1e-6)

@@ -142,5 +142,6 @@ def _minimize_jit(spec, options, x0, lower, upper, init, args, mu_init=None,
                                jax.tree_util.tree_map(sg, args),
                                mu_init=None if mu_init is None else sg(mu_init),
                                bound_push=None if bound_push is None else sg(bound_push))
-    x, f, mult = implicit_layer(spec, res.x, res.multipliers, args, lower, upper)
+    x, f, mult = implicit_layer(spec, options, res.x, res.multipliers, sg(res.mu), args, lower,
+                                upper)
     return eqx.tree_at(lambda r: (r.x, r.fun, r.multipliers), res, (x, f, mult))

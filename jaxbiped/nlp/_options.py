@@ -38,6 +38,10 @@ class SolverOptions:
       verbose: print an IPOPT-like iteration table from inside the jit.
       kkt_solver: strategy that factors/solves the regularised KKT system.
       derivatives: strategy that evaluates gradient, Jacobian and Hessian.
+      implicit_diff: how tangents of the solution are solved for
+        (:mod:`.implicit`): "pinv" (dense active-set pseudo-inverse),
+        "kkt" (the barrier KKT system through ``kkt_solver``) or "auto"
+        ("kkt" with the structured solver, else "pinv").
     """
 
     tol: float = 1e-8
@@ -67,10 +71,15 @@ class SolverOptions:
     max_filter: int = 100  # filter buffer size (oldest entries overwritten)
     kkt_solver: object = dataclasses.field(default_factory=DenseKKTSolver)
     derivatives: object = dataclasses.field(default_factory=DenseDerivatives)
+    implicit_diff: str = "auto"
+    implicit_gmres_iter: int = 10  # GMRES steps per restart of the "kkt" tangent solve
 
     def __post_init__(self):
         for name in ("tol", "feas_tol", "dual_inf_tol", "compl_inf_tol", "mu_init"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"SolverOptions.{name} must be > 0")
+        if self.implicit_diff not in ("auto", "pinv", "kkt"):
+            raise ValueError("SolverOptions.implicit_diff must be 'auto', 'pinv' or 'kkt', "
+                             f"got {self.implicit_diff!r}")
         if int(self.max_iter) < 0:
             raise ValueError("SolverOptions.max_iter must be >= 0")

@@ -12,9 +12,22 @@ static (vmap-friendly).  ``M`` is applied through its pseudo-inverse so that
 redundant active constraints (rank-deficient ``dG/dx``) still give the
 minimum-norm multiplier sensitivity and the correct ``dx``.
 
-Cost: one dense symmetric eigendecomposition of size ``n + m_eq + m_in + 2n``
-per JVP; fine for the dense solver's problem sizes, seconds at ~10^3
-variables (a structured active-set solve would be the next step).
+Two ways to solve the sensitivity system (``SolverOptions.implicit_diff``):
+
+- ``"pinv"``: the active-set system above through a dense symmetric
+  pseudo-inverse of size ``n + m_eq + m_in + 2n``; exact for redundant
+  active constraints; seconds at ~10^3 variables.
+- ``"kkt"``: the primal-dual barrier system at the solution, factored by the
+  solver's own ``kkt_solver`` (so the structured solver's linear cost
+  carries over), as sIPOPT does. Bounds and slacks enter through
+  ``Sigma = z / (distance to the bound)``: a slack inequality (multiplier
+  ~mu / slack) has a vanishing Sigma and drops out, an active one (distance
+  ~mu / multiplier) a huge Sigma that holds it. The ``delta_c``-regularised
+  factor preconditions GMRES on the unregularised system, so the answer is
+  that of the exact barrier KKT matrix, which differs from the active-set one
+  by O(mu). Tangents are NaN if the factorisation fails (no second-order
+  sufficient point).
+- ``"auto"`` (default): ``"kkt"`` with a structured KKT solver, else ``"pinv"``.
 """
 
 from __future__ import annotations
@@ -55,16 +68,145 @@ def _parts(spec, x, mult, args, lower, upper):
     return G, nu, mask
 
 
-@functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
-def implicit_layer(spec, x, mult, args, lower, upper):
-    """Identity on the solution ``(x, mult)`` plus ``fun(x)``; JVP by the IFT."""
+def implicit_method(options) -> str:
+    """The sensitivity solve `options.implicit_diff` selects ("pinv" or "kkt")."""
+    m = options.implicit_diff
+    if m == "auto":
+        from .structured import StructuredKKTSolver
+
+        return "kkt" if isinstance(options.kkt_solver, StructuredKKTSolver) else "pinv"
+    return m
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1))
+def implicit_layer(spec, options, x, mult, mu, args, lower, upper):
+    """Identity on the solution ``(x, mult)`` plus ``fun(x)``; JVP by the IFT.
+
+    `mu`: the solver's final barrier parameter (used by the "kkt" method)."""
     return x, jnp.asarray(spec.fun(x, *args)).reshape(()), mult
 
 
 @implicit_layer.defjvp
-def _implicit_jvp(spec, primals, tangents):
-    x, mult, args, lower, upper = primals
-    _, _, dargs, dl, du = tangents
+def _implicit_jvp(spec, options, primals, tangents):
+    x, mult, mu, args, lower, upper = primals
+    _, _, _, dargs, dl, du = tangents
+    if implicit_method(options) == "kkt":
+        dx, dmult = _kkt_tangent(spec, options, x, mult, mu, args, lower, upper, dargs, dl, du)
+    else:
+        dx, dmult = _pinv_tangent(spec, x, mult, args, lower, upper, dargs, dl, du)
+    f_x = jax.grad(lambda xx: spec.fun(xx, *args))(x)
+    _, f_p = jax.jvp(lambda a: jnp.asarray(spec.fun(x, *a)).reshape(()), (args,), (dargs,))
+    out = implicit_layer(spec, options, x, mult, mu, args, lower, upper)
+    return out, (dx, jnp.dot(f_x, dx) + f_p, dmult)
+
+
+def _kkt_tangent(spec, options, x, mult, mu, args, lower, upper, dargs, dl, du):
+    n, me, mi = spec.n, spec.m_eq, spec.m_in
+    D, K = options.derivatives, options.kkt_solver
+    dt = x.dtype
+    sg = jax.lax.stop_gradient
+
+    def c_raw(z, a):
+        parts = [jnp.ravel(spec.eq(z[:n], *a)) if me else jnp.zeros(0, dt),
+                 jnp.ravel(spec.ineq(z[:n], *a)) - z[n:] if mi else jnp.zeros(0, dt)]
+        return jnp.concatenate(parts)
+
+    s = jnp.ravel(spec.ineq(x, *args)) if mi else jnp.zeros(0, dt)
+    z = jnp.concatenate([x, s])
+    zl = jnp.concatenate([mult.lower, mult.ineq])
+    zu = jnp.concatenate([mult.upper, jnp.zeros(mi, dt)])
+    xl = jnp.concatenate([lower, jnp.zeros(mi, dt)])
+    xu = jnp.concatenate([upper, jnp.full(mi, jnp.inf, dt)])
+    hasL, hasU = jnp.isfinite(xl), jnp.isfinite(xu)
+    # The distance to a bound at the barrier solution is ~mu / multiplier; use
+    # that where rounding (or a fixed variable's relaxation) makes it <= 0.
+    tiny = jnp.maximum(mu, 1e-300)
+    dL = jnp.where(hasL, jnp.maximum(z - jnp.where(hasL, xl, 0.0), tiny / jnp.maximum(zl, 1e-300)), 1.0)
+    dU = jnp.where(hasU, jnp.maximum(jnp.where(hasU, xu, 0.0) - z, tiny / jnp.maximum(zu, 1e-300)), 1.0)
+    sigL = jnp.where(hasL, zl / dL, 0.0)
+    sigU = jnp.where(hasU, zu / dU, 0.0)
+    # The same gradient-based scaling as the solve, so the regularisation
+    # delta_c means what it means there.
+    J0 = D.jacobian(lambda zz: c_raw(zz, args), z)
+    g0 = D.gradient(lambda zz: jnp.asarray(spec.fun(zz[:n], *args)).reshape(()), z)
+    df = sg(jnp.minimum(1.0, 100.0 / jnp.maximum(jnp.max(jnp.abs(g0)), 1e-300)))
+    Dc = sg(jnp.minimum(1.0, 100.0 / jnp.maximum(D.jac_row_max_abs(J0), 1e-300)))
+    y = jnp.concatenate([mult.eq, -mult.ineq]) * df / Dc  # scaled, c-sign convention
+
+    def lag(zz, a):
+        return df * jnp.asarray(spec.fun(zz[:n], *a)).reshape(()) + jnp.dot(y, Dc * c_raw(zz, a))
+
+    J = D.jacobian(lambda zz: Dc * c_raw(zz, args), z)
+    H = D.hessian(lambda zz: lag(zz, args), z)
+    sigma = df * (sigL + sigU)
+    dc = options.delta_c_base * jnp.maximum(mu, 1e-300) ** options.kappa_c
+    fac, ok = K.factor(H, J, sigma, 0.0, dc)
+
+    # right-hand side: -d/dp (grad_z L, c) plus the moving bounds' Sigma terms
+    dlz = jnp.concatenate([jnp.where(jnp.isfinite(lower), dl, 0.0), jnp.zeros(mi, dt)])
+    duz = jnp.concatenate([jnp.where(jnp.isfinite(upper), du, 0.0), jnp.zeros(mi, dt)])
+    _, gp = jax.jvp(lambda a: jax.grad(lag)(z, a), (args,), (dargs,))
+    _, cp = jax.jvp(lambda a: Dc * c_raw(z, a), (args,), (dargs,))
+    r_x = -gp + df * (sigL * dlz + sigU * duz)
+    r_c = -cp
+
+    N = n + mi
+
+    def matvec(v):  # the unregularised barrier KKT matrix
+        vz, vy = v[:N], v[N:]
+        hv = D.hess_vec(H, vz)
+        return jnp.concatenate([hv + sigma * vz + D.jac_t_vec(J, vy), D.jac_vec(J, vz)])
+
+    def precond(v):
+        a, b = K.solve(fac, v[:N], v[N:])
+        return jnp.concatenate([a, b])
+
+    def solve(mv, b):
+        # two restarts in one traced copy (compile time)
+        return jax.lax.fori_loop(
+            0, 2, lambda _, x: x + _gmres(mv, precond, b - mv(x), options.implicit_gmres_iter),
+            jnp.zeros_like(b))
+
+    # custom_linear_solve makes the tangent transposable (reverse mode): the
+    # KKT matrix is symmetric, so the transpose solve is the same solve.
+    rhs = jnp.concatenate([r_x, r_c])
+    sol = jax.lax.custom_linear_solve(matvec, rhs, solve, symmetric=True)
+    sol = jnp.where(ok, sol, jnp.nan)
+    dz, dy = sol[:N], sol[N:] * Dc / df
+    dzl = jnp.where(hasL, -(sigL * (dz - dlz)), 0.0)
+    dzu = jnp.where(hasU, sigU * (dz - duz), 0.0)
+    dmult = R.Multipliers(eq=dy[:me], ineq=-dy[me:], lower=dzl[:n], upper=dzu[:n])
+    return dz[:n], dmult
+
+
+def _gmres(matvec, precond, r, k):
+    """k steps of right-preconditioned GMRES for A d = r from d = 0 (fixed k, so
+    jit- and vmap-friendly; jax.scipy's gmres cannot be nested in a
+    `custom_linear_solve` whose operator has no transpose)."""
+    beta = jnp.linalg.norm(r)
+    safe = jnp.where(beta > 0, beta, 1.0)
+    V = jnp.zeros((k + 1, r.shape[0]), r.dtype).at[0].set(r / safe)
+    Hm = jnp.zeros((k + 1, k), r.dtype)
+
+    def arnoldi(j, c):
+        V, Hm = c
+        w = matvec(precond(V[j]))
+        for _ in range(2):  # modified Gram-Schmidt, twice for orthogonality
+            h = V @ w * (jnp.arange(k + 1) <= j)
+            w = w - h @ V
+            Hm = Hm.at[:, j].add(h)
+        nw = jnp.linalg.norm(w)
+        Hm = Hm.at[j + 1, j].set(nw)
+        V = V.at[j + 1].set(jnp.where(nw > 0, w / jnp.where(nw > 0, nw, 1.0), 0.0))
+        return V, Hm
+
+    V, Hm = jax.lax.fori_loop(0, k, arnoldi, (V, Hm))
+    e1 = jnp.zeros(k + 1, r.dtype).at[0].set(beta)
+    yk = jnp.linalg.lstsq(Hm, e1)[0]
+    return precond(yk @ V[:k])
+
+
+def _pinv_tangent(spec, x, mult, args, lower, upper, dargs, dl, du):
     n, me, mi = spec.n, spec.m_eq, spec.m_in
     G, nu, mask = _parts(spec, x, mult, args, lower, upper)
 
@@ -85,7 +227,4 @@ def _implicit_jvp(spec, primals, tangents):
     dlam = -dnu[me:]
     dmult = R.Multipliers(eq=dnu[:me], ineq=dlam[:mi], lower=dlam[mi:mi + n],
                           upper=dlam[mi + n:])
-    f_x = jax.grad(lambda xx: spec.fun(xx, *args))(x)
-    _, f_p = jax.jvp(lambda a: jnp.asarray(spec.fun(x, *a)).reshape(()), (args,), (dargs,))
-    out = implicit_layer(spec, x, mult, args, lower, upper)
-    return out, (dx, jnp.dot(f_x, dx) + f_p, dmult)
+    return dx, dmult

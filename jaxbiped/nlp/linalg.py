@@ -63,6 +63,9 @@ class DenseDerivatives:
     def hessian(self, lag, x):
         return jax.hessian(lag)(x)
 
+    def hess_vec(self, H, v):
+        return H @ v
+
     def jac_vec(self, J, v):
         return J @ v
 

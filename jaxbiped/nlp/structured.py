@@ -352,6 +352,13 @@ class StructuredDerivatives:
         HBB = 0.5 * (HBB + HBB.T)
         return StructuredHessian(Hd, Ho, HB, HBB, S)
 
+    def hess_vec(self, H, v):
+        """H @ v for v over (x, s) (the slack block of H is zero)."""
+        S = H.structure
+        vb, vB = _x_to_blocks(S, v[:S.n])
+        yb, yB = H.matvec(vb, vB)
+        return jnp.concatenate([_x_from_blocks(S, yb, yB), jnp.zeros(S.m_in, v.dtype)])
+
     def jac_vec(self, J, v):
         S = J.structure
         vb, vB = _x_to_blocks(S, v[:S.n])
