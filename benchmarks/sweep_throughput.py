@@ -8,7 +8,9 @@
 
 Every point is warm-started (primal and dual) from each solver's own set-5
 optimum and solves the final stage (COT, eps^2 = 0.01), as a sweep around a
-solved design does; with `--cold` every point starts from the default guess
+solved design does (jaxbiped: barrier 1e-6, bound push 1e-8, falling back
+to 1e-4 then 1e-2, `WARM_RESOLVE`; IPOPT: its warm-start options, mu_init
+1e-5, pushes 1e-8); with `--cold` every point starts from the default guess
 with the full continuation instead. Masses: femur and tibia each scaled by
 a factor in [0.8, 1.2] (a deterministic grid), the torso takes the rest of
 70 kg. Compile/setup time is reported separately from solve time; solves
@@ -39,6 +41,7 @@ import jax  # noqa: E402
 import jaxbiped as jb  # noqa: E402
 from jaxbiped import io  # noqa: E402
 from jaxbiped.gait import transcription as tr  # noqa: E402
+from jaxbiped.gait.optimize import WARM_RESOLVE  # noqa: E402
 from jaxbiped.model.params import PAPER_MASS_SETS  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
@@ -67,7 +70,9 @@ def _summary(name, statuses, cots, solve_s, compile_s, wall_s):
 
 def run_batched(masses, spec, anchor, cold):
     t0 = time.perf_counter()
-    sw = jb.sweep_gaits(masses, spec, init=None if cold else anchor, progress=False)
+    # warm: the same start settings as the loop's `optimize(init=anchor)` (WARM_RESOLVE)
+    sw = jb.sweep_gaits(masses, spec, init=None if cold else anchor, progress=False,
+                        continuation=None if cold else WARM_RESOLVE)
     wall = time.perf_counter() - t0
     return _summary("jaxbiped sweep_gaits (vmap)", sw.status, sw.cot, sw.wall_seconds, sw.compile_seconds,
                     wall), sw
