@@ -51,6 +51,7 @@ def run(args) -> int:
     import numpy as np
 
     from ..gait.spec import GaitSpec
+    from ..io import atomic_write_bytes
     from .design import DesignBounds
     from .outer import CodesignOptions, Objective, codesign
     from .pareto import best_gain, dominance, paper_designs, pareto_front, plot_pareto
@@ -95,7 +96,7 @@ def run(args) -> int:
            "dominating_points": beats}
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "codesign.json").write_text(json.dumps(out, indent=2, default=float))
+        atomic_write_bytes(args.out / "codesign.json", json.dumps(out, indent=2, default=float).encode())
         if paper_rows or front:
             plot_pareto(front, paper_rows, best, args.out / "codesign_pareto.png")
             out["figure"] = str(args.out / "codesign_pareto.png")

@@ -125,8 +125,8 @@ def _kkt_tangent(spec, options, x, mult, mu, args, lower, upper, dargs, dl, du):
     dU = jnp.where(hasU, jnp.maximum(jnp.where(hasU, xu, 0.0) - z, tiny / jnp.maximum(zu, 1e-300)), 1.0)
     sigL = jnp.where(hasL, zl / dL, 0.0)
     sigU = jnp.where(hasU, zu / dU, 0.0)
-    # The same gradient-based scaling as the solve, so the regularisation
-    # delta_c means what it means there.
+    # The solve's gradient-based scaling (here evaluated at the solution), so
+    # the regularisation delta_c has the size it has in the solve.
     J0 = D.jacobian(lambda zz: c_raw(zz, args), z)
     g0 = D.gradient(lambda zz: jnp.asarray(spec.fun(zz[:n], *args)).reshape(()), z)
     df = sg(jnp.minimum(1.0, 100.0 / jnp.maximum(jnp.max(jnp.abs(g0)), 1e-300)))
@@ -191,7 +191,7 @@ def _gmres(matvec, precond, r, k):
     def arnoldi(j, c):
         V, Hm = c
         w = matvec(precond(V[j]))
-        for _ in range(2):  # modified Gram-Schmidt, twice for orthogonality
+        for _ in range(2):  # classical Gram-Schmidt, twice (CGS2) for orthogonality
             h = V @ w * (jnp.arange(k + 1) <= j)
             w = w - h @ V
             Hm = Hm.at[:, j].add(h)
