@@ -92,3 +92,14 @@ def test_cli_bad_init_file(tmp_path, capsys):
     assert "must have shape" in capsys.readouterr().err
     assert cli.main(["optimize", "--init", str(tmp_path / "missing.npz")]) == 2
     assert "not found" in capsys.readouterr().err
+
+
+def test_continuation_attempts_pair_each_barrier_with_its_push():
+    from jaxbiped.gait.optimize import WARM_RESOLVE, Continuation
+    from jaxbiped.nlp import SolverOptions
+
+    opts = SolverOptions(warm_start_bound_push=1e-6)
+    # the re-solve default: IPOPT-like first try, then the ordinary warm settings
+    assert WARM_RESOLVE.attempts(opts) == [(1e-6, 1e-8), (1e-4, 1e-6), (1e-2, 1e-6)]
+    assert Continuation().attempts(opts) == [(1e-4, 1e-6), (1e-2, 1e-6)]
+    assert NO_CONTINUATION.attempts(opts) == [(1e-4, 1e-6)]

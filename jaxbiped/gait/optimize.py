@@ -53,6 +53,13 @@ class Continuation(eqx.Module):
     fallback_warm_mu: tuple = eqx.field(default=(1e-2,), static=True)
     warm_push: float | None = eqx.field(default=None, static=True)
 
+    def attempts(self, options: nlp.SolverOptions):
+        """[(warm_mu, warm_push)] of each run of the schedule: the first, then one
+        per fallback barrier (with `options.warm_start_bound_push`)."""
+        first = options.warm_start_bound_push if self.warm_push is None else self.warm_push
+        return [(self.warm_mu, first)] + [(mu, options.warm_start_bound_push)
+                                          for mu in self.fallback_warm_mu]
+
     def stages(self, spec: GaitSpec):
         """[(a, b, eps2)] weights of the u^2 and COT terms per stage."""
         if spec.cost == "u2":
@@ -240,11 +247,8 @@ def optimize(
     compile_seconds, wall = 0.0, 0.0
     compiled, results, done = None, [], []
     neutral = neutral_multipliers(params, spec)
-    first_push = (options.warm_start_bound_push if continuation.warm_push is None
-                  else continuation.warm_push)
-    tries = [(continuation.warm_mu, first_push)] + [
-        (mu, options.warm_start_bound_push) for mu in continuation.fallback_warm_mu]
-    attempts = [(s, mu, push) for mu, push in tries for s in range(len(stages))]
+    attempts = [(s, mu, push) for mu, push in continuation.attempts(options)
+                for s in range(len(stages))]
     for i, warm_mu, warm_push in attempts:
         a, b, e2 = stages[i]
         if i == 0 and results and bool(results[-1].converged):

@@ -254,11 +254,7 @@ def sweep_gaits(
         # `optimize`'s fallback: points whose final stage failed take the
         # result of the schedule rerun with the next warm_mu (the whole batch
         # is rerun; converged points keep their first result)
-        first_push = (options.warm_start_bound_push if continuation.warm_push is None
-                      else continuation.warm_push)
-        tries = [(continuation.warm_mu, first_push)] + [
-            (mu, options.warm_start_bound_push) for mu in continuation.fallback_warm_mu]
-        for warm_mu, warm_push in tries:
+        for warm_mu, warm_push in continuation.attempts(options):
             failed = None if res is None else ~np.asarray(res.converged)
             if failed is not None and not failed.any():
                 break
