@@ -271,22 +271,21 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         r_x, r_c = -(gphi + T["JTy"]), -st.c
         dc = opt.delta_c_base * mu ** opt.kappa_c
 
-        # Inertia correction (Waechter & Biegler 2006, Algorithm IC). Pass 0
-        # tries delta_w = 0; the factorisation is traced once (compile time).
+        # Inertia correction (Waechter & Biegler 2006, Algorithm IC).
+        fac0, ok0 = K.factor(H, J, sigL + sigU, 0.0, dc)
+
         def ic_body(carry):
             dw, _, _, k = carry
             first = jnp.where(st.dw_last == 0, opt.delta_w_0,
                               jnp.maximum(opt.delta_w_min, st.dw_last / 3.0))
             grow = jnp.where(st.dw_last == 0, 100.0, 8.0) * dw
-            dw = jnp.where(k == 0, 0.0, jnp.where(k == 1, first, grow))
+            dw = jnp.where(k == 0, first, grow)
             fac, ok = K.factor(H, J, sigL + sigU, dw, dc)
             return dw, fac, ok, k + 1
 
-        fac_shape = jax.eval_shape(lambda: K.factor(H, J, sigL + sigU, 0.0, dc))
-        fac_init = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), fac_shape)
         dw, fac, ok, _ = lax.while_loop(
-            lambda c: (c[3] == 0) | ((~c[2]) & (c[0] <= opt.delta_w_max)), ic_body,
-            (jnp.asarray(0.0, dt),) + tuple(fac_init) + (jnp.asarray(0, i32),))
+            lambda c: (~c[2]) & (c[0] <= opt.delta_w_max), ic_body,
+            (jnp.asarray(0.0, dt), fac0, ok0, jnp.asarray(0, i32)))
         dx, dy = K.solve(fac, r_x, r_c)
 
         tau = jnp.maximum(opt.tau_min, 1.0 - mu)
