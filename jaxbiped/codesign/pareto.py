@@ -115,6 +115,12 @@ def plot_pareto(front: list[dict], paper_rows: list[dict], paper_best: list[dict
     if pts:
         ax.plot([p["lambda"] for p in pts], [p["cot_sim"] for p in pts], "k*-", ms=9,
                 label="co-designed")
+    vals = [(r["lambda"], r["cot_sim"]) for r in paper_rows if r["converged"]]
+    vals += [(p["lambda"], p["cot_sim"]) for p in pts]
+    if vals and all(a > 0 and c > 0 for a, c in vals):
+        # lambda spans orders of magnitude (0.02 to 20 on the N = 60 front)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
     ax.set_xlabel("lambda (largest Poincare eigenvalue modulus)")
     ax.set_ylabel("simulated COT per step")
     ax.grid(alpha=0.3)
