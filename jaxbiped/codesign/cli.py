@@ -78,15 +78,17 @@ def run(args) -> int:
     else:
         obj = Objective(weight=0.5 if args.weight is None else args.weight) if args.lambda_max is None \
             else Objective(lambda_max=args.lambda_max)
-        weights = [obj.weight]
+        weights = [obj.weight if obj.lambda_max is None else None]  # None: constrained run
         log(f"co-design of {obj.describe()}, N = {args.knots}, from {list(init)}")
         runs = [codesign(obj, init, bounds, spec=spec, options=opts, print_fn=log)]
 
     front = []
     for w, r in zip(weights, runs):
         last = r.rows()[-1]
-        front.append(last | {"weight": float(w), "status": r.status, "outer_iterations": len(r.objective) - 1,
-                             "trials": r.trials, "seconds": r.seconds})
+        front.append(last | {"weight": None if w is None else float(w),
+                             "lambda_max": args.lambda_max, "status": r.status,
+                             "outer_iterations": len(r.objective) - 1, "trials": r.trials,
+                             "seconds": r.seconds})
     paper_rows = paper_designs(gains, spec=spec, bounds=bounds, warmup_steps=args.warmup, print_fn=log) \
         if gains else []
     best = best_gain(paper_rows)
@@ -106,7 +108,8 @@ def run(args) -> int:
     print("\nco-designed points (final design of each run):")
     print("  weight  femur  tibia  torso     wn   COT_sim   lambda    status")
     for p in front:
-        print(f"  {p['weight']:6.3f} {p['femur_mass']:6.2f} {p['tibia_mass']:6.2f} {p['torso_mass']:6.2f} "
+        label = f"{p['weight']:6.3f}" if p["weight"] is not None else f"l<={p['lambda_max']:g}"
+        print(f"  {label:>6} {p['femur_mass']:6.2f} {p['tibia_mass']:6.2f} {p['torso_mass']:6.2f} "
               f"{p['wn']:6.1f}  {p['cot_sim']:.5f}  {p['lambda']:.5f}  {p['status']}")
     if best:
         print("paper sets at their best wn (min 0.5 COT_sim + 0.5 lambda over the grid):")
