@@ -17,7 +17,7 @@ heavier from that set's optimum, primal and dual (IPOPT's figure for set 5,
 6 iterations / 0.11 s, is in benchmarks/casadi_biped/README.md). Writes JSON
 and prints a line per set.
 
-    python benchmarks/gait_vs_ipopt.py [--sets 1 2 3 4 5] [--naive] [--repeat 3]
+    python benchmarks/gait_vs_ipopt.py [--sets 1 2 3 4 5] [--naive] [--repeat 3] [--krylov K]
 """
 
 from __future__ import annotations
@@ -44,15 +44,21 @@ from jaxbiped.gait import transcription as tr  # noqa: E402
 from jaxbiped.io import atomic_write_bytes  # noqa: E402
 
 
-def _jaxbiped(k, repeat):
+def _jaxbiped(k, repeat, krylov=0):
     p = model.paper_params(k)
     spec = GaitSpec()
-    sol = optimize(p, spec)
+    opts = None
+    if krylov:
+        from jaxbiped.gait.optimize import solver_options
+        from jaxbiped.nlp.structured import StructuredKKTSolver
+
+        opts = solver_options(spec, kkt_solver=StructuredKKTSolver(krylov_steps=krylov))
+    sol = optimize(p, spec, options=opts)
     times = [sol.solve_seconds]
     for _ in range(repeat - 1):
-        times.append(optimize(p, spec).solve_seconds)
+        times.append(optimize(p, spec, options=opts).solve_seconds)
     heavier = model.from_masses(np.asarray(p.masses) + np.array([0, 0, 0, 0, 0.5]))
-    warm = [optimize(heavier, spec, init=sol) for _ in range(repeat)]
+    warm = [optimize(heavier, spec, init=sol, options=opts) for _ in range(repeat)]
     return sol, {"status": sol.status, "converged": sol.converged, "iterations": sol.iterations,
                  "warm_torso_plus_0.5kg": {
                      "status": warm[0].status, "iterations": warm[0].iterations,
@@ -94,6 +100,8 @@ def main(argv=None):
     ap.add_argument("--sets", type=int, nargs="+", default=[1, 2, 3, 4, 5])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--naive", action="store_true", help="also run the naive IPOPT build")
+    ap.add_argument("--krylov", type=int, default=0, metavar="K",
+                    help="jaxbiped with StructuredKKTSolver(krylov_steps=K) (default 0: off)")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/gait_vs_ipopt.json"))
     args = ap.parse_args(argv)
     from casadi_biped import gait as cg
@@ -102,7 +110,7 @@ def main(argv=None):
     naive = cg.GaitSolver("naive", max_wall_time=120.0) if args.naive else None
     rows = []
     for k in args.sets:
-        jsol, jrow = _jaxbiped(k, args.repeat)
+        jsol, jrow = _jaxbiped(k, args.repeat, args.krylov)
         isol, irow = _ipopt(strong, k, args.repeat)
         row = {"set": k, "paper_cot": model.PAPER_COT[k], "jaxbiped": jrow, "ipopt_strong": irow}
         if naive is not None:
@@ -123,6 +131,7 @@ def main(argv=None):
                        "jax_device": str(jax.devices()[0]),
                        "load_average_at_end": os.getloadavg()},
            "initial_guess": "jaxbiped.gait.default_guess (lift=1, lean=0)",
+           "jaxbiped_kkt": f"StructuredKKTSolver(krylov_steps={args.krylov})",
            "options": GaitSpec().options_summary(), "sets": rows}
     atomic_write_bytes(args.out, (json.dumps(res, indent=2, default=float) + "\n").encode())
     print(f"wrote {args.out}")

@@ -2,7 +2,7 @@
 optional extra constraints, written as JSON and printed as Markdown.
 
     python scripts/table2.py [--knots 60] [--friction 0.25] [--torque-bound B]
-                             [--knee-limit] [--out benchmarks/results/table2.json]
+                             [--knee-limit] [--krylov K] [--out benchmarks/results/table2.json]
 
 Every set starts from `default_guess` with the default continuation (u^2,
 then COT with eps^2 = 1 ... 0.01); the paper's COT_opt is printed beside ours.
@@ -25,16 +25,24 @@ def main(argv=None):
     ap.add_argument("--friction", type=float, default=None)
     ap.add_argument("--torque-bound", type=float, default=None)
     ap.add_argument("--knee-limit", action="store_true")
+    ap.add_argument("--krylov", type=int, default=0, metavar="K",
+                    help="StructuredKKTSolver(krylov_steps=K) (default 0: off)")
     ap.add_argument("--sets", type=int, nargs="+", default=[1, 2, 3, 4, 5])
     ap.add_argument("--out", default="benchmarks/results/table2.json")
     a = ap.parse_args(argv)
     exempt = 5 if a.knots >= 60 else max(1, round(5 * a.knots / 60))
     spec = GaitSpec(knots=a.knots, exempt=exempt, friction=a.friction,
                     torque_bound=a.torque_bound, knee_limit=a.knee_limit)
+    opts = None
+    if a.krylov:
+        from jaxbiped.gait.optimize import solver_options
+        from jaxbiped.nlp.structured import StructuredKKTSolver
+
+        opts = solver_options(spec, kkt_solver=StructuredKKTSolver(krylov_steps=a.krylov))
     rows = []
     for s in a.sets:
         t0 = time.perf_counter()
-        sol = optimize(model.paper_params(s), spec)
+        sol = optimize(model.paper_params(s), spec, options=opts)
         paper = float(model.PAPER_COT[s])
         rows.append({"set": s, "status": sol.status, "converged": sol.converged,
                      "iterations": sol.iterations, "cot": sol.cot,
@@ -52,7 +60,8 @@ def main(argv=None):
                      f"{r['max_abs_torque_Nm']:.0f} |")
     table = "\n".join(lines)
     print(table)
-    atomic_write_json(a.out, {"spec": spec.options_summary(), "rows": rows, "markdown": table,
+    atomic_write_json(a.out, {"spec": spec.options_summary(), "krylov_steps": a.krylov,
+                              "rows": rows, "markdown": table,
                               "versions": package_versions()})
     print(f"wrote {a.out}")
 

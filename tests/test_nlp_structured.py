@@ -391,3 +391,37 @@ def test_structured_implicit_tangent_matches_pinv_and_finite_differences():
     # exactly: its tangent moves by ~1e-7 there (pinv: 0)
     np.testing.assert_allclose(d_kkt, d_pinv, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(d_kkt, fd, rtol=1e-4, atol=1e-6)
+
+
+@pytest.mark.parametrize("kind", ["border", "pendulum"])
+def test_krylov_kkt_solve_matches_the_system_asked_for(kind):
+    """StructuredKKTSolver(krylov_steps=k): the factor is built with delta_c
+    raised to precond_delta_c, GMRES solves the system with the delta_c asked
+    for; its residual there, its inertia flag and its solution match the
+    exact ones."""
+    C = case(kind)
+    S = C["S"]
+    Js, Hs, Jd = C["ev"][0], C["ev"][1], C["ev"][2]
+    if kind == "pendulum":
+        Hs = make_indefinite(Hs, S, 3.0)
+    Hd = Hs.todense()
+    N, m = Hd.shape[0], Jd.shape[0]
+    rng = np.random.default_rng(7)
+    sigma = jnp.asarray(rng.uniform(0, 0.5, N))
+    r_x = jnp.asarray(rng.standard_normal(N))
+    r_c = jnp.asarray(rng.standard_normal(m))
+    solve = jax.jit(StructuredKKTSolver(krylov_steps=10).factor_and_solve)
+    for dw, dc in [(100.0, 1e-13), (100.0, 1e-10), (10.0, 1e-4), (0.0, 1e-12)]:
+        (dx, dy), ok = solve(Hs, Js, sigma, dw, dc, r_x, r_c)
+        Km = dense_K(Hd, Jd, sigma, dw, dc)
+        # raising delta_c only makes the condensed matrix more definite, so a
+        # successful factor still certifies the inertia of the system asked for
+        assert (not bool(ok)) or inertia_ok_exact(Km, N, m), (dw, dc)
+        if ok:
+            rhs = np.concatenate([r_x, r_c])
+            ref = np.linalg.solve(Km, rhs)
+            res = Km @ np.concatenate([dx, dy]) - rhs
+            assert np.max(np.abs(res)) < 1e-9 * (1 + np.max(np.abs(ref))), (dw, dc)
+            np.testing.assert_allclose(np.concatenate([dx, dy]), ref, rtol=1e-6,
+                                       atol=1e-8 * (1 + np.max(np.abs(ref))))
+    assert bool(solve(Hs, Js, sigma, 100.0, 1e-13, r_x, r_c)[1])

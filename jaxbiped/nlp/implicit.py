@@ -38,6 +38,7 @@ import jax
 import jax.numpy as jnp
 
 from . import _results as R
+from .linalg import gmres_fixed
 
 
 def _parts(spec, x, mult, args, lower, upper):
@@ -164,7 +165,7 @@ def _kkt_tangent(spec, options, x, mult, mu, args, lower, upper, dargs, dl, du):
     def solve(mv, b):
         # two restarts in one traced copy (compile time)
         return jax.lax.fori_loop(
-            0, 2, lambda _, x: x + _gmres(mv, precond, b - mv(x), options.implicit_gmres_iter),
+            0, 2, lambda _, x: x + gmres_fixed(mv, precond, b - mv(x), options.implicit_gmres_iter),
             jnp.zeros_like(b))
 
     # custom_linear_solve makes the tangent transposable (reverse mode): the
@@ -177,33 +178,6 @@ def _kkt_tangent(spec, options, x, mult, mu, args, lower, upper, dargs, dl, du):
     dzu = jnp.where(hasU, sigU * (dz - duz), 0.0)
     dmult = R.Multipliers(eq=dy[:me], ineq=-dy[me:], lower=dzl[:n], upper=dzu[:n])
     return dz[:n], dmult
-
-
-def _gmres(matvec, precond, r, k):
-    """k steps of right-preconditioned GMRES for A d = r from d = 0 (fixed k, so
-    jit- and vmap-friendly; jax.scipy's gmres cannot be nested in a
-    `custom_linear_solve` whose operator has no transpose)."""
-    beta = jnp.linalg.norm(r)
-    safe = jnp.where(beta > 0, beta, 1.0)
-    V = jnp.zeros((k + 1, r.shape[0]), r.dtype).at[0].set(r / safe)
-    Hm = jnp.zeros((k + 1, k), r.dtype)
-
-    def arnoldi(j, c):
-        V, Hm = c
-        w = matvec(precond(V[j]))
-        for _ in range(2):  # classical Gram-Schmidt, twice (CGS2) for orthogonality
-            h = V @ w * (jnp.arange(k + 1) <= j)
-            w = w - h @ V
-            Hm = Hm.at[:, j].add(h)
-        nw = jnp.linalg.norm(w)
-        Hm = Hm.at[j + 1, j].set(nw)
-        V = V.at[j + 1].set(jnp.where(nw > 0, w / jnp.where(nw > 0, nw, 1.0), 0.0))
-        return V, Hm
-
-    V, Hm = jax.lax.fori_loop(0, k, arnoldi, (V, Hm))
-    e1 = jnp.zeros(k + 1, r.dtype).at[0].set(beta)
-    yk = jnp.linalg.lstsq(Hm, e1)[0]
-    return precond(yk @ V[:k])
 
 
 def _pinv_tangent(spec, x, mult, args, lower, upper, dargs, dl, du):

@@ -122,3 +122,32 @@ class DenseKKTSolver:
     def factor_and_solve(self, H, J, sigma, delta_w, delta_c, r_x, r_c):
         fac, ok = self.factor(H, J, sigma, delta_w, delta_c)
         return self.solve(fac, r_x, r_c), ok
+
+
+def gmres_fixed(matvec, precond, r, k):
+    """k steps of right-preconditioned GMRES for A d = r from d = 0.
+
+    A fixed k keeps it jit- and vmap-friendly; unlike jax.scipy's gmres it
+    needs no transpose of `matvec` (so it can sit inside a
+    `custom_linear_solve`). Returns the (k-step) correction d."""
+    beta = jnp.linalg.norm(r)
+    safe = jnp.where(beta > 0, beta, 1.0)
+    V = jnp.zeros((k + 1, r.shape[0]), r.dtype).at[0].set(r / safe)
+    Hm = jnp.zeros((k + 1, k), r.dtype)
+
+    def arnoldi(j, c):
+        V, Hm = c
+        w = matvec(precond(V[j]))
+        for _ in range(2):  # classical Gram-Schmidt, twice (CGS2) for orthogonality
+            h = V @ w * (jnp.arange(k + 1) <= j)
+            w = w - h @ V
+            Hm = Hm.at[:, j].add(h)
+        nw = jnp.linalg.norm(w)
+        Hm = Hm.at[j + 1, j].set(nw)
+        V = V.at[j + 1].set(jnp.where(nw > 0, w / jnp.where(nw > 0, nw, 1.0), 0.0))
+        return V, Hm
+
+    V, Hm = jax.lax.fori_loop(0, k, arnoldi, (V, Hm))
+    e1 = jnp.zeros(k + 1, r.dtype).at[0].set(beta)
+    yk = jnp.linalg.lstsq(Hm, e1)[0]
+    return precond(yk @ V[:k])

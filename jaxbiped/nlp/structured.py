@@ -65,6 +65,7 @@ import numpy as np
 from jax import lax
 from jax.scipy.linalg import solve_triangular
 
+from .linalg import gmres_fixed
 from ._structured_pattern import (BlockStructure, SparsityPattern, block_structure,
                                   detect_sparsity, greedy_column_coloring,
                                   stacked_var_block)
@@ -393,6 +394,14 @@ class StructuredKKTSolver:
     Consumes :class:`StructuredJacobian` / :class:`StructuredHessian`."""
 
     refinement_steps: int = 3
+    #: 0: iterative refinement on the system as given (default). k > 0: the
+    #: condensed factor is built with delta_c raised to at least
+    #: `precond_delta_c` and preconditions two restarts of k GMRES steps on
+    #: the system with the delta_c asked for; a tiny delta_c then no longer
+    #: swamps H in the condensed matrix (docs/design.md, "Known solver
+    #: weakness"). Experimental: not the default.
+    krylov_steps: int = 0
+    precond_delta_c: float = 1e-8
 
     def factor(self, H, J, sigma, delta_w, delta_c):
         S = J.structure
@@ -400,7 +409,8 @@ class StructuredKKTSolver:
         t = _tables(S)
         dt = J.Ja.dtype
         dw = jnp.asarray(delta_w, dt)
-        dc = jnp.asarray(delta_c, dt)
+        dc_true = jnp.asarray(delta_c, dt)
+        dc = jnp.maximum(dc_true, self.precond_delta_c) if self.krylov_steps else dc_true
         sigma = jnp.asarray(sigma, dt)
         sx, ss = sigma[:n], sigma[n:]
         ineq = t["row_ineq"]
@@ -457,7 +467,7 @@ class StructuredKKTSolver:
         LBB = jnp.where(ok, LBB, jnp.eye(nB, dtype=dt))
         Hs = StructuredHessian(Hd, Ho, HB, HBB, S)
         fac = dict(L=L, Lsub=Lsub, LB=LB, LBB=LBB, J=J, H=Hs, wx_b=wx_b, wx_B=wx_B,
-                   w=w, p=p, dc=dc)
+                   w=w, p=p, dc=dc, dc_true=dc_true, sig_dw=sigma + dw)
         return fac, ok
 
     # condensed x-space solve with the block Cholesky factor
@@ -499,6 +509,37 @@ class StructuredKKTSolver:
         return dxb, dxB, ds, dy
 
     def solve(self, fac, r_x, r_c):
+        if not self.krylov_steps:
+            return self._refined_solve(fac, r_x, r_c)
+        J, H = fac["J"], fac["H"]
+        S = J.structure
+        n, me = S.n, S.m_eq
+        N = r_x.shape[0]
+        ineq = _tables(S)["row_ineq"]
+
+        def matvec(v):  # the unreduced KKT matrix with the delta_c asked for
+            vx, vy = v[:N], v[N:]
+            vb, vB = _x_to_blocks(S, vx[:n])
+            hb, hB = H.matvec(vb, vB)
+            jb, jB = J.x_rmatvec(_rows_to_blocks(S, vy))
+            top_x = _x_from_blocks(S, hb + jb, hB + jB)
+            top = jnp.concatenate([top_x, (J.d * vy)[me:]]) + fac["sig_dw"] * vx
+            vs = jnp.concatenate([jnp.zeros(me, v.dtype), vx[n:]])
+            bot = _rows_from_blocks(S, J.x_matvec(vb, vB)) + jnp.where(ineq, J.d * vs, 0.0)
+            return jnp.concatenate([top, bot - fac["dc_true"] * vy])
+
+        def precond(v):  # one condensed solve: GMRES does the refining
+            a, c = self._refined_solve(fac, v[:N], v[N:], steps=0)
+            return jnp.concatenate([a, c])
+
+        rhs = jnp.concatenate([r_x, r_c])
+        sol = lax.fori_loop(
+            0, 2, lambda _, x: x + gmres_fixed(matvec, precond, rhs - matvec(x), self.krylov_steps),
+            jnp.zeros_like(rhs))
+        return sol[:N], sol[N:]
+
+    def _refined_solve(self, fac, r_x, r_c, steps=None):
+        steps = self.refinement_steps if steps is None else steps
         J = fac["J"]
         S = J.structure
         n, me = S.n, S.m_eq
@@ -525,7 +566,7 @@ class StructuredKKTSolver:
 
         zero = (jnp.zeros_like(rxb), jnp.zeros_like(rxB), jnp.zeros_like(rs),
                 jnp.zeros_like(r_c))
-        dxb, dxB, ds, dy = lax.fori_loop(0, self.refinement_steps + 1, refine, zero)
+        dxb, dxB, ds, dy = lax.fori_loop(0, steps + 1, refine, zero)
         dx = jnp.concatenate([_x_from_blocks(S, dxb, dxB), ds[me:]])
         return dx, dy
 
