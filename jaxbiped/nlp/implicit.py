@@ -38,7 +38,7 @@ import jax
 import jax.numpy as jnp
 
 from . import _results as R
-from .linalg import gmres_fixed
+from .linalg import gmres_restarted
 
 
 def _parts(spec, x, mult, args, lower, upper):
@@ -163,10 +163,7 @@ def _kkt_tangent(spec, options, x, mult, mu, args, lower, upper, dargs, dl, du):
         return jnp.concatenate([a, b])
 
     def solve(mv, b):
-        # two restarts in one traced copy (compile time)
-        return jax.lax.fori_loop(
-            0, 2, lambda _, x: x + gmres_fixed(mv, precond, b - mv(x), options.implicit_gmres_iter),
-            jnp.zeros_like(b))
+        return gmres_restarted(mv, precond, b, options.implicit_gmres_iter)
 
     # custom_linear_solve makes the tangent transposable (reverse mode): the
     # KKT matrix is symmetric, so the transpose solve is the same solve.

@@ -151,3 +151,11 @@ def gmres_fixed(matvec, precond, r, k):
     e1 = jnp.zeros(k + 1, r.dtype).at[0].set(beta)
     yk = jnp.linalg.lstsq(Hm, e1)[0]
     return precond(yk @ V[:k])
+
+
+def gmres_restarted(matvec, precond, b, k, restarts=2):
+    """Solve A d = b by `restarts` restarts of `gmres_fixed` (k steps each), from
+    d = 0; one traced copy of the inner loop (compile time)."""
+    return jax.lax.fori_loop(
+        0, restarts, lambda _, d: d + gmres_fixed(matvec, precond, b - matvec(d), k),
+        jnp.zeros_like(b))

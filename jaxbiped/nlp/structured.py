@@ -65,7 +65,7 @@ import numpy as np
 from jax import lax
 from jax.scipy.linalg import solve_triangular
 
-from .linalg import gmres_fixed
+from .linalg import gmres_restarted
 from ._structured_pattern import (BlockStructure, SparsityPattern, block_structure,
                                   detect_sparsity, greedy_column_coloring,
                                   stacked_var_block)
@@ -280,6 +280,30 @@ class StructuredHessian:
 # --------------------------------------------------------------------------
 # Derivative evaluator.
 # --------------------------------------------------------------------------
+def _hess_vec(H, v):
+    """H @ v for v over (x, s) (the slack block of H is zero)."""
+    S = H.structure
+    vb, vB = _x_to_blocks(S, v[:S.n])
+    yb, yB = H.matvec(vb, vB)
+    return jnp.concatenate([_x_from_blocks(S, yb, yB), jnp.zeros(S.m_in, v.dtype)])
+
+
+def _jac_vec(J, v):
+    """J @ v for v over (x, s)."""
+    S = J.structure
+    vb, vB = _x_to_blocks(S, v[:S.n])
+    out = _rows_from_blocks(S, J.x_matvec(vb, vB))
+    vs = jnp.concatenate([jnp.zeros(S.m_eq, v.dtype), v[S.n:]])
+    return out + J.d * vs
+
+
+def _jac_t_vec(J, w):
+    """J^T @ w over (x, s)."""
+    S = J.structure
+    xb, xB = J.x_rmatvec(_rows_to_blocks(S, w))
+    return jnp.concatenate([_x_from_blocks(S, xb, xB), (J.d * w)[S.m_eq:]])
+
+
 @dataclasses.dataclass(frozen=True)
 class StructuredDerivatives:
     """Colored-AD derivative evaluator for a :class:`BlockStructure`.
@@ -354,23 +378,13 @@ class StructuredDerivatives:
         return StructuredHessian(Hd, Ho, HB, HBB, S)
 
     def hess_vec(self, H, v):
-        """H @ v for v over (x, s) (the slack block of H is zero)."""
-        S = H.structure
-        vb, vB = _x_to_blocks(S, v[:S.n])
-        yb, yB = H.matvec(vb, vB)
-        return jnp.concatenate([_x_from_blocks(S, yb, yB), jnp.zeros(S.m_in, v.dtype)])
+        return _hess_vec(H, v)
 
     def jac_vec(self, J, v):
-        S = J.structure
-        vb, vB = _x_to_blocks(S, v[:S.n])
-        out = _rows_from_blocks(S, J.x_matvec(vb, vB))
-        vs = jnp.concatenate([jnp.zeros(S.m_eq, v.dtype), v[S.n:]])
-        return out + J.d * vs
+        return _jac_vec(J, v)
 
     def jac_t_vec(self, J, w):
-        S = J.structure
-        xb, xB = J.x_rmatvec(_rows_to_blocks(S, w))
-        return jnp.concatenate([_x_from_blocks(S, xb, xB), (J.d * w)[S.m_eq:]])
+        return _jac_t_vec(J, w)
 
     def jac_row_max_abs(self, J):
         S = J.structure
@@ -512,30 +526,18 @@ class StructuredKKTSolver:
         if not self.krylov_steps:
             return self._refined_solve(fac, r_x, r_c)
         J, H = fac["J"], fac["H"]
-        S = J.structure
-        n, me = S.n, S.m_eq
         N = r_x.shape[0]
-        ineq = _tables(S)["row_ineq"]
 
         def matvec(v):  # the unreduced KKT matrix with the delta_c asked for
             vx, vy = v[:N], v[N:]
-            vb, vB = _x_to_blocks(S, vx[:n])
-            hb, hB = H.matvec(vb, vB)
-            jb, jB = J.x_rmatvec(_rows_to_blocks(S, vy))
-            top_x = _x_from_blocks(S, hb + jb, hB + jB)
-            top = jnp.concatenate([top_x, (J.d * vy)[me:]]) + fac["sig_dw"] * vx
-            vs = jnp.concatenate([jnp.zeros(me, v.dtype), vx[n:]])
-            bot = _rows_from_blocks(S, J.x_matvec(vb, vB)) + jnp.where(ineq, J.d * vs, 0.0)
-            return jnp.concatenate([top, bot - fac["dc_true"] * vy])
+            top = _hess_vec(H, vx) + _jac_t_vec(J, vy) + fac["sig_dw"] * vx
+            return jnp.concatenate([top, _jac_vec(J, vx) - fac["dc_true"] * vy])
 
         def precond(v):  # one condensed solve: GMRES does the refining
             a, c = self._refined_solve(fac, v[:N], v[N:], steps=0)
             return jnp.concatenate([a, c])
 
-        rhs = jnp.concatenate([r_x, r_c])
-        sol = lax.fori_loop(
-            0, 2, lambda _, x: x + gmres_fixed(matvec, precond, rhs - matvec(x), self.krylov_steps),
-            jnp.zeros_like(rhs))
+        sol = gmres_restarted(matvec, precond, jnp.concatenate([r_x, r_c]), self.krylov_steps)
         return sol[:N], sol[N:]
 
     def _refined_solve(self, fac, r_x, r_c, steps=None):
