@@ -245,22 +245,31 @@ def make_indefinite(Hs, S, shift):
                     Hs.HBB - shift * jnp.eye(S.nborder), S)
 
 
+def kkt_system(kind, seed):
+    """Structured and dense J, H of a test problem (the pendulum's positive
+    semi-definite Hessian shifted to be indefinite), with random sigma and
+    right-hand sides."""
+    C = case(kind)
+    Js, Hs, Jd = C["ev"][0], C["ev"][1], C["ev"][2]
+    if kind == "pendulum":
+        Hs = make_indefinite(Hs, C["S"], 3.0)
+    Hd = Hs.todense()
+    N, m = Hd.shape[0], Jd.shape[0]
+    rng = np.random.default_rng(seed)
+    sigma = jnp.asarray(rng.uniform(0, 0.5, N))
+    r_x = jnp.asarray(rng.standard_normal(N))
+    r_c = jnp.asarray(rng.standard_normal(m))
+    return Js, Hs, Jd, Hd, sigma, r_x, r_c
+
+
 @pytest.mark.parametrize("kind", list(PROBLEMS))
 def test_kkt_solve_and_inertia_match_dense(kind):
     """Solutions agree with the dense solver and with numpy; the inertia flag
     agrees with the exact eigenvalue count, False for small delta_w (H is
     indefinite) and True for large delta_w."""
     C = case(kind)
-    S = C["S"]
-    Js, Hs, Jd, _, _, _, _, _ = C["ev"]
-    if kind == "pendulum":  # its Hessian is positive semi-definite: shift it
-        Hs = make_indefinite(Hs, S, 3.0)
-    Hd = Hs.todense()
+    Js, Hs, Jd, Hd, sigma, r_x, r_c = kkt_system(kind, seed=5)
     N, m = Hd.shape[0], Jd.shape[0]
-    rng = np.random.default_rng(5)
-    sigma = jnp.asarray(rng.uniform(0, 0.5, N))
-    r_x = jnp.asarray(rng.standard_normal(N))
-    r_c = jnp.asarray(rng.standard_normal(m))
     flags = []
     for dw in [0.0, 0.1, 1.0, 3.0, 10.0, 100.0]:
         for dc in [1e-8, 1e-4, 1.0]:
@@ -399,17 +408,8 @@ def test_krylov_kkt_solve_matches_the_system_asked_for(kind):
     raised to precond_delta_c, GMRES solves the system with the delta_c asked
     for; its residual there, its inertia flag and its solution match the
     exact ones."""
-    C = case(kind)
-    S = C["S"]
-    Js, Hs, Jd = C["ev"][0], C["ev"][1], C["ev"][2]
-    if kind == "pendulum":
-        Hs = make_indefinite(Hs, S, 3.0)
-    Hd = Hs.todense()
+    Js, Hs, Jd, Hd, sigma, r_x, r_c = kkt_system(kind, seed=7)
     N, m = Hd.shape[0], Jd.shape[0]
-    rng = np.random.default_rng(7)
-    sigma = jnp.asarray(rng.uniform(0, 0.5, N))
-    r_x = jnp.asarray(rng.standard_normal(N))
-    r_c = jnp.asarray(rng.standard_normal(m))
     solve = jax.jit(StructuredKKTSolver(krylov_steps=10).factor_and_solve)
     for dw, dc in [(100.0, 1e-13), (100.0, 1e-10), (10.0, 1e-4), (0.0, 1e-12)]:
         (dx, dy), ok = solve(Hs, Js, sigma, dw, dc, r_x, r_c)
