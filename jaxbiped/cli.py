@@ -161,6 +161,16 @@ def _cmd_optimize(args):
     return 0 if sol.converged else 1
 
 
+def _reference(args, t, traj):
+    """The gait as a `Reference`, with the command's --hold and --interpolation."""
+    import jax.numpy as jnp
+
+    from .control import Reference
+
+    return Reference(t=jnp.asarray(t), q=traj.q, dq=traj.dq, u=traj.u[: len(t) - 1],
+                     hold=args.hold, interpolation=args.interpolation)
+
+
 def _load_or_optimize_gait(args):
     """The gait to simulate: `--gait FILE` (its own time grid, and the optimizer's COT
     from the file or its metadata JSON), or optimized now for the chosen masses."""
@@ -193,7 +203,7 @@ def _cmd_simulate(args):
     import numpy as np
 
     from . import simulate as sim
-    from .control import PFL, TVLQR, Reference
+    from .control import PFL, TVLQR
 
     _enable_compilation_cache()
     if args.wn <= 0:
@@ -201,8 +211,7 @@ def _cmd_simulate(args):
     if args.steps < 1:
         raise ValueError(f"--steps must be >= 1, got {args.steps}")
     params, label, t, traj, cot_opt = _load_or_optimize_gait(args)
-    ref = Reference(t=jnp.asarray(t), q=traj.q, dq=traj.dq, u=traj.u[: len(t) - 1], hold=args.hold,
-                    interpolation=args.interpolation)
+    ref = _reference(args, t, traj)
     push = None
     if args.push is not None:
         if not 0.0 <= args.push_time < float(t[-1]):
@@ -276,13 +285,12 @@ def _cmd_stability(args):
     import numpy as np
 
     from . import stability
-    from .control import PFL, Reference
+    from .control import PFL
 
     _enable_compilation_cache()
     gains = _parse_range(args.wn)
     params, label, t, traj, cot_opt = _load_or_optimize_gait(args)
-    ref = Reference(t=jnp.asarray(t), q=traj.q, dq=traj.dq, u=traj.u[: len(t) - 1], hold=args.hold,
-                    interpolation=args.interpolation)
+    ref = _reference(args, t, traj)
     x0 = jnp.concatenate([jnp.asarray(traj.q[0]), jnp.asarray(traj.dq[0])])
 
     if args.warmup_steps < 0:
