@@ -74,6 +74,23 @@ def test_forward_dynamics_solves_equation(rng):
         assert np.max(np.abs(res)) < 1e-10
 
 
+def test_forward_dynamics_for_several_inputs_matches_one_at_a_time(rng):
+    """The shared-factor form the transcription uses, values and derivatives."""
+    for q, dq in zip(*random_states(rng, 5)):
+        us = rng.normal(size=(3, 4)) * 30
+        many = m.forward_dynamics_inputs(q, dq, us, PARAMS)
+        one = jnp.stack([m.forward_dynamics(q, dq, u, PARAMS) for u in us])
+        np.testing.assert_allclose(many, one, rtol=1e-13, atol=1e-12)
+        # the custom JVP of the shared Cholesky solve, for a matrix right-hand side
+        J_many = jax.jacfwd(lambda qq: m.forward_dynamics_inputs(qq, dq, us, PARAMS))(q)
+        J_one = jax.jacfwd(lambda qq: jnp.stack(
+            [m.forward_dynamics(qq, dq, u, PARAMS) for u in us]))(q)
+        np.testing.assert_allclose(J_many, J_one, rtol=1e-11, atol=1e-10)
+        np.testing.assert_allclose(
+            m.stance_force_from_accelerations(q, dq, many[1], PARAMS),
+            m.stance_force(q, dq, us[1], PARAMS), rtol=1e-12, atol=1e-10)
+
+
 def test_stance_force_matches_com_acceleration(rng):
     """F = M (a_com - g_vec) with a_com from differentiating the independent COMs twice."""
     for q, dq in zip(*random_states(rng, 10)):

@@ -72,21 +72,35 @@ def _step(data: GaitData, spec: GaitSpec):
     return data.duration / spec.knots
 
 
-def _accelerations(traj: Trajectory, p: BipedParams, spec: GaitSpec):
+def _knot_accelerations(traj: Trajectory, p: BipedParams, spec: GaitSpec):
+    """q'' at every knot, one factor of D(q) per knot: (prev, cur), each (N+1, 5).
+
+    cur[j] is under the knot's own torque (`_knot_inputs`); prev[j] under
+    u_{j-1}, the torque ending interval j-1 under ZOH (prev[0] is a filler).
+    Under FOH both are the same array.
+    """
+    cur_u = _knot_inputs(traj, spec)
+    if spec.scheme == "trapezoid_foh":
+        us = cur_u[:, None]
+    else:
+        us = jnp.stack([jnp.concatenate([traj.u[:1], traj.u], axis=0), cur_u], axis=1)
+    acc = jax.vmap(model.forward_dynamics_inputs, in_axes=(0, 0, 0, None))(
+        traj.q, traj.dq, us, p)
+    return acc[:, 0], acc[:, -1]
+
+
+def _accelerations(traj: Trajectory, p: BipedParams, spec: GaitSpec, acc=None):
     """f at knots k (with u_k) and k+1 (with u_k, or u_{k+1} for FOH): two (N, 5) arrays."""
-    fd = jax.vmap(model.forward_dynamics, in_axes=(0, 0, 0, None))
-    n = spec.knots
-    u0 = traj.u[:n]
-    u1 = traj.u[1 : n + 1] if spec.scheme == "trapezoid_foh" else u0
-    f0 = fd(traj.q[:-1], traj.dq[:-1], u0, p)
-    f1 = fd(traj.q[1:], traj.dq[1:], u1, p)
-    return f0, f1
+    prev, cur = _knot_accelerations(traj, p, spec) if acc is None else acc
+    return cur[:-1], (cur if spec.scheme == "trapezoid_foh" else prev)[1:]
 
 
-def defects(traj: Trajectory, data: GaitData, spec: GaitSpec):
-    """Integration defects (N, 10): [q residual, dq residual] per interval."""
+def defects(traj: Trajectory, data: GaitData, spec: GaitSpec, acc=None):
+    """Integration defects (N, 10): [q residual, dq residual] per interval.
+
+    `acc`: `_knot_accelerations` if already computed."""
     h = _step(data, spec)
-    f0, f1 = _accelerations(traj, data.params, spec)
+    f0, f1 = _accelerations(traj, data.params, spec, acc)
     dq0, dq1 = traj.dq[:-1], traj.dq[1:]
     if spec.scheme == "backward_euler":
         rq = traj.q[1:] - traj.q[:-1] - h * dq1
@@ -104,10 +118,13 @@ def _knot_inputs(traj: Trajectory, spec: GaitSpec):
     return jnp.concatenate([traj.u, traj.u[-1:]], axis=0)
 
 
-def normal_forces(traj: Trajectory, data: GaitData, spec: GaitSpec):
-    """Stance ground reaction (N+1, 2) in N at every knot."""
-    return jax.vmap(model.stance_force, in_axes=(0, 0, 0, None))(
-        traj.q, traj.dq, _knot_inputs(traj, spec), data.params
+def normal_forces(traj: Trajectory, data: GaitData, spec: GaitSpec, acc=None):
+    """Stance ground reaction (N+1, 2) in N at every knot.
+
+    `acc`: `_knot_accelerations` if already computed."""
+    _, cur = _knot_accelerations(traj, data.params, spec) if acc is None else acc
+    return jax.vmap(model.stance_force_from_accelerations, in_axes=(0, 0, 0, None))(
+        traj.q, traj.dq, cur, data.params
     )
 
 
@@ -135,8 +152,10 @@ def _blocks(traj: Trajectory, data: GaitData, spec: GaitSpec):
     d = data.stride
     feet = foot_heights(traj, data)
     imp = model.impact(traj.q[-1], traj.dq[-1], p)
+    # the defects and the ground reaction share one factor of D(q) per knot
+    acc = _knot_accelerations(traj, p, spec)
     eq = {
-        "dynamics defect": defects(traj, data, spec),
+        "dynamics defect": defects(traj, data, spec, acc),
         "swing foot at end": (feet[-1] - jnp.stack([d, 0.0 * d]))[None],
         "periodicity": jnp.concatenate(
             [imp.q_plus - traj.q[0], imp.dq_plus - traj.dq[0]]
@@ -145,7 +164,7 @@ def _blocks(traj: Trajectory, data: GaitData, spec: GaitSpec):
     if spec.redundant_constraints:
         eq["swing foot at start"] = (feet[0] - jnp.stack([-d, 0.0 * d]))[None]
     hk = _height_knots(spec)
-    forces = normal_forces(traj, data, spec)
+    forces = normal_forces(traj, data, spec, acc)
     ineq = {
         "swing foot clearance": (feet[hk, 1] - _height_lower(spec, data.clearance)[hk])[:, None],
         "stance normal force": (forces[:, 1] / Mg)[:, None],

@@ -4,12 +4,14 @@ from .dynamics import angular_momentum as angular_momentum
 from .dynamics import coriolis_matrix as coriolis_matrix
 from .dynamics import coriolis_vector as coriolis_vector
 from .dynamics import forward_dynamics as forward_dynamics
+from .dynamics import forward_dynamics_inputs as forward_dynamics_inputs
 from .dynamics import gravity_vector as gravity_vector
 from .dynamics import input_matrix as input_matrix
 from .dynamics import kinetic_energy as kinetic_energy
 from .dynamics import mass_matrix as mass_matrix
 from .dynamics import potential_energy as potential_energy
 from .dynamics import stance_force as stance_force
+from .dynamics import stance_force_from_accelerations as stance_force_from_accelerations
 from .dynamics import state_derivative as state_derivative
 from .dynamics import total_energy as total_energy
 from .impact import ImpactResult as ImpactResult

@@ -125,6 +125,19 @@ def forward_dynamics(q, dq, u, params: BipedParams):
     return _cholesky_solve(mass_matrix(q, params), rhs)
 
 
+def forward_dynamics_inputs(q, dq, us, params: BipedParams):
+    """q'' (k, 5) at one state for k torque vectors ``us`` (k, 4).
+
+    Row i equals ``forward_dynamics(q, dq, us[i], params)`` (the same scalar
+    operations), but D(q), its factor and C dq + G are formed once: the
+    collocation problem needs two inputs per knot, and its derivatives are
+    dominated by these terms.
+    """
+    # same association as forward_dynamics, so each column rounds identically
+    rhs = _B @ us.T - coriolis_vector(q, dq, params)[:, None] - gravity_vector(q, params)[:, None]
+    return _cholesky_solve(mass_matrix(q, params), rhs).T
+
+
 def state_derivative(x, u, params: BipedParams):
     """dx/dt (10,) for the state x = [q, dq] (10,)."""
     q, dq = x[:5], x[5:]
@@ -169,7 +182,11 @@ def stance_force(q, dq, u, params: BipedParams):
 
     Component 1 is the normal force F_y = M (y''_com + g).
     """
-    ddq = forward_dynamics(q, dq, u, params)
+    return stance_force_from_accelerations(q, dq, forward_dynamics(q, dq, u, params), params)
+
+
+def stance_force_from_accelerations(q, dq, ddq, params: BipedParams):
+    """`stance_force` given the joint accelerations ddq (5,) instead of the torques."""
     a = kin.acceleration(q, dq, ddq, kin._mass_weighted(params))
     M = params.total_mass
     return M * a + jnp.stack([jnp.zeros_like(M), M * params.g])
