@@ -89,6 +89,28 @@ class _State(NamedTuple):
     dual_u: jax.Array
 
 
+class _LineSearch(NamedTuple):
+    """Carry of the line-search loop (see `normal_step`)."""
+    phase: jax.Array  # next trial: 0 full step, 1 second-order correction, 2 backtracking
+    a: jax.Array  # backtracking step (amax until phase 2)
+    acc1: jax.Array  # full step accepted
+    ok_s: jax.Array  # corrected step accepted
+    acc: jax.Array  # backtracking step accepted
+    fty: jax.Array  # f-type flag of the latest full / backtracking trial
+    zb: jax.Array  # latest full / backtracking trial point, its f, c, finiteness
+    fb: jax.Array
+    cb: jax.Array
+    finb: jax.Array
+    kbt: jax.Array
+    fts: jax.Array  # the corrected trial: f-type flag, point, f, c, direction, step
+    zs: jax.Array
+    fs: jax.Array
+    cs: jax.Array
+    dxs: jax.Array
+    dys: jax.Array
+    a_s: jax.Array
+
+
 def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None):
     """Run the interior-point loop.  Returns a :class:`Result`.
 
@@ -190,13 +212,15 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         y0 = jnp.concatenate([init.eq, -init.ineq]).astype(dt) * df / Dc
         # all-zero equality multipliers carry no information: estimate them
         # by least squares, as a cold start does
-        y_ls = mult_estimate(df * g_raw0, D.jacobian(c_s, z0), zl0, zu0)
-        y0 = jnp.where(jnp.all(init.eq == 0) & jnp.all(jnp.isfinite(y_ls)), y_ls, y0)
+        estimate_y0 = jnp.all(init.eq == 0)
     else:
         zl0 = jnp.where(hasL, 1.0, 0.0).astype(dt)
         zu0 = jnp.where(hasU, 1.0, 0.0).astype(dt)
-        y0 = mult_estimate(df * g_raw0, D.jacobian(c_s, z0), zl0, zu0)
-        y0 = jnp.where(jnp.isfinite(y0), y0, 0.0)
+        y0 = jnp.zeros(m, dt)
+        estimate_y0 = jnp.asarray(True)
+    # The least-squares estimate is made by the first `top` (reinit_y), from
+    # the same g and J: a separate copy here would compile the Jacobian, the
+    # factorisation and the solve once more.
 
     f0, c0, th0, _ = evaluate(z0)
     theta_max = 1e4 * jnp.maximum(1.0, th0)
@@ -271,21 +295,23 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         r_x, r_c = -(gphi + T["JTy"]), -st.c
         dc = opt.delta_c_base * mu ** opt.kappa_c
 
-        # Inertia correction (Waechter & Biegler 2006, Algorithm IC).
-        fac0, ok0 = K.factor(H, J, sigL + sigU, 0.0, dc)
-
+        # Inertia correction (Waechter & Biegler 2006, Algorithm IC): try
+        # delta_w = 0 first, then grow it.  One factorisation inside the loop
+        # (the first pass is the delta_w = 0 try), so it is compiled once.
         def ic_body(carry):
             dw, _, _, k = carry
             first = jnp.where(st.dw_last == 0, opt.delta_w_0,
                               jnp.maximum(opt.delta_w_min, st.dw_last / 3.0))
             grow = jnp.where(st.dw_last == 0, 100.0, 8.0) * dw
-            dw = jnp.where(k == 0, first, grow)
+            dw = jnp.where(k == 0, 0.0, jnp.where(k == 1, first, grow))
             fac, ok = K.factor(H, J, sigL + sigU, dw, dc)
             return dw, fac, ok, k + 1
 
+        fac_shape = jax.eval_shape(lambda: K.factor(H, J, sigL + sigU, 0.0, dc))
+        fac_init = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), fac_shape)
         dw, fac, ok, _ = lax.while_loop(
-            lambda c: (~c[2]) & (c[0] <= opt.delta_w_max), ic_body,
-            (jnp.asarray(0.0, dt), fac0, ok0, jnp.asarray(0, i32)))
+            lambda c: (c[3] == 0) | ((~c[2]) & (c[0] <= opt.delta_w_max)), ic_body,
+            (jnp.asarray(0.0, dt),) + fac_init + (jnp.asarray(0, i32),))
         dx, dy = K.solve(fac, r_x, r_c)
 
         tau = jnp.maximum(opt.tau_min, 1.0 - mu)
@@ -321,44 +347,58 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
             fint = fint & jnp.isfinite(pht)
             return zt, ft, ct, tht, pht, fint
 
-        zt, ft, ct, tht, pht, fint = trial(amax, dx)
-        acc1, ftyp1 = accept(tht, pht, fint, amax)
-        acc1 = acc1 | (tiny & fint)
+        # Line search as one loop of trial points, so that the functions are
+        # compiled once, not once per kind of trial: phase 0 the full step,
+        # phase 1 one second-order correction (when the full step increased
+        # theta), phase 2 backtracking along dx from amax.
+        def ls_more(c):
+            return ~(c.acc1 | c.ok_s | c.acc) & (
+                (c.phase < 2) | ((0.5 * c.a >= amin) & (c.kbt < 60)))
 
-        # Second-order correction (one try) when the full step increased theta.
-        need_soc = (~acc1) & fint & (tht >= theta) & (m > 0)
+        def ls_body(c):
+            ph = c.phase
 
-        def do_soc():
-            dxs, dys = K.solve(fac, r_x, -(amax * st.c + ct))
-            a_s = ftb(dxs, dL, dU, tau)
-            zs, fs, cs, ths, phs, fins = trial(a_s, dxs)
-            ok_s, fts = accept(ths, phs, fins, amax)
-            return ok_s, fts, zs, fs, cs, dxs, dys, a_s
+            def soc_dir():
+                dxs_, dys_ = K.solve(fac, r_x, -(amax * st.c + c.cb))
+                return dxs_, dys_, ftb(dxs_, dL, dU, tau)
 
-        def no_soc():
-            return (jnp.asarray(False), jnp.asarray(False), zt, ft, ct, dx, dy, amax)
+            dxs, dys, a_s = lax.cond(ph == 1, soc_dir, lambda: (c.dxs, c.dys, c.a_s))
+            a_t = jnp.where(ph == 0, amax, jnp.where(ph == 1, a_s, 0.5 * c.a))
+            zt, ft, ct, tht, pht, fint = trial(a_t, jnp.where(ph == 1, dxs, dx))
+            acc_t, fty_t = accept(tht, pht, fint, jnp.where(ph == 2, a_t, amax))
+            # the corrected trial leaves the backtracking state alone
+            full, soc, bt = ph == 0, ph == 1, ph == 2
+            acc1 = jnp.where(full, acc_t | (tiny & fint), c.acc1)
+            need_soc = (~acc1) & fint & (tht >= theta) & (m > 0)
+            return _LineSearch(
+                phase=jnp.where(full & need_soc, 1, 2).astype(i32),
+                a=jnp.where(bt, a_t, c.a), acc1=acc1,
+                ok_s=jnp.where(soc, acc_t, c.ok_s), acc=jnp.where(bt, acc_t, c.acc),
+                fty=jnp.where(soc, c.fty, fty_t),
+                zb=jnp.where(soc, c.zb, zt), fb=jnp.where(soc, c.fb, ft),
+                cb=jnp.where(soc, c.cb, ct), finb=jnp.where(soc, c.finb, fint),
+                kbt=c.kbt + jnp.where(bt, 1, 0),
+                fts=jnp.where(soc, fty_t, c.fts), zs=jnp.where(soc, zt, c.zs),
+                fs=jnp.where(soc, ft, c.fs), cs=jnp.where(soc, ct, c.cs),
+                dxs=dxs, dys=dys, a_s=a_s)
 
-        ok_s, fts, zs, fs, cs, dxs, dys, a_s = lax.cond(need_soc, do_soc, no_soc)
-
-        def bt_body(c):
-            a, _, _, _, _, _, _, _, k = c
-            a = 0.5 * a
-            zt, ft, ct, tht, pht, fint = trial(a, dx)
-            acc, fty = accept(tht, pht, fint, a)
-            return a, acc, fty, zt, ft, ct, tht, fint, k + 1
-
-        start = (amax, acc1 | ok_s, ftyp1, zt, ft, ct, tht, fint, jnp.asarray(0, i32))
-        a_bt, acc, fty, zb, fb, cb, thb, finb, _ = lax.while_loop(
-            lambda c: (~c[1]) & (0.5 * c[0] >= amin) & (c[8] < 60), bt_body, start)
-
+        false = jnp.asarray(False)
+        ls = lax.while_loop(ls_more, ls_body, _LineSearch(
+            phase=jnp.asarray(0, i32), a=amax, acc1=false, ok_s=false, acc=false,
+            fty=false, zb=x, fb=st.f, cb=st.c, finb=jnp.asarray(True),
+            kbt=jnp.asarray(0, i32), fts=false, zs=x, fs=st.f, cs=st.c,
+            dxs=jnp.zeros_like(dx), dys=jnp.zeros_like(dy), a_s=amax))
+        acc1, ok_s = ls.acc1, ls.ok_s
+        acc = acc1 | ok_s | ls.acc
+        a_bt, finb = ls.a, ls.finb
         use_soc = (~acc1) & ok_s
-        dxA = jnp.where(use_soc, dxs, dx)
-        dyA = jnp.where(use_soc, dys, dy)
-        aA = jnp.where(use_soc, a_s, a_bt)
-        zA = jnp.where(use_soc, zs, zb)
-        fA = jnp.where(use_soc, fs, fb)
-        cA = jnp.where(use_soc, cs, cb)
-        ftA = jnp.where(use_soc, fts, fty) | (tiny & acc1)
+        dxA = jnp.where(use_soc, ls.dxs, dx)
+        dyA = jnp.where(use_soc, ls.dys, dy)
+        aA = jnp.where(use_soc, ls.a_s, a_bt)
+        zA = jnp.where(use_soc, ls.zs, ls.zb)
+        fA = jnp.where(use_soc, ls.fs, ls.fb)
+        cA = jnp.where(use_soc, ls.cs, ls.cb)
+        ftA = jnp.where(use_soc, ls.fts, ls.fty) | (tiny & acc1)
 
         dzl = jnp.where(hasL, mu / dL - zl - sigL * dxA, 0.0)
         dzu = jnp.where(hasU, mu / dU - zu + sigU * dxA, 0.0)
@@ -488,7 +528,7 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         filt_n=jnp.asarray(0, i32), dw_last=jnp.asarray(0.0, dt), it=jnp.asarray(0, i32),
         status=jnp.asarray(R.RUNNING, i32), resto=jnp.asarray(False),
         resto_th0=jnp.asarray(0.0, dt), mu_r=mu0, stall=jnp.asarray(0, i32),
-        resto_it=jnp.asarray(0, i32), reinit_y=jnp.asarray(False),
+        resto_it=jnp.asarray(0, i32), reinit_y=estimate_y0,
         alpha_pr=jnp.asarray(0.0, dt), alpha_du=jnp.asarray(0.0, dt),
         dnorm=jnp.asarray(0.0, dt), dw_used=jnp.asarray(0.0, dt),
         kkt=jnp.asarray(jnp.inf, dt), dual_u=jnp.asarray(jnp.inf, dt))

@@ -15,11 +15,12 @@ the number of blocks (collocation knots)::
     res = minimize(fun, x0, eq=eq, ineq=ineq, args=args, options=opts)
 
 Reuse the same ``BlockStructure`` object across solves: it is hashed by
-identity, so a new one recompiles the solver.  For the biped transcription
-use ``StructuredDerivatives(S, hvp_batch=1)`` (its model batches badly under
-``vmap``) and, if the setup time matters, ``block_structure(...,
-hessian="from_jacobian")`` (15 s instead of minutes, 48 instead of 22 Hessian
-colours).
+identity, so a new one recompiles the solver.  ``hvp_batch`` (seeds pushed
+k at a time instead of all vmapped) trades compile time for run time; on the
+biped transcription at N = 60 the difference is within the run-to-run spread
+of a 2-core machine (benchmarks/iteration_cost.py), so the gait solver keeps
+the default.  ``block_structure(..., hessian="from_jacobian")`` is a cheaper
+setup with more Hessian colours (48 instead of 22 at N = 60).
 
 How the solver's problem maps onto the structure
 ------------------------------------------------
@@ -316,8 +317,8 @@ class StructuredDerivatives:
     ``jvp_batch`` / ``hvp_batch``: how the seeds are pushed through: ``None``
     (default) vmaps all of them at once; an integer ``k`` uses
     ``lax.map(..., batch_size=k)`` (``k`` at a time, sequentially).  Some
-    models batch badly under ``vmap`` (for the biped transcription a vmapped
-    HVP costs ~100x a sequential one); ``hvp_batch=1`` avoids that.
+    models batch badly under ``vmap``; ``hvp_batch=1`` avoids that, at the
+    price of compiling a loop.
     """
 
     structure: BlockStructure
