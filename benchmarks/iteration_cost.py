@@ -1,0 +1,169 @@
+"""Where the time of one interior-point iteration goes, jaxbiped beside IPOPT.
+
+The gait problem (paper set 5, N = 60) at the set-5 optimum that
+`jaxbiped optimize --set 5` writes (benchmarks/results/jaxbiped_set5):
+
+- jaxbiped: each piece of an iteration jitted alone and timed after
+  compilation (median of `--repeat` calls): the constraints c, the colored
+  Jacobian, the colored Hessian of the Lagrangian (Hessian seeds vmapped and
+  one at a time, `StructuredDerivatives.hvp_batch`), the block factorisation
+  and the refined solve; then a whole warm re-solve (torso +0.5 kg) divided
+  by its iterations.
+- IPOPT strong (`casadi_biped.gait.GaitSolver("strong")`, generated C code,
+  MUMPS): the same warm re-solve; per-call times of its functions from the
+  solver's own statistics (`t_wall_nlp_*` / `n_call_nlp_*`), and the
+  remainder (linear algebra and IPOPT's own work) per iteration.
+
+    python benchmarks/iteration_cost.py [--repeat 20] [--out benchmarks/results/iteration_cost.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+
+import jaxbiped as jb  # noqa: E402
+from jaxbiped.gait import transcription as tr  # noqa: E402
+from jaxbiped.io import atomic_write_bytes, load_gait  # noqa: E402
+
+_opt = importlib.import_module("jaxbiped.gait.optimize")
+GAIT = Path(__file__).resolve().parent / "results" / "jaxbiped_set5" / "gait.npz"
+
+
+def _time(fn, args, repeat):
+    """(compile s, median run ms) of jax.jit(fn)(*args)."""
+    f = jax.jit(fn)
+    t0 = time.perf_counter()
+    jax.block_until_ready(f(*args))
+    compile_s = time.perf_counter() - t0
+    runs = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        jax.block_until_ready(f(*args))
+        runs.append(time.perf_counter() - t0)
+    return compile_s, 1e3 * statistics.median(runs)
+
+
+def _jaxbiped(repeat):
+    spec, params = jb.GaitSpec(), jb.paper_params(5)
+    _, traj, _ = load_gait(GAIT)
+    opts = _opt.solver_options(spec)
+    D, K = opts.derivatives, opts.kkt_solver
+    S = D.structure
+    _, fun, eq, ineq = _opt._problem(_opt._static_key(spec))
+    data = tr.GaitData.make(params, spec)
+    w = jnp.array([0.0, 1.0, 0.01])
+    x = tr.flatten(traj)
+    z = jnp.concatenate([x, ineq(x, data, w)])
+    y = jnp.asarray(np.random.default_rng(0).normal(size=S.m))
+
+    def c(z):
+        return jnp.concatenate([eq(z[:S.n], data, w), ineq(z[:S.n], data, w) - z[S.n:]])
+
+    def lag(z):
+        return fun(z[:S.n], data, w) + y @ c(z)
+
+    rows = {}
+
+    def put(name, fn, *args):
+        cs, ms = _time(fn, args, repeat)
+        rows[name] = {"compile_seconds": cs, "run_ms": ms}
+        print(f"  jaxbiped {name:28s} {ms:8.3f} ms   (compile {cs:5.1f} s)", flush=True)
+
+    put("constraints c", c, z)
+    put("jacobian (vmapped JVPs)", lambda z: D.jacobian(c, z), z)
+    for hb in (None, 1):
+        D2 = dataclasses.replace(D, hvp_batch=hb)
+        put(f"hessian (hvp_batch={hb})", lambda z, D2=D2: D2.hessian(lag, z), z)
+    J, H = jax.jit(lambda z: D.jacobian(c, z))(z), jax.jit(lambda z: D.hessian(lag, z))(z)
+    sigma = jnp.ones(S.n + S.m_in)
+    put("factor", lambda H, J: K.factor(H, J, sigma, 1e-4, 1e-8), H, J)
+    fac = jax.jit(lambda H, J: K.factor(H, J, sigma, 1e-4, 1e-8)[0])(H, J)
+    r_x, r_c = jnp.ones(S.n + S.m_in), jnp.ones(S.m)
+    put("solve (3 refinements)", lambda fac: K.solve(fac, r_x, r_c), fac)
+
+    base = _opt.optimize(params, spec)
+    heavier = jb.from_masses(np.asarray(params.masses) + np.array([0, 0, 0, 0, 0.5]))
+    warm = [_opt.optimize(heavier, spec, init=base) for _ in range(max(3, repeat // 4))]
+    it = warm[0].iterations
+    sec = statistics.median(s.solve_seconds for s in warm)
+    print(f"  jaxbiped warm re-solve: {it} iterations, {sec:.3f} s, {1e3 * sec / it:.1f} ms/iteration")
+    return {"pieces": rows, "warm_resolve": {
+        "status": warm[0].status, "iterations": it, "solve_seconds_median": sec,
+        "ms_per_iteration": 1e3 * sec / it, "base_cot": base.cot, "base_iterations": base.iterations}}
+
+
+def _ipopt(repeat):
+    from casadi_biped import gait as cg
+
+    p = jb.paper_params(5)
+    solver = cg.GaitSolver("strong")
+    masses = np.asarray(p.masses)
+    w0 = np.asarray(tr.flatten(jb.default_guess(p, jb.GaitSpec())))
+    sol = solver.solve(masses, w0=w0)
+    heavier = masses + np.array([0, 0, 0, 0, 0.5])
+    runs = []
+    for _ in range(max(3, repeat // 4)):
+        x0 = solver.to_x(sol.w, 0.01)
+        r, st, dt = solver.solve_stage(x0, heavier, 0.01, 1000.0, 0.0, sol.lam_x, sol.lam_g)
+        runs.append((dt, st))
+    dt, st = sorted(runs, key=lambda r: r[0])[len(runs) // 2]
+    it = int(st["iter_count"])
+    fns = {}
+    spent = 0.0
+    for key in sorted(st):
+        if key.startswith("n_call_nlp_") and st[key]:
+            name = key[len("n_call_"):]
+            t = float(st.get("t_wall_" + name, 0.0))
+            spent += t
+            fns[name] = {"calls": int(st[key]), "ms_per_call": 1e3 * t / st[key]}
+            print(f"  IPOPT    {name:28s} {1e3 * t / st[key]:8.3f} ms/call ({st[key]} calls)")
+    rest = (dt - spent) / max(it, 1)
+    print(f"  IPOPT    warm re-solve: {it} iterations, {dt:.3f} s, {1e3 * dt / it:.1f} ms/iteration "
+          f"(functions {1e3 * spent / it:.1f}, the rest {1e3 * rest:.1f})")
+    return {"status": st["return_status"], "iterations": it, "solve_seconds_median": dt,
+            "ms_per_iteration": 1e3 * dt / it, "functions": fns,
+            "functions_ms_per_iteration": 1e3 * spent / it,
+            "linear_algebra_and_rest_ms_per_iteration": 1e3 * rest}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--repeat", type=int, default=20)
+    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/iteration_cost.json"))
+    a = ap.parse_args(argv)
+    if a.repeat < 1:
+        ap.error("--repeat must be >= 1")
+    print("jaxbiped (set 5, N = 60, at the committed optimum):")
+    ours = _jaxbiped(a.repeat)
+    print("IPOPT strong (same problem, warm re-solve):")
+    ipopt = _ipopt(a.repeat)
+    out = {"benchmark": "iteration_cost", "date": time.strftime("%Y-%m-%d"),
+           "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
+                       "jax_device": str(jax.devices()[0])},
+           "problem": "paper set 5, N = 60, FORMULATION.md defaults", "repeat": a.repeat,
+           "jaxbiped": ours, "ipopt_strong": ipopt,
+           "ms_per_iteration_ratio_jaxbiped_over_ipopt":
+               ours["warm_resolve"]["ms_per_iteration"] / ipopt["ms_per_iteration"]}
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(a.out, (json.dumps(out, indent=2) + "\n").encode())
+    print(f"wrote {a.out}")
+
+
+if __name__ == "__main__":
+    main()
