@@ -7,8 +7,8 @@ The gait problem (paper set 5, N = 60) at the set-5 optimum that
   compilation (median of `--repeat` calls): the constraints c, the colored
   Jacobian, the colored Hessian of the Lagrangian (Hessian seeds vmapped and
   one at a time, `StructuredDerivatives.hvp_batch`), the block factorisation
-  and the refined solve; then a whole warm re-solve (torso +0.5 kg) divided
-  by its iterations.
+  and the refined solve; then a whole warm re-solve (torso +0.5 kg) per
+  iteration, with the Hessian seeds one at a time (the default) and vmapped.
 - IPOPT strong (`casadi_biped.gait.GaitSolver("strong")`, generated C code,
   MUMPS): the same warm re-solve; per-call times of its functions from the
   solver's own statistics (`t_wall_nlp_*` / `n_call_nlp_*`), and the
@@ -97,15 +97,32 @@ def _jaxbiped(repeat):
     r_x, r_c = jnp.ones(S.n + S.m_in), jnp.ones(S.m)
     put("solve (3 refinements)", lambda fac: K.solve(fac, r_x, r_c), fac)
 
+    # the whole warm re-solve, Hessian seeds vmapped or one at a time (the
+    # default), alternating so that both see the same machine
     base = _opt.optimize(params, spec)
     heavier = jb.from_masses(np.asarray(params.masses) + np.array([0, 0, 0, 0, 0.5]))
-    warm = [_opt.optimize(heavier, spec, init=base) for _ in range(max(3, repeat // 4))]
-    it = warm[0].iterations
-    sec = statistics.median(s.solve_seconds for s in warm)
-    print(f"  jaxbiped warm re-solve: {it} iterations, {sec:.3f} s, {1e3 * sec / it:.1f} ms/iteration")
-    return {"pieces": rows, "warm_resolve": {
-        "status": warm[0].status, "iterations": it, "solve_seconds_median": sec,
-        "ms_per_iteration": 1e3 * sec / it, "base_cot": base.cot, "base_iterations": base.iterations}}
+    variants = {hb: dataclasses.replace(opts, derivatives=dataclasses.replace(D, hvp_batch=hb))
+                for hb in (1, None)}
+    runs = {hb: [] for hb in variants}
+    for _ in range(max(3, repeat // 4)):
+        for hb, o in variants.items():
+            runs[hb].append(_opt.optimize(heavier, spec, init=base, options=o))
+    warm = {}
+    for hb, ws in runs.items():
+        it = ws[0].iterations
+        sec = statistics.median(s.solve_seconds for s in ws)
+        warm[f"hvp_batch={hb}"] = {
+            "status": ws[0].status, "iterations": it, "solve_seconds_median": sec,
+            "ms_per_iteration": 1e3 * statistics.median(s.solve_seconds / s.iterations for s in ws),
+            # the default variant was compiled by the base solve
+            "compile_seconds": base.compile_seconds if hb == D.hvp_batch else ws[0].compile_seconds}
+        print(f"  jaxbiped warm re-solve, hvp_batch={hb}: {it} iterations, {sec:.3f} s, "
+              f"{warm[f'hvp_batch={hb}']['ms_per_iteration']:.1f} ms/iteration "
+              f"(compile {warm[f'hvp_batch={hb}']['compile_seconds']:.1f} s)", flush=True)
+    default = warm[f"hvp_batch={D.hvp_batch}"]
+    return {"pieces": rows, "warm_resolve": default, "warm_resolve_variants": warm,
+            "default_hvp_batch": D.hvp_batch, "base_cot": base.cot,
+            "base_iterations": base.iterations}
 
 
 def _ipopt(repeat):

@@ -16,11 +16,12 @@ the number of blocks (collocation knots)::
 
 Reuse the same ``BlockStructure`` object across solves: it is hashed by
 identity, so a new one recompiles the solver.  ``hvp_batch`` (seeds pushed
-k at a time instead of all vmapped) trades compile time for run time; on the
-biped transcription at N = 60 the difference is within the run-to-run spread
-of a 2-core machine (benchmarks/iteration_cost.py), so the gait solver keeps
-the default.  ``block_structure(..., hessian="from_jacobian")`` is a cheaper
-setup with more Hessian colours (48 instead of 22 at N = 60).
+k at a time instead of all vmapped) trades compile time for run time: the
+gait solver uses ``hvp_batch=1`` (13 against 19 ms per warm iteration at
+N = 60, ~3 s more compilation; benchmarks/iteration_cost.py; timed alone,
+outside the solve, the two Hessians cost about the same).
+``block_structure(..., hessian="from_jacobian")`` is a cheaper setup with
+more Hessian colours (48 instead of 22 at N = 60).
 
 How the solver's problem maps onto the structure
 ------------------------------------------------
