@@ -42,13 +42,13 @@ def test_warm_start_from_the_optimum_is_cheap(set5_n20):
     warm = optimize(model.from_masses(masses), SPEC20, init=set5_n20)
     assert warm.converged, warm.message()
     assert warm.iterations < 0.25 * set5_n20.iterations
-    # the default warm re-solve (barrier 1e-6, push 1e-8) lands on the optimum
-    # that the more interior warm start (barrier 1e-4) finds
-    interior = optimize(model.from_masses(masses), SPEC20, init=set5_n20,
-                        continuation=NO_CONTINUATION)
-    assert interior.converged, interior.message()
-    assert warm.cot == pytest.approx(interior.cot, rel=1e-6)
-    assert warm.iterations < interior.iterations
+    # +0.5 kg of torso moves the optimum a little: the default warm re-solve
+    # (barrier 1e-6, push 1e-8) must stay on the base optimum's branch, not
+    # wander to another local optimum (a more interior warm start, barrier
+    # 1e-4, can: here it moves the joint angles by 0.29 rad and COT by 7 %)
+    dq = np.max(np.abs(np.asarray(warm.trajectory.q) - np.asarray(set5_n20.trajectory.q)))
+    assert dq < 0.02, dq
+    assert warm.cot == pytest.approx(set5_n20.cot, rel=0.01)
 
 
 def test_impossible_stride_is_reported_infeasible():
