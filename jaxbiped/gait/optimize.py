@@ -141,10 +141,9 @@ def solver_options(spec: GaitSpec, *, structured: bool = True, **overrides) -> n
         from ..nlp.structured import StructuredDerivatives, StructuredKKTSolver
 
         S = _structure(_static_key(spec))
-        # Hessian seeds one at a time: inside the solve this costs 13 ms per
-        # warm iteration against 19 ms with all 22 seeds vmapped (set 5,
-        # N = 60, benchmarks/iteration_cost.py), for ~3 s more compilation;
-        # the Jacobian's JVPs stay vmapped
+        # Hessian seeds one at a time: 12-16 ms per warm iteration against
+        # 23 ms with all 22 seeds vmapped, same compile time (set 5, N = 60,
+        # benchmarks/iteration_cost.py); the Jacobian's JVPs stay vmapped
         opts |= {"derivatives": StructuredDerivatives(S, hvp_batch=1),
                  "kkt_solver": StructuredKKTSolver()}
     return nlp.SolverOptions(**(opts | overrides))
