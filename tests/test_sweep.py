@@ -48,8 +48,8 @@ def test_batched_sweep_matches_separate_solves(batched):
     Not asserted to round-off: the batched and the single program round
     differently, and from a warm start near a branch point the two paths can
     end at different nearby local optima (seen here: 0.7 % in COT, 0.03 rad in
-    q; docs/results.md). `test_sharded_sweep_equals_unsharded` checks that the
-    device layout of a batch changes nothing.
+    q; docs/design.md, "Sweeps"). `test_sharded_sweep_equals_unsharded`
+    checks that the device layout of a batch changes nothing.
     """
     assert batched["base"]["status"] == "converged"
     rows, sep = batched["sharded"], batched["separate"]
