@@ -40,23 +40,10 @@ import jax.numpy as jnp  # noqa: E402
 import jaxbiped as jb  # noqa: E402
 from jaxbiped.gait import transcription as tr  # noqa: E402
 from jaxbiped.io import atomic_write_bytes, load_gait  # noqa: E402
+from kkt_scaling import timeit  # noqa: E402
 
 _opt = importlib.import_module("jaxbiped.gait.optimize")
 GAIT = Path(__file__).resolve().parent / "results" / "jaxbiped_set5" / "gait.npz"
-
-
-def _time(fn, args, repeat):
-    """(compile s, median run ms) of jax.jit(fn)(*args)."""
-    f = jax.jit(fn)
-    t0 = time.perf_counter()
-    jax.block_until_ready(f(*args))
-    compile_s = time.perf_counter() - t0
-    runs = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        jax.block_until_ready(f(*args))
-        runs.append(time.perf_counter() - t0)
-    return compile_s, 1e3 * statistics.median(runs)
 
 
 def _jaxbiped(repeat):
@@ -81,7 +68,8 @@ def _jaxbiped(repeat):
     rows = {}
 
     def put(name, fn, *args):
-        cs, ms = _time(fn, args, repeat)
+        run_s, cs = timeit(jax.jit(fn), *args, reps=repeat)
+        ms = 1e3 * run_s
         rows[name] = {"compile_seconds": cs, "run_ms": ms}
         print(f"  jaxbiped {name:28s} {ms:8.3f} ms   (compile {cs:5.1f} s)", flush=True)
 
