@@ -44,8 +44,11 @@ def test_warm_start_from_the_optimum_is_cheap(set5_n20):
     assert warm.iterations < 0.25 * set5_n20.iterations
     # +0.5 kg of torso moves the optimum a little: the default warm re-solve
     # (barrier 1e-6, push 1e-8) must stay on the base optimum's branch, not
-    # wander to another local optimum (a more interior warm start, barrier
-    # 1e-4, can: here it moves the joint angles by 0.29 rad and COT by 7 %)
+    # wander to another local optimum. Which start wanders is a matter of
+    # round-off: with one build of this code a barrier-1e-4 warm start moved
+    # the joint angles by 0.29 rad and COT by 7 %; with the current one it
+    # lands where this does. Starting from the default guess instead of the
+    # optimum's trajectory fails this check (0.96 rad).
     dq = np.max(np.abs(np.asarray(warm.trajectory.q) - np.asarray(set5_n20.trajectory.q)))
     assert dq < 0.02, dq
     assert warm.cot == pytest.approx(set5_n20.cot, rel=0.01)
