@@ -68,20 +68,21 @@ def _jaxbiped(repeat):
     rows = {}
 
     def put(name, fn, *args):
-        run_s, cs = timeit(jax.jit(fn), *args, reps=repeat)
-        ms = 1e3 * run_s
-        rows[name] = {"compile_seconds": cs, "run_ms": ms}
-        print(f"  jaxbiped {name:28s} {ms:8.3f} ms   (compile {cs:5.1f} s)", flush=True)
+        """Time jax.jit(fn)(*args); return the jitted fn (compiled: calling it again is free)."""
+        f = jax.jit(fn)
+        run_s, cs = timeit(f, *args, reps=repeat)
+        rows[name] = {"compile_seconds": cs, "run_ms": 1e3 * run_s}
+        print(f"  jaxbiped {name:28s} {1e3 * run_s:8.3f} ms   (compile {cs:5.1f} s)", flush=True)
+        return f
 
     put("constraints c", c, z)
-    put("jacobian (vmapped JVPs)", lambda z: D.jacobian(c, z), z)
-    for hb in (None, 1):
-        D2 = dataclasses.replace(D, hvp_batch=hb)
-        put(f"hessian (hvp_batch={hb})", lambda z, D2=D2: D2.hessian(lag, z), z)
-    J, H = jax.jit(lambda z: D.jacobian(c, z))(z), jax.jit(lambda z: D.hessian(lag, z))(z)
+    J = put("jacobian (vmapped JVPs)", lambda z: D.jacobian(c, z), z)(z)
+    hess = {hb: put(f"hessian (hvp_batch={hb})",
+                    lambda z, D2=dataclasses.replace(D, hvp_batch=hb): D2.hessian(lag, z), z)
+            for hb in (None, 1)}
+    H = hess[D.hvp_batch](z)
     sigma = jnp.ones(S.n + S.m_in)
-    put("factor", lambda H, J: K.factor(H, J, sigma, 1e-4, 1e-8), H, J)
-    fac = jax.jit(lambda H, J: K.factor(H, J, sigma, 1e-4, 1e-8)[0])(H, J)
+    fac, _ = put("factor", lambda H, J: K.factor(H, J, sigma, 1e-4, 1e-8), H, J)(H, J)
     r_x, r_c = jnp.ones(S.n + S.m_in), jnp.ones(S.m)
     put("solve (3 refinements)", lambda fac: K.solve(fac, r_x, r_c), fac)
 

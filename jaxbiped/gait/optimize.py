@@ -141,8 +141,8 @@ def solver_options(spec: GaitSpec, *, structured: bool = True, **overrides) -> n
         from ..nlp.structured import StructuredDerivatives, StructuredKKTSolver
 
         S = _structure(_static_key(spec))
-        # Hessian seeds one at a time: 12-16 ms per warm iteration against
-        # 23 ms with all 22 seeds vmapped, same compile time (set 5, N = 60,
+        # Hessian seeds one at a time: 11.5-16.5 ms per warm iteration against
+        # 23-24 ms with all 22 seeds vmapped, similar compile time (set 5, N = 60,
         # benchmarks/iteration_cost.py); the Jacobian's JVPs stay vmapped
         opts |= {"derivatives": StructuredDerivatives(S, hvp_batch=1),
                  "kkt_solver": StructuredKKTSolver()}

@@ -17,8 +17,8 @@ the number of blocks (collocation knots)::
 Reuse the same ``BlockStructure`` object across solves: it is hashed by
 identity, so a new one recompiles the solver.  ``hvp_batch`` (seeds pushed
 k at a time instead of all vmapped) trades compile time for run time: the
-gait solver uses ``hvp_batch=1`` (12-16 against 23 ms per warm iteration
-at N = 60, same compile time; benchmarks/iteration_cost.py).
+gait solver uses ``hvp_batch=1`` (11.5-16.5 against 23-24 ms per warm
+iteration at N = 60, similar compile time; benchmarks/iteration_cost.py).
 ``block_structure(..., hessian="from_jacobian")`` is a cheaper setup with
 more Hessian colours (48 instead of 22 at N = 60).
 
