@@ -246,3 +246,42 @@ def test_implicit_gradient_with_redundant_equalities(method):
                              options=SolverOptions(implicit_diff=method)).x
     J = jax.jacobian(sol)(0.3)
     np.testing.assert_allclose(J, [0.5, -0.5], atol=1e-7)
+
+
+# ------------------------------------------------- constraints as one pair
+def _hs71_pair(x, p):
+    return _hs71_eq(x, p), _hs71_ineq(x, p)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_constraint_pair_matches_separate_functions(method):
+    # `constraints=` is the same problem as eq/ineq: same optimum, same
+    # multipliers and the same implicit derivatives.
+    f, kw = _hs71_param()
+    x0 = jnp.array([1.0, 5.0, 5.0, 1.0])
+    opts = SolverOptions(implicit_diff=method)
+    bounds = dict(lower=kw["lower"], upper=kw["upper"])
+    sep = lambda p: minimize(f, x0, args=(p,), options=opts, **kw)
+    pair = lambda p: minimize(f, x0, constraints=_hs71_pair, args=(p,), options=opts, **bounds)
+    a, b = sep(40.0), pair(40.0)
+    assert a.status_name == b.status_name == "converged"
+    np.testing.assert_allclose(b.x, a.x, rtol=1e-9)
+    np.testing.assert_allclose(b.multipliers.eq, a.multipliers.eq, rtol=1e-7)
+    np.testing.assert_allclose(b.multipliers.ineq, a.multipliers.ineq, rtol=1e-7)
+    ga = jax.grad(lambda p: sep(p).x[0])(40.0)
+    gb = jax.grad(lambda p: pair(p).x[0])(40.0)
+    assert float(gb) == pytest.approx(float(ga), rel=1e-6)
+
+
+def test_constraint_pair_with_empty_part_and_bad_input():
+    f = lambda x: jnp.sum((x - 2.0) ** 2)
+    only_eq = lambda x: (jnp.array([x[0] + x[1] - 1.0]), jnp.zeros(0))
+    r = minimize(f, jnp.zeros(2), constraints=only_eq)
+    assert r.status_name == "converged"
+    np.testing.assert_allclose(r.x, [0.5, 0.5], atol=1e-7)
+    with pytest.raises(ValueError, match="either constraints or eq/ineq"):
+        minimize(f, jnp.zeros(2), constraints=only_eq, eq=lambda x: x[:1])
+    with pytest.raises(ValueError, match="pair"):
+        minimize(f, jnp.zeros(2), constraints=lambda x: x[:1])
+    with pytest.raises(ValueError, match="ineq"):
+        minimize(f, jnp.zeros(2), constraints=lambda x: (x[:1], jnp.ones((2, 2))))

@@ -108,6 +108,17 @@ def _problem(key):
 
 
 @functools.lru_cache(maxsize=16)
+def _constraints(key):
+    """`tr.constraints` for one static spec (cached for the same reason)."""
+    spec = GaitSpec(**dict(key))
+
+    def constraints(z, data, w):
+        return tr.constraints(z, data, spec)
+
+    return constraints
+
+
+@functools.lru_cache(maxsize=16)
 def _structure(key):
     """Block-tridiagonal-plus-border structure of the gait NLP (knot blocks).
 
@@ -185,10 +196,12 @@ def solve_stage(params: BipedParams, spec: GaitSpec, z0, weights, options, multi
                 mu_init, bound_push):
     """Traceable core: one solve of the blended objective with `weights` = (a, b, eps2),
     started from `multipliers` with barrier `mu_init` and push `bound_push`."""
-    _, fun, eq, ineq = _problem(_static_key(spec))
+    key = _static_key(spec)
+    _, fun, _, _ = _problem(key)
     lower, upper = tr.bounds(spec)
     data = tr.GaitData.make(params, spec)
-    return nlp.minimize(fun, z0, eq=eq, ineq=ineq, lower=lower, upper=upper,
+    # the rows share the dynamics: one pair function, so they are formed once
+    return nlp.minimize(fun, z0, constraints=_constraints(key), lower=lower, upper=upper,
                         args=(data, weights), options=options, init_multipliers=multipliers,
                         mu_init=mu_init, bound_push=bound_push)
 

@@ -204,6 +204,16 @@ def _flat(blocks):
     return jnp.concatenate([jnp.ravel(b) for b in blocks.values()])
 
 
+def constraints(z, data: GaitData, spec: GaitSpec):
+    """`(equality(z), inequality(z))` from one evaluation of the shared terms.
+
+    The two kinds of rows share the knot accelerations, the foot positions and
+    the impact; handing the solver this pair (`nlp.minimize(constraints=...)`)
+    lets it form and differentiate them once instead of twice."""
+    eq, ineq = _blocks(unflatten(z, spec), data, spec)
+    return _flat(eq), _flat(ineq)
+
+
 def equality(z, data: GaitData, spec: GaitSpec):
     """Equality constraints (m_eq,), feasible at 0."""
     return _flat(_blocks(unflatten(z, spec), data, spec)[0])

@@ -20,7 +20,10 @@ from .implicit import implicit_layer
 
 @dataclasses.dataclass(frozen=True)
 class _Spec:
-    """Static problem description (hashable: functions compare by identity)."""
+    """Static problem description (hashable: functions compare by identity).
+
+    Either ``eq`` / ``ineq`` or ``both`` (one function returning the pair) is
+    set; the solver reads the constraints only through :meth:`constraints`."""
 
     fun: Callable
     eq: Optional[Callable]
@@ -28,6 +31,17 @@ class _Spec:
     n: int
     m_eq: int
     m_in: int
+    both: Optional[Callable] = None
+
+    def constraints(self, x, *args):
+        """``(eq(x), ineq(x))`` as flat float64 arrays ``(m_eq,)``, ``(m_in,)``."""
+        dt = jnp.float64
+        if self.both is not None:
+            e, i = self.both(x, *args)
+            return jnp.ravel(e).astype(dt), jnp.ravel(i).astype(dt)
+        e = jnp.ravel(self.eq(x, *args)).astype(dt) if self.m_eq else jnp.zeros(0, dt)
+        i = jnp.ravel(self.ineq(x, *args)).astype(dt) if self.m_in else jnp.zeros(0, dt)
+        return e, i
 
 
 def _concrete(a):
@@ -58,13 +72,34 @@ def _out_size(name, f, x0, args):
     return int(np.prod(shp.shape))
 
 
+def _pair_sizes(f, x0, args):
+    if not callable(f):
+        raise ValueError("constraints must be callable or None")
+    shp = jax.eval_shape(lambda x, a: f(x, *a), x0, args)
+    if not (isinstance(shp, (tuple, list)) and len(shp) == 2):
+        raise ValueError("constraints(x, *args) must return a pair (eq values, ineq values)")
+    sizes = []
+    for name, s in zip(("eq", "ineq"), shp):
+        if not hasattr(s, "shape") or len(s.shape) > 1:
+            raise ValueError(f"constraints(x, *args)[{name!r}] must be a scalar or 1-D array, "
+                             f"got {s}")
+        sizes.append(int(np.prod(s.shape)))
+    return tuple(sizes)
+
+
 def minimize(fun, x0, *, eq=None, ineq=None, lower=None, upper=None, args=(),
-             options=None, init_multipliers=None, mu_init=None, bound_push=None) -> Result:
+             options=None, init_multipliers=None, mu_init=None, bound_push=None,
+             constraints=None) -> Result:
     """Minimise ``fun(x, *args)`` s.t. ``eq(x, *args) == 0``,
     ``ineq(x, *args) >= 0`` and ``lower <= x <= upper``.
 
     Args:
       fun: scalar objective.  eq, ineq: vector constraint functions or None.
+      constraints: instead of ``eq`` and ``ineq``, one function returning the
+        pair ``(eq(x, *args), ineq(x, *args))`` (either may be empty).  Use it
+        when the two share work (as the rows of a collocation problem share the
+        dynamics): the solver then evaluates and differentiates that work once,
+        not twice.
       x0: start point, 1-D float array of shape ``(n,)``.
       lower, upper: bounds, shape ``(n,)`` or scalar; +-inf allowed.
       args: tuple of arrays passed to all functions; ``res.x``, ``res.fun``
@@ -111,8 +146,13 @@ def minimize(fun, x0, *, eq=None, ineq=None, lower=None, upper=None, args=(),
     fshape = jax.eval_shape(lambda x, a: fun(x, *a), x0a, args)
     if getattr(fshape, "shape", None) not in ((), (1,)):
         raise ValueError(f"fun(x, *args) must return a scalar, got {fshape}")
-    me = _out_size("eq", eq, x0a, args)
-    mi = _out_size("ineq", ineq, x0a, args)
+    if constraints is not None:
+        if eq is not None or ineq is not None:
+            raise ValueError("give either constraints or eq/ineq, not both")
+        me, mi = _pair_sizes(constraints, x0a, args)
+    else:
+        me = _out_size("eq", eq, x0a, args)
+        mi = _out_size("ineq", ineq, x0a, args)
     if init_multipliers is not None:
         want = {"eq": (me,), "ineq": (mi,), "lower": (n,), "upper": (n,)}
         for k, shp in want.items():
@@ -128,7 +168,10 @@ def minimize(fun, x0, *, eq=None, ineq=None, lower=None, upper=None, args=(),
             raise ValueError(f"{name} must be a scalar, got shape {jnp.shape(v)}")
         if _concrete(v) and not float(v) > 0:
             raise ValueError(f"{name} must be > 0, got {float(v)}")
-    spec = _Spec(fun, eq if me else None, ineq if mi else None, n, me, mi)
+    if constraints is not None:
+        spec = _Spec(fun, None, None, n, me, mi, both=constraints)
+    else:
+        spec = _Spec(fun, eq if me else None, ineq if mi else None, n, me, mi)
     return _minimize_jit(spec, options, x0a, lo, up, init_multipliers, args, mu_init,
                          bound_push)
 

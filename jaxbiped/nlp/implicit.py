@@ -47,11 +47,7 @@ def _parts(spec, x, mult, args, lower, upper):
     finL, finU = jnp.isfinite(lower), jnp.isfinite(upper)
 
     def G(x_, args_, l_, u_):
-        parts = []
-        if me:
-            parts.append(jnp.ravel(spec.eq(x_, *args_)))
-        if mi:
-            parts.append(jnp.ravel(spec.ineq(x_, *args_)))
+        parts = list(spec.constraints(x_, *args_))
         parts.append(x_ - jnp.where(finL, l_, 0.0))
         parts.append(jnp.where(finU, u_, 0.0) - x_)
         return jnp.concatenate(parts)
@@ -108,11 +104,10 @@ def _kkt_tangent(spec, options, x, mult, mu, args, lower, upper, dargs, dl, du):
     sg = jax.lax.stop_gradient
 
     def c_raw(z, a):
-        parts = [jnp.ravel(spec.eq(z[:n], *a)) if me else jnp.zeros(0, dt),
-                 jnp.ravel(spec.ineq(z[:n], *a)) - z[n:] if mi else jnp.zeros(0, dt)]
-        return jnp.concatenate(parts)
+        e, i = spec.constraints(z[:n], *a)
+        return jnp.concatenate([e, i - z[n:]])
 
-    s = jnp.ravel(spec.ineq(x, *args)) if mi else jnp.zeros(0, dt)
+    s = spec.constraints(x, *args)[1]
     z = jnp.concatenate([x, s])
     zl = jnp.concatenate([mult.lower, mult.ineq])
     zu = jnp.concatenate([mult.upper, jnp.zeros(mi, dt)])

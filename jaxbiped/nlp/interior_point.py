@@ -87,6 +87,12 @@ class _State(NamedTuple):
     # optimality measures at x (from the last `top`), reported at the end
     kkt: jax.Array
     dual_u: jax.Array
+    # scaling (objective factor, row factors) and the filter's theta bounds,
+    # set by the first iteration
+    df: jax.Array
+    Dc: jax.Array
+    theta_max: jax.Array
+    theta_min: jax.Array
 
 
 class _LineSearch(NamedTuple):
@@ -127,17 +133,12 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
     lower = jnp.asarray(lower, dt)
     upper = jnp.asarray(upper, dt)
 
-    def eq_x(x):
-        return jnp.ravel(spec.eq(x, *args)).astype(dt) if me else jnp.zeros(0, dt)
-
-    def in_x(x):
-        return jnp.ravel(spec.ineq(x, *args)).astype(dt) if mi else jnp.zeros(0, dt)
-
     def f_raw(z):
         return jnp.asarray(spec.fun(z[:n], *args), dt).reshape(())
 
     def c_raw(z):
-        return jnp.concatenate([eq_x(z[:n]), in_x(z[:n]) - z[n:]])
+        e, i = spec.constraints(z[:n], *args)
+        return jnp.concatenate([e, i - z[n:]])
 
     # Bounds of z; fixed variables (lower == upper) get a tiny relaxation so
     # that the barrier is defined (like IPOPT's bound_relax_factor, applied
@@ -158,7 +159,7 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
     if bound_push is None:
         bound_push = opt.warm_start_bound_push if warm else opt.bound_push
     push = jnp.asarray(bound_push, dt)
-    z0 = jnp.concatenate([x0, in_x(x0)])
+    z0 = jnp.concatenate([x0, spec.constraints(x0, *args)[1]])
     pL = push * jnp.maximum(1.0, jnp.abs(xl))
     pU = push * jnp.maximum(1.0, jnp.abs(xu))
     two = hasL & hasU
@@ -167,20 +168,17 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
     z0 = jnp.where(hasL, jnp.maximum(z0, xl + pL), z0)
     z0 = jnp.where(hasU, jnp.minimum(z0, xu - pU), z0)
 
-    # Gradient-based scaling (IPOPT nlp_scaling_method=gradient-based).
-    g_raw0 = D.gradient(f_raw, z0)
-    J_raw0 = D.jacobian(c_raw, z0)
-    df = jnp.minimum(1.0, 100.0 / jnp.maximum(_amax(g_raw0), 1e-300))
-    df = jnp.where(jnp.isfinite(df) & opt.obj_scaling, df, 1.0)
-    rowmax = D.jac_row_max_abs(J_raw0)
-    Dc = jnp.minimum(1.0, 100.0 / jnp.maximum(rowmax, 1e-300))
-    Dc = jnp.where(jnp.isfinite(Dc) & opt.obj_scaling, Dc, 1.0)
-
-    def f_s(z):
-        return df * f_raw(z)
-
-    def c_s(z):
-        return Dc * c_raw(z)
+    # Gradient-based scaling (IPOPT nlp_scaling_method=gradient-based): the
+    # objective by df, the constraint rows by Dc, from the derivatives at the
+    # start point.  Those are the first iteration's, so the first `top` finds
+    # the factors (`scaled_start`) and they live in the state: computing them
+    # here would compile one more copy of the Jacobian.
+    def scaling(g_raw, J_raw):
+        df = jnp.minimum(1.0, 100.0 / jnp.maximum(_amax(g_raw), 1e-300))
+        df = jnp.where(jnp.isfinite(df) & opt.obj_scaling, df, 1.0)
+        Dc = jnp.minimum(1.0, 100.0 / jnp.maximum(D.jac_row_max_abs(J_raw), 1e-300))
+        Dc = jnp.where(jnp.isfinite(Dc) & opt.obj_scaling, Dc, 1.0)
+        return df, Dc
 
     def dists(z):
         return jnp.where(hasL, z - xl, 1.0), jnp.where(hasU, xu - z, 1.0)
@@ -191,8 +189,9 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
             jnp.where(hasU, jnp.log(dU), 0.0))
         return f - mu * logs
 
-    def evaluate(z):
-        f, c = f_s(z), c_s(z)
+    def evaluate(z, st):
+        """Scaled f, c at z, sum |c| and finiteness (scaling of state st)."""
+        f, c = st.df * f_raw(z), st.Dc * c_raw(z)
         return f, c, jnp.sum(jnp.abs(c)), jnp.isfinite(f) & jnp.all(jnp.isfinite(c))
 
     def mult_estimate(g, J, zl, zu):
@@ -203,13 +202,11 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         return jnp.where(bad, 0.0, y)
 
     mu0 = jnp.asarray(opt.mu_init if mu_init is None else mu_init, dt)
+    # A warm start's multipliers are unscaled here; `scaled_start` scales them.
     if warm:
-        zl0 = jnp.concatenate([init.lower, init.ineq]).astype(dt) * df
-        zu0 = jnp.concatenate([init.upper, jnp.zeros(mi, dt)]).astype(dt) * df
-        floor = opt.warm_start_mult_floor * mu0
-        zl0 = jnp.where(hasL, jnp.maximum(zl0, floor), 0.0)
-        zu0 = jnp.where(hasU, jnp.maximum(zu0, floor), 0.0)
-        y0 = jnp.concatenate([init.eq, -init.ineq]).astype(dt) * df / Dc
+        zl0 = jnp.concatenate([init.lower, init.ineq]).astype(dt)
+        zu0 = jnp.concatenate([init.upper, jnp.zeros(mi, dt)]).astype(dt)
+        y0 = jnp.concatenate([init.eq, -init.ineq]).astype(dt)
         # all-zero equality multipliers carry no information: estimate them
         # by least squares, as a cold start does
         estimate_y0 = jnp.all(init.eq == 0)
@@ -222,20 +219,39 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
     # the same g and J: a separate copy here would compile the Jacobian, the
     # factorisation and the solve once more.
 
-    f0, c0, th0, _ = evaluate(z0)
-    theta_max = 1e4 * jnp.maximum(1.0, th0)
-    theta_min = 1e-4 * jnp.maximum(1.0, th0)
     F = opt.max_filter
     mu_floor = min(opt.tol, opt.compl_inf_tol) / 10.0
     i32 = jnp.int32
 
-    def top(st, hess=True):
-        """Derivatives and optimality measures at the current iterate."""
-        x, y, zl, zu = st.x, st.y, st.zl, st.zu
-        g = D.gradient(f_s, x)
-        J = D.jacobian(c_s, x)
+    def scaled_start(st, g_raw, J_raw):
+        """The state of the first iteration, with the scaling applied."""
+        df, Dc = scaling(g_raw, J_raw)
+        c = Dc * st.c
+        th0 = jnp.sum(jnp.abs(c))
+        zl, zu, y = st.zl, st.zu, st.y
+        if warm:
+            floor = opt.warm_start_mult_floor * mu0
+            zl = jnp.where(hasL, jnp.maximum(zl * df, floor), 0.0)
+            zu = jnp.where(hasU, jnp.maximum(zu * df, floor), 0.0)
+            y = y * df / Dc
+        return st._replace(f=df * st.f, c=c, zl=zl, zu=zu, y=y, df=df, Dc=Dc,
+                           theta_max=1e4 * jnp.maximum(1.0, th0),
+                           theta_min=1e-4 * jnp.maximum(1.0, th0))
+
+    def top(st):
+        """Derivatives and optimality measures at the current iterate, and the
+        state (scaled in the first iteration, where df = 1 and Dc = 1 so far)."""
+        x = st.x
+        g = D.gradient(lambda z: st.df * f_raw(z), x)
+        J = D.jacobian(lambda z: st.Dc * c_raw(z), x)
+        first = st.it == 0
+        st = jax.tree_util.tree_map(lambda a, b: jnp.where(first, a, b),
+                                    scaled_start(st, g, J), st)
+        g = jnp.where(first, st.df, 1.0) * g
+        J = jnp.where(first, st.Dc, 1.0)[:, None] * J
+        df, Dc, y, zl, zu = st.df, st.Dc, st.y, st.zl, st.zu
         y = lax.cond(st.reinit_y, lambda: mult_estimate(g, J, zl, zu), lambda: y)
-        H = D.hessian(lambda z: f_s(z) + jnp.dot(y, c_s(z)), x) if hess else None
+        H = D.hessian(lambda z: df * f_raw(z) + jnp.dot(y, Dc * c_raw(z)), x)
         finite = (jnp.isfinite(st.f) & jnp.all(jnp.isfinite(st.c)) & jnp.all(jnp.isfinite(g))
                   & jnp.all(jnp.array([jnp.all(jnp.isfinite(a)) for a in
                                        jax.tree_util.tree_leaves((J, H))] + [True])))
@@ -255,13 +271,13 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         def E(mu):
             return jnp.maximum(jnp.maximum(dual / sd, primal), comp(mu) / sc)
 
-        viol = violation(x, st.c)
+        viol = violation(x, st.c, Dc)
         conv = ((E(0.0) <= opt.tol) & (viol <= opt.feas_tol)
                 & (dual / df <= opt.dual_inf_tol) & (comp(0.0) / df <= opt.compl_inf_tol))
-        return dict(g=g, J=J, H=H, y=y, JTy=JTy, finite=finite, E=E, E0=E(0.0),
-                    viol=viol, conv=conv, dual_u=dual / df, dL=dL, dU=dU)
+        return st, dict(g=g, J=J, H=H, y=y, JTy=JTy, finite=finite, E=E, E0=E(0.0),
+                        viol=viol, conv=conv, dual_u=dual / df, dL=dL, dU=dU)
 
-    def violation(z, c):
+    def violation(z, c, Dc):
         craw = c / Dc
         vin = jnp.maximum(0.0, -(craw[me:] + z[n:]))
         xx = z[:n]
@@ -286,33 +302,54 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         return st._replace(filt_th=st.filt_th.at[k].set(th),
                            filt_ph=st.filt_ph.at[k].set(ph), filt_n=st.filt_n + 1)
 
-    def normal_step(st, T, mu):
-        x, y, zl, zu = st.x, st.y, st.zl, st.zu
-        J, H, dL, dU = T["J"], T["H"], T["dL"], T["dU"]
-        sigL = jnp.where(hasL, zl / dL, 0.0)
-        sigU = jnp.where(hasU, zu / dU, 0.0)
+    def direction(st, T, mu):
+        """The Newton step of the barrier problem or, in restoration, the
+        Levenberg-Marquardt step on 0.5||c||^2 + mu_r * log-barrier.
+
+        Both are solves with the same KKT solver (restoration: H = 0,
+        delta_c = 1, delta_w = lam), so one factorisation site and one solve
+        serve both modes: a copy of each per mode would be compiled otherwise.
+        """
+        rs = st.resto
+        J, dL, dU = T["J"], T["dL"], T["dU"]
+        sigL = jnp.where(hasL, st.zl / dL, 0.0)
+        sigU = jnp.where(hasU, st.zu / dU, 0.0)
         gphi = T["g"] - jnp.where(hasL, mu / dL, 0.0) + jnp.where(hasU, mu / dU, 0.0)
-        r_x, r_c = -(gphi + T["JTy"]), -st.c
-        dc = opt.delta_c_base * mu ** opt.kappa_c
+        mu_r = st.mu_r
+        sig_r = mu_r * (jnp.where(hasL, 1.0 / dL**2, 0.0) + jnp.where(hasU, 1.0 / dU**2, 0.0))
+        gb = -jnp.where(hasL, mu_r / dL, 0.0) + jnp.where(hasU, mu_r / dU, 0.0)
+        lam = 1e-10 + 1e-3 * jnp.minimum(1.0, jnp.sqrt(jnp.sum(st.c**2)))
+        H = jax.tree_util.tree_map(lambda a: jnp.where(rs, jnp.zeros_like(a), a), T["H"])
+        sigma = jnp.where(rs, sig_r, sigL + sigU)
+        dc = jnp.where(rs, 1.0, opt.delta_c_base * mu ** opt.kappa_c)
+        r_x = jnp.where(rs, -gb, -(gphi + T["JTy"]))
 
         # Inertia correction (Waechter & Biegler 2006, Algorithm IC): try
-        # delta_w = 0 first, then grow it.  One factorisation inside the loop
-        # (the first pass is the delta_w = 0 try), so it is compiled once.
+        # delta_w = 0 first (restoration: lam), then grow it.  One
+        # factorisation inside the loop, so it is compiled once.
         def ic_body(carry):
             dw, _, _, k = carry
             first = jnp.where(st.dw_last == 0, opt.delta_w_0,
                               jnp.maximum(opt.delta_w_min, st.dw_last / 3.0))
             grow = jnp.where(st.dw_last == 0, 100.0, 8.0) * dw
-            dw = jnp.where(k == 0, 0.0, jnp.where(k == 1, first, grow))
-            fac, ok = K.factor(H, J, sigL + sigU, dw, dc)
+            dw = jnp.where(k == 0, jnp.where(rs, lam, 0.0), jnp.where(k == 1, first, grow))
+            fac, ok = K.factor(H, J, sigma, dw, dc)
             return dw, fac, ok, k + 1
 
-        fac_shape = jax.eval_shape(lambda: K.factor(H, J, sigL + sigU, 0.0, dc))
+        fac_shape = jax.eval_shape(lambda: K.factor(H, J, sigma, 0.0, dc))
         fac_init = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), fac_shape)
         dw, fac, ok, _ = lax.while_loop(
             lambda c: (c[3] == 0) | ((~c[2]) & (c[0] <= opt.delta_w_max)), ic_body,
             (jnp.asarray(0.0, dt),) + fac_init + (jnp.asarray(0, i32),))
-        dx, dy = K.solve(fac, r_x, r_c)
+        dx, dy = K.solve(fac, r_x, -st.c)
+        return dict(dx=dx, dy=dy, fac=fac, dw=dw, ok=ok, sigL=sigL, sigU=sigU, gphi=gphi,
+                    r_x=r_x, gb=gb)
+
+    def normal_step(st, T, mu, lin):
+        x, y, zl, zu = st.x, st.y, st.zl, st.zu
+        dL, dU = T["dL"], T["dU"]
+        dx, dy, fac, dw, ok = lin["dx"], lin["dy"], lin["fac"], lin["dw"], lin["ok"]
+        sigL, sigU, gphi, r_x = lin["sigL"], lin["sigU"], lin["gphi"], lin["r_x"]
 
         tau = jnp.maximum(opt.tau_min, 1.0 - mu)
         theta = jnp.sum(jnp.abs(st.c))
@@ -323,7 +360,7 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         amin = jnp.where(
             gd < 0,
             _GAMMA_ALPHA * jnp.where(
-                theta <= theta_min,
+                theta <= st.theta_min,
                 jnp.minimum(jnp.minimum(_GAMMA_TH, _GAMMA_PH * theta / ngd),
                             _DELTA * theta ** _S_TH / ngd ** _S_PH),
                 jnp.minimum(_GAMMA_TH, _GAMMA_PH * theta / ngd)),
@@ -334,15 +371,15 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         def accept(th_t, ph_t, fin_t, a):
             switching = (gd < 0) & (a * ngd ** _S_PH > _DELTA * theta ** _S_TH)
             armijo = ph_t <= phi + _ETA_PHI * a * gd
-            f_type = switching & (theta <= theta_min)
+            f_type = switching & (theta <= st.theta_min)
             suff = (th_t <= (1 - _GAMMA_TH) * theta) | (ph_t <= phi - _GAMMA_PH * theta)
             ok_ = jnp.where(f_type, armijo, suff)
-            ok_ = ok_ & ~in_filter(st, th_t, ph_t) & (th_t <= theta_max) & fin_t
+            ok_ = ok_ & ~in_filter(st, th_t, ph_t) & (th_t <= st.theta_max) & fin_t
             return ok_, f_type & armijo
 
         def trial(a, d):
             zt = x + a * d
-            ft, ct, tht, fint = evaluate(zt)
+            ft, ct, tht, fint = evaluate(zt, st)
             pht = barrier(ft, zt, mu)
             fint = fint & jnp.isfinite(pht)
             return zt, ft, ct, tht, pht, fint
@@ -423,16 +460,11 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         out = out._replace(dw_last=jnp.where(dw > 0, dw, st.dw_last))
         return out._replace(status=jnp.where(ok, out.status, R.LINEAR_SOLVER_FAILED))
 
-    def resto_step(st, T, mu):
+    def resto_step(st, T, mu, lin):
         """One Levenberg-Marquardt step on 0.5||c||^2 + mu_r * log-barrier."""
         x, J, dL, dU = st.x, T["J"], T["dL"], T["dU"]
         mu_r = st.mu_r
-        sig = mu_r * (jnp.where(hasL, 1.0 / dL**2, 0.0) + jnp.where(hasU, 1.0 / dU**2, 0.0))
-        gb = -jnp.where(hasL, mu_r / dL, 0.0) + jnp.where(hasU, mu_r / dU, 0.0)
-        cn = jnp.sqrt(jnp.sum(st.c**2))
-        lam = 1e-10 + 1e-3 * jnp.minimum(1.0, cn)
-        fac, _ = K.factor(None, J, sig, lam, 1.0)
-        dx, _ = K.solve(fac, -gb, -st.c)
+        dx, gb, lam = lin["dx"], lin["gb"], lin["dw"]
         tau = jnp.maximum(opt.tau_min, 1.0 - mu_r)
         amax = ftb(dx, dL, dU, tau)
 
@@ -448,7 +480,7 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
             a, _, _, _, _, k = c
             a = jnp.where(k == 0, a, 0.5 * a)
             zt = x + a * dx
-            ft, ct, _, fint = evaluate(zt)
+            ft, ct, _, fint = evaluate(zt, st)
             pt = psi(zt, ct)
             ok_ = fint & jnp.isfinite(pt) & (pt <= psi0 + 1e-4 * a * jnp.minimum(slope, 0.0))
             return a, ok_, zt, ft, ct, k + 1
@@ -467,7 +499,7 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
             st, th_new, barrier(ft, zt, mu))
         # A stall at a nearly feasible point (violation ~1e-7, seen on the gait
         # problem) is a failure of the method, not evidence of infeasibility.
-        infeas = ((stall >= 5) & (mu_r <= 1e-11) & (violation(zt, ct) > 1e3 * opt.feas_tol)
+        infeas = ((stall >= 5) & (mu_r <= 1e-11) & (violation(zt, ct, st.Dc) > 1e3 * opt.feas_tol)
                   & ~exit_)
         status = jnp.where(infeas, R.INFEASIBLE, st.status)
         status = jnp.where((st.resto_it + 1 >= opt.max_resto_iter) & ~exit_ & ~infeas,
@@ -485,14 +517,14 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
                            dnorm=_amax(dx), dw_used=lam)
 
     def body(st):
-        T = top(st)
+        st, T = top(st)
         st = st._replace(y=T["y"], reinit_y=jnp.asarray(False), kkt=T["E0"],
                          dual_u=T["dual_u"])
         if opt.verbose:
             jax.debug.print(
                 "{it:4d} {r:1d} {f: .7e} {pr:.2e} {du:.2e} {lmu:5.1f} {d:.2e} {lrg:5.1f} "
                 "{adu:.2e} {apr:.2e}", it=st.it, r=jnp.where(st.resto, 1, 0),
-                f=st.f / df, pr=T["viol"], du=T["dual_u"], lmu=jnp.log10(st.mu),
+                f=st.f / st.df, pr=T["viol"], du=T["dual_u"], lmu=jnp.log10(st.mu),
                 d=st.dnorm, lrg=jnp.log10(jnp.maximum(st.dw_used, 1e-99)),
                 adu=st.alpha_du, apr=st.alpha_pr, ordered=True)
         # Monotone barrier update, possibly several decreases at once.
@@ -516,14 +548,17 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
                                              jnp.where(st.it >= opt.max_iter,
                                                        R.MAX_ITERATIONS, R.RUNNING))))
         Ta = {k: v for k, v in T.items() if k != "E"}
-        new = lax.cond(st.resto, resto_step, normal_step, st, Ta, mu_new)
+        lin = direction(st, Ta, mu_new)
+        new = lax.cond(st.resto, resto_step, normal_step, st, Ta, mu_new, lin)
         new = new._replace(it=st.it + 1)
         done = stop != R.RUNNING
         out = jax.tree_util.tree_map(lambda a_, b_: jnp.where(done, a_, b_), st, new)
         return out._replace(status=jnp.where(done, stop, out.status))
 
     st0 = _State(
-        x=z0, y=y0, zl=zl0, zu=zu0, f=f0, c=c0, mu=mu0,
+        x=z0, y=y0, zl=zl0, zu=zu0, f=f_raw(z0), c=c_raw(z0), mu=mu0,
+        df=jnp.asarray(1.0, dt), Dc=jnp.ones(m, dt), theta_max=jnp.asarray(jnp.inf, dt),
+        theta_min=jnp.asarray(0.0, dt),
         filt_th=jnp.full(F, jnp.inf, dt), filt_ph=jnp.full(F, jnp.inf, dt),
         filt_n=jnp.asarray(0, i32), dw_last=jnp.asarray(0.0, dt), it=jnp.asarray(0, i32),
         status=jnp.asarray(R.RUNNING, i32), resto=jnp.asarray(False),
@@ -540,6 +575,7 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
     # iterate, so st.y / st.kkt / st.dual_u belong to st.x: no second copy of
     # the derivative code is compiled for the report.
     x = st.x[:n]
+    df, Dc = st.df, st.Dc
     mult = R.Multipliers(
         eq=(Dc[:me] * st.y[:me]) / df,
         ineq=st.zl[n:] / df,
@@ -547,5 +583,5 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         upper=jnp.where(jnp.isfinite(upper), st.zu[:n] / df, 0.0))
     return R.Result(
         x=x, fun=f_raw(st.x), converged=st.status == R.CONVERGED, status=st.status,
-        iterations=st.it, max_violation=violation(st.x, st.c), kkt_residual=st.kkt,
+        iterations=st.it, max_violation=violation(st.x, st.c, Dc), kkt_residual=st.kkt,
         dual_infeasibility=st.dual_u, mu=st.mu, multipliers=mult)
