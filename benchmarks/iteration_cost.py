@@ -5,10 +5,11 @@ The gait problem (paper set 5, N = 60) at the set-5 optimum that
 
 - jaxbiped: each piece of an iteration jitted alone and timed after
   compilation (median of `--repeat` calls): the constraints c, the colored
-  Jacobian, the colored Hessian of the Lagrangian (Hessian seeds vmapped and
-  one at a time, `StructuredDerivatives.hvp_batch`), the block factorisation
-  and the refined solve; then a whole warm re-solve (torso +0.5 kg) per
-  iteration, with the Hessian seeds one at a time (the default) and vmapped.
+  Jacobian and the colored Hessian of the Lagrangian (their seeds all vmapped
+  and batched as the gait solver does, `StructuredDerivatives.jvp_batch` /
+  `hvp_batch`), the block factorisation and the refined solve; then a whole
+  warm re-solve (torso +0.5 kg) per iteration, with the solver's batching and
+  with all seeds vmapped.
 - IPOPT strong (`casadi_biped.gait.GaitSolver("strong")`, generated C code,
   MUMPS): the same warm re-solve; per-call times of its functions from the
   solver's own statistics (`t_wall_nlp_*` / `n_call_nlp_*`), and the
@@ -52,15 +53,18 @@ def _jaxbiped(repeat):
     opts = _opt.solver_options(spec)
     D, K = opts.derivatives, opts.kkt_solver
     S = D.structure
-    _, fun, eq, ineq = _opt._problem(_opt._static_key(spec))
+    key = _opt._static_key(spec)
+    _, fun, _, _ = _opt._problem(key)
+    pair = _opt._constraints(key)  # what the solver differentiates
     data = tr.GaitData.make(params, spec)
     w = jnp.array([0.0, 1.0, 0.01])
     x = tr.flatten(traj)
-    z = jnp.concatenate([x, ineq(x, data, w)])
+    z = jnp.concatenate([x, pair(x, data, w)[1]])
     y = jnp.asarray(np.random.default_rng(0).normal(size=S.m))
 
     def c(z):
-        return jnp.concatenate([eq(z[:S.n], data, w), ineq(z[:S.n], data, w) - z[S.n:]])
+        e, i = pair(z[:S.n], data, w)
+        return jnp.concatenate([e, i - z[S.n:]])
 
     def lag(z):
         return fun(z[:S.n], data, w) + y @ c(z)
@@ -76,41 +80,48 @@ def _jaxbiped(repeat):
         return f
 
     put("constraints c", c, z)
-    J = put("jacobian (vmapped JVPs)", lambda z: D.jacobian(c, z), z)(z)
+    jac = {jb_: put(f"jacobian (jvp_batch={jb_})",
+                    lambda z, D2=dataclasses.replace(D, jvp_batch=jb_): D2.jacobian(c, z), z)
+           for jb_ in (None, D.jvp_batch)}
+    J = jac[D.jvp_batch](z)
     hess = {hb: put(f"hessian (hvp_batch={hb})",
                     lambda z, D2=dataclasses.replace(D, hvp_batch=hb): D2.hessian(lag, z), z)
-            for hb in (None, 1)}
+            for hb in (None, D.hvp_batch)}
     H = hess[D.hvp_batch](z)
     sigma = jnp.ones(S.n + S.m_in)
     fac, _ = put("factor", lambda H, J: K.factor(H, J, sigma, 1e-4, 1e-8), H, J)(H, J)
     r_x, r_c = jnp.ones(S.n + S.m_in), jnp.ones(S.m)
     put("solve (3 refinements)", lambda fac: K.solve(fac, r_x, r_c), fac)
 
-    # the whole warm re-solve, Hessian seeds vmapped or one at a time (the
-    # default), alternating so that both see the same machine
+    # the whole warm re-solve, with the solver's seed batching and with all
+    # seeds vmapped, alternating so that both see the same machine
     base = _opt.optimize(params, spec)
     heavier = jb.from_masses(np.asarray(params.masses) + np.array([0, 0, 0, 0, 0.5]))
-    variants = {hb: dataclasses.replace(opts, derivatives=dataclasses.replace(D, hvp_batch=hb))
-                for hb in (1, None)}
-    runs = {hb: [] for hb in variants}
+    variants = {
+        f"jvp_batch={D.jvp_batch}, hvp_batch={D.hvp_batch}": opts,
+        "jvp_batch=None, hvp_batch=None": dataclasses.replace(
+            opts, derivatives=dataclasses.replace(D, hvp_batch=None, jvp_batch=None))}
+    runs = {name: [] for name in variants}
     for _ in range(max(3, repeat // 4)):
-        for hb, o in variants.items():
-            runs[hb].append(_opt.optimize(heavier, spec, init=base, options=o))
+        for name, o in variants.items():
+            runs[name].append(_opt.optimize(heavier, spec, init=base, options=o))
     warm = {}
-    for hb, ws in runs.items():
+    for name, ws in runs.items():
         it = ws[0].iterations
         sec = statistics.median(s.solve_seconds for s in ws)
-        warm[f"hvp_batch={hb}"] = {
+        warm[name] = {
             "status": ws[0].status, "iterations": it, "solve_seconds_median": sec,
             "ms_per_iteration": 1e3 * statistics.median(s.solve_seconds / s.iterations for s in ws),
             # the default variant was compiled by the base solve
-            "compile_seconds": base.compile_seconds if hb == D.hvp_batch else ws[0].compile_seconds}
-        print(f"  jaxbiped warm re-solve, hvp_batch={hb}: {it} iterations, {sec:.3f} s, "
-              f"{warm[f'hvp_batch={hb}']['ms_per_iteration']:.1f} ms/iteration "
-              f"(compile {warm[f'hvp_batch={hb}']['compile_seconds']:.1f} s)", flush=True)
-    default = warm[f"hvp_batch={D.hvp_batch}"]
+            "compile_seconds": ws[0].compile_seconds if ws[0].compile_seconds > 0
+            else base.compile_seconds}
+        print(f"  jaxbiped warm re-solve, {name}: {it} iterations, {sec:.3f} s, "
+              f"{warm[name]['ms_per_iteration']:.1f} ms/iteration "
+              f"(compile {warm[name]['compile_seconds']:.1f} s)", flush=True)
+    default = warm[next(iter(variants))]
     return {"pieces": rows, "warm_resolve": default, "warm_resolve_variants": warm,
-            "default_hvp_batch": D.hvp_batch, "base_cot": base.cot,
+            "default_jvp_batch": D.jvp_batch, "default_hvp_batch": D.hvp_batch,
+            "base_cot": base.cot,
             "base_iterations": base.iterations}
 
 

@@ -351,12 +351,17 @@ def test_hessian_pattern_from_jacobian_is_superset():
     np.testing.assert_allclose(Hs2.todense(), C["ev"][3], atol=1e-11)
 
 
-def test_sequential_seed_batches_match():
+@pytest.mark.parametrize("jb_, hb", [(2, 1), (3, 2), (5, 4)])
+def test_sequential_seed_batches_match(jb_, hb):
+    # batch sizes that do not divide the number of seeds are padded
     C = case("border")
-    D = StructuredDerivatives(C["S"], jvp_batch=2, hvp_batch=1)
+    S = C["S"]
+    D = StructuredDerivatives(S, jvp_batch=jb_, hvp_batch=hb)
     J, H = jax.jit(lambda z: (D.jacobian(C["c"], z), D.hessian(C["lag"], z)))(C["z"])
     np.testing.assert_allclose(J.todense(), C["ev"][4], atol=1e-12)
     np.testing.assert_allclose(H.todense(), C["ev"][3], atol=1e-12)
+    if jb_ == 3:
+        assert (S.n_jac_colors + 1) % jb_ or S.n_hess_colors % hb, "no padded case covered"
 
 
 def test_structured_implicit_tangent_matches_pinv_and_finite_differences():

@@ -152,10 +152,13 @@ def solver_options(spec: GaitSpec, *, structured: bool = True, **overrides) -> n
         from ..nlp.structured import StructuredDerivatives, StructuredKKTSolver
 
         S = _structure(_static_key(spec))
-        # Hessian seeds one at a time: 11.5-16.5 ms per warm iteration against
-        # 23-24 ms with all 22 seeds vmapped, similar compile time (set 5, N = 60,
-        # benchmarks/iteration_cost.py); the Jacobian's JVPs stay vmapped
-        opts |= {"derivatives": StructuredDerivatives(S, hvp_batch=1),
+        # The model's derivatives batch badly under vmap on CPU. Set 5, N = 60,
+        # timed alone: the Hessian with its 22 seeds one at a time 3.1-3.9 ms
+        # against 6.3 ms vmapped; the Jacobian's 26 seeds in two batches of 13
+        # 0.9 ms against 2.0 ms (each about 0.5 s more compile time); a warm
+        # re-solve 0.030 s against 0.043 s (benchmarks/iteration_cost.py).
+        opts |= {"derivatives": StructuredDerivatives(
+                     S, hvp_batch=1, jvp_batch=-(-(S.n_jac_colors + 1) // 2)),
                  "kkt_solver": StructuredKKTSolver()}
     return nlp.SolverOptions(**(opts | overrides))
 

@@ -251,10 +251,6 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         J = jnp.where(first, st.Dc, 1.0)[:, None] * J
         df, Dc, y, zl, zu = st.df, st.Dc, st.y, st.zl, st.zu
         y = lax.cond(st.reinit_y, lambda: mult_estimate(g, J, zl, zu), lambda: y)
-        H = D.hessian(lambda z: df * f_raw(z) + jnp.dot(y, Dc * c_raw(z)), x)
-        finite = (jnp.isfinite(st.f) & jnp.all(jnp.isfinite(st.c)) & jnp.all(jnp.isfinite(g))
-                  & jnp.all(jnp.array([jnp.all(jnp.isfinite(a)) for a in
-                                       jax.tree_util.tree_leaves((J, H))] + [True])))
         dL, dU = dists(x)
         JTy = D.jac_t_vec(J, y)
         rd = g + JTy - zl + zu
@@ -274,6 +270,18 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         viol = violation(x, st.c, Dc)
         conv = ((E(0.0) <= opt.tol) & (viol <= opt.feas_tol)
                 & (dual / df <= opt.dual_inf_tol) & (comp(0.0) / df <= opt.compl_inf_tol))
+
+        # The Hessian only feeds the next step: none is taken from a converged
+        # iterate, so the last iteration of every solve skips it (one of the
+        # 4-7 Hessians of a warm re-solve).  Under vmap both branches run.
+        def hessian():
+            return D.hessian(lambda z: df * f_raw(z) + jnp.dot(y, Dc * c_raw(z)), x)
+
+        H = lax.cond(conv, lambda: jax.tree_util.tree_map(
+            lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(hessian)), hessian)
+        finite = (jnp.isfinite(st.f) & jnp.all(jnp.isfinite(st.c)) & jnp.all(jnp.isfinite(g))
+                  & jnp.all(jnp.array([jnp.all(jnp.isfinite(a)) for a in
+                                       jax.tree_util.tree_leaves((J, H))] + [True])))
         return st, dict(g=g, J=J, H=H, y=y, JTy=JTy, finite=finite, E=E, E0=E(0.0),
                         viol=viol, conv=conv, dual_u=dual / df, dL=dL, dU=dU)
 

@@ -15,10 +15,10 @@ the number of blocks (collocation knots)::
     res = minimize(fun, x0, eq=eq, ineq=ineq, args=args, options=opts)
 
 Reuse the same ``BlockStructure`` object across solves: it is hashed by
-identity, so a new one recompiles the solver.  ``hvp_batch`` (seeds pushed
-k at a time instead of all vmapped) trades compile time for run time: the
-gait solver uses ``hvp_batch=1`` (11.5-16.5 against 23-24 ms per warm
-iteration at N = 60, similar compile time; benchmarks/iteration_cost.py).
+identity, so a new one recompiles the solver.  ``hvp_batch`` / ``jvp_batch``
+(seeds pushed k at a time instead of all vmapped) trade compile time for run
+time: the gait solver pushes its Hessian seeds one at a time and its
+Jacobian seeds in two batches (``gait.optimize.solver_options``).
 ``block_structure(..., hessian="from_jacobian")`` is a cheaper setup with
 more Hessian colours (48 instead of 22 at N = 60).
 
@@ -316,9 +316,9 @@ class StructuredDerivatives:
 
     ``jvp_batch`` / ``hvp_batch``: how the seeds are pushed through: ``None``
     (default) vmaps all of them at once; an integer ``k`` uses
-    ``lax.map(..., batch_size=k)`` (``k`` at a time, sequentially).  Some
-    models batch badly under ``vmap``; ``hvp_batch=1`` avoids that, at the
-    price of compiling a loop.
+    ``lax.map(..., batch_size=k)`` (``k`` at a time, sequentially; the last
+    batch padded with zero seeds).  Some models batch badly under ``vmap``;
+    a loop avoids that, at the price of compiling it.
     """
 
     structure: BlockStructure
@@ -329,7 +329,13 @@ class StructuredDerivatives:
     def _push(f, seeds, batch):
         if batch is None:
             return jax.vmap(f)(seeds)
-        return lax.map(f, seeds, batch_size=int(batch))
+        # zero seeds pad the last batch: lax.map would otherwise compile a
+        # second copy of f for the remainder
+        k, b = seeds.shape[0], int(batch)
+        pad = -k % b
+        if pad:
+            seeds = jnp.concatenate([seeds, jnp.zeros((pad,) + seeds.shape[1:], seeds.dtype)])
+        return lax.map(f, seeds, batch_size=b)[:k]
 
     def _check(self, z):
         S = self.structure
