@@ -12,6 +12,7 @@ import numpy as np
 
 import jaxbiped as jb
 from jaxbiped.model import PAPER_MASS_SETS
+from jaxbiped.gait.optimize import NO_CONTINUATION
 from jaxbiped.studies.sweep import sweep_gaits
 
 SPEC = jb.GaitSpec(knots=12, exempt=2)
@@ -27,12 +28,29 @@ if __name__ == "__main__":
         base = jb.optimize(jb.from_masses(SET5), SPEC)
         sharded = sweep_gaits(NEAR, SPEC, init=base, progress=False)
         single = sweep_gaits(NEAR, SPEC, init=base, devices=jax.devices()[:1], progress=False)
-        separate = [jb.optimize(jb.from_masses(m), SPEC, init=base) for m in NEAR]
+        # the sweep's own schedule (one warm stage, barrier 1e-4), not optimize's
+        # default for a re-solve (WARM_RESOLVE: barrier 1e-6 and fallbacks),
+        # whose path can end at another local optimum
+        separate = [jb.optimize(jb.from_masses(m), SPEC, init=base,
+                                continuation=NO_CONTINUATION) for m in NEAR]
         # a far point with a tight iteration limit: must come back marked failed
         opts = dataclasses.replace(jb.gait.solver_options(SPEC), max_iter=3)
         capped = sweep_gaits(np.array([SET5, PAPER_MASS_SETS[1]]), SPEC, init=base,
                              options=opts, progress=False)
+        # each batched trajectory's largest constraint violation under its own
+        # masses and under the other point's: a batch that mixed up its
+        # points' parameters would be infeasible for its own
+        from jaxbiped.gait import transcription as tr
+
+        def violation(i, masses):
+            traj = jb.Trajectory(q=sharded.q[i], dq=sharded.dq[i], u=sharded.u[i])
+            data = tr.GaitData.make(jb.from_masses(masses), SPEC)
+            return float(tr.max_violation_all(traj, data, SPEC))
+
+        own = [violation(i, NEAR[i]) for i in range(len(NEAR))]
+        other = [violation(i, NEAR[1 - i]) for i in range(len(NEAR))]
         json.dump(dict(base=dict(status=base.status, iterations=base.iterations, cot=base.cot),
+                       violation_own=own, violation_other=other,
                        sharded=sharded.rows(), single=single.rows(),
                        separate=[dict(status=s.status, iterations=s.iterations, cot=s.cot,
                                       q=s.q.tolist()) for s in separate],
