@@ -53,17 +53,19 @@ def optimal_cot(masses, warm: GaitSolution, *, options: nlp.SolverOptions | None
 
 @functools.partial(jax.jit, static_argnames=("spec",))
 def _lagrangian_grad(masses, z, mult, *, spec):
-    from ..gait.optimize import _problem, _static_key
+    from ..gait.optimize import _constraints, _problem, _static_key
 
-    _, fun, eq, ineq = _problem(_static_key(spec))
+    key = _static_key(spec)
+    _, fun, _, _ = _problem(key)
+    pair = _constraints(key)
     a, b = (1.0, 0.0) if spec.cost == "u2" else (0.0, 1.0)
     w = jnp.array([a, b, spec.eps2], dtype=float)
 
     def lagrangian(m):
         data = tr.GaitData.make(from_masses(m), spec)
         # stationarity convention of nlp.Multipliers: grad f + J_eq^T eq - J_in^T ineq = 0
-        return (fun(z, data, w) + jnp.dot(mult.eq, eq(z, data, w))
-                - jnp.dot(mult.ineq, ineq(z, data, w)))
+        eq, ineq = pair(z, data, w)
+        return fun(z, data, w) + jnp.dot(mult.eq, eq) - jnp.dot(mult.ineq, ineq)
 
     return jax.grad(lagrangian)(masses)
 

@@ -153,10 +153,11 @@ def solver_options(spec: GaitSpec, *, structured: bool = True, **overrides) -> n
 
         S = _structure(_static_key(spec))
         # The model's derivatives batch badly under vmap on CPU. Set 5, N = 60,
-        # timed alone: the Hessian with its 22 seeds one at a time 3.1-3.9 ms
-        # against 6.3 ms vmapped; the Jacobian's 26 seeds in two batches of 13
-        # 0.9 ms against 2.0 ms (each about 0.5 s more compile time); a warm
-        # re-solve 0.030 s against 0.043 s (benchmarks/iteration_cost.py).
+        # timed alone (benchmarks/iteration_cost.py, two runs): the Hessian with
+        # its 22 seeds one at a time 3.1-4.3 ms against 6.3-7.0 ms vmapped; the
+        # Jacobian's 26 seeds in two batches of 13 0.9 ms against 2.0 ms (each
+        # 0.5-0.8 s more compile time); the warm re-solve 0.031 s against
+        # 0.067 s with all seeds vmapped.
         opts |= {"derivatives": StructuredDerivatives(
                      S, hvp_batch=1, jvp_batch=-(-(S.n_jac_colors + 1) // 2)),
                  "kkt_solver": StructuredKKTSolver()}
@@ -188,8 +189,7 @@ def neutral_multipliers(params: BipedParams, spec: GaitSpec) -> nlp.Multipliers:
     all, lets every stage of a continuation run the same compiled program."""
     lower, upper = tr.bounds(spec)
     z, data = tr.flatten(tr.zero_trajectory(spec)), tr.GaitData.make(params, spec)
-    m_eq = jax.eval_shape(tr.equality, z, data, spec).shape[0]
-    m_in = jax.eval_shape(tr.inequality, z, data, spec).shape[0]
+    m_eq, m_in = (s.shape[0] for s in jax.eval_shape(tr.constraints, z, data, spec))
     return nlp.Multipliers(eq=jnp.zeros(m_eq), ineq=jnp.ones(m_in),
                            lower=jnp.where(jnp.isfinite(lower), 1.0, 0.0),
                            upper=jnp.where(jnp.isfinite(upper), 1.0, 0.0))

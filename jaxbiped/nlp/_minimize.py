@@ -61,15 +61,19 @@ def _check_vector(name, a, n):
     return arr.astype(jnp.float64)
 
 
+def _vector_size(what, shp):
+    """Size of a scalar or 1-D output ``shp`` (a ShapeDtypeStruct) of ``what``."""
+    if not hasattr(shp, "shape") or len(shp.shape) > 1:
+        raise ValueError(f"{what} must return a scalar or 1-D array, got {shp}")
+    return int(np.prod(shp.shape))
+
+
 def _out_size(name, f, x0, args):
     if f is None:
         return 0
     if not callable(f):
         raise ValueError(f"{name} must be callable or None")
-    shp = jax.eval_shape(lambda x, a: f(x, *a), x0, args)
-    if not hasattr(shp, "shape") or len(shp.shape) > 1:
-        raise ValueError(f"{name}(x, *args) must return a scalar or 1-D array, got {shp}")
-    return int(np.prod(shp.shape))
+    return _vector_size(f"{name}(x, *args)", jax.eval_shape(lambda x, a: f(x, *a), x0, args))
 
 
 def _pair_sizes(f, x0, args):
@@ -78,13 +82,8 @@ def _pair_sizes(f, x0, args):
     shp = jax.eval_shape(lambda x, a: f(x, *a), x0, args)
     if not (isinstance(shp, (tuple, list)) and len(shp) == 2):
         raise ValueError("constraints(x, *args) must return a pair (eq values, ineq values)")
-    sizes = []
-    for name, s in zip(("eq", "ineq"), shp):
-        if not hasattr(s, "shape") or len(s.shape) > 1:
-            raise ValueError(f"constraints(x, *args)[{name!r}] must be a scalar or 1-D array, "
-                             f"got {s}")
-        sizes.append(int(np.prod(s.shape)))
-    return tuple(sizes)
+    return tuple(_vector_size(f"constraints(x, *args)[{name!r}]", s)
+                 for name, s in zip(("eq", "ineq"), shp))
 
 
 def minimize(fun, x0, *, eq=None, ineq=None, lower=None, upper=None, args=(),
