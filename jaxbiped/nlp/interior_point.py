@@ -93,11 +93,15 @@ class _State(NamedTuple):
     Dc: jax.Array
     theta_max: jax.Array
     theta_min: jax.Array
+    scaled: jax.Array  # the first `top` has set the scaling and the slacks
 
 
 class _LineSearch(NamedTuple):
-    """Carry of the line-search loop (see `normal_step`)."""
-    phase: jax.Array  # next trial: 0 full step, 1 second-order correction, 2 backtracking
+    """Carry of the line-search loop (see `step`)."""
+    phase: jax.Array  # next: 0 solve + full step, 1 second-order correction, 2 backtracking
+    dx: jax.Array  # the direction (solved in phase 0)
+    dy: jax.Array
+    amin: jax.Array  # smallest backtracking step (from dx)
     a: jax.Array  # backtracking step (amax until phase 2)
     acc1: jax.Array  # full step accepted
     ok_s: jax.Array  # corrected step accepted
@@ -159,14 +163,21 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
     if bound_push is None:
         bound_push = opt.warm_start_bound_push if warm else opt.bound_push
     push = jnp.asarray(bound_push, dt)
-    z0 = jnp.concatenate([x0, spec.constraints(x0, *args)[1]])
     pL = push * jnp.maximum(1.0, jnp.abs(xl))
     pU = push * jnp.maximum(1.0, jnp.abs(xu))
     two = hasL & hasU
     pL = jnp.where(two, jnp.minimum(pL, push * (xu - xl)), pL)
     pU = jnp.where(two, jnp.minimum(pU, push * (xu - xl)), pU)
-    z0 = jnp.where(hasL, jnp.maximum(z0, xl + pL), z0)
-    z0 = jnp.where(hasU, jnp.minimum(z0, xu - pU), z0)
+
+    def push_inside(z):
+        z = jnp.where(hasL, jnp.maximum(z, xl + pL), z)
+        return jnp.where(hasU, jnp.minimum(z, xu - pU), z)
+
+    # The slacks start at the pushed ineq(x0); the first `top` sets them,
+    # from the value its Jacobian pass computes (zero placeholders until then,
+    # so that value is ineq(x0) exactly).
+    z0 = jnp.concatenate([push_inside(jnp.concatenate([x0, jnp.zeros(mi, dt)]))[:n],
+                          jnp.zeros(mi, dt)])
 
     # Gradient-based scaling (IPOPT nlp_scaling_method=gradient-based): the
     # objective by df, the constraint rows by Dc, from the derivatives at the
@@ -183,23 +194,18 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
     def dists(z):
         return jnp.where(hasL, z - xl, 1.0), jnp.where(hasU, xu - z, 1.0)
 
-    def barrier(f, z, mu):
+    def log_sum(z):
         dL, dU = dists(z)
-        logs = jnp.sum(jnp.where(hasL, jnp.log(dL), 0.0)) + jnp.sum(
+        return jnp.sum(jnp.where(hasL, jnp.log(dL), 0.0)) + jnp.sum(
             jnp.where(hasU, jnp.log(dU), 0.0))
-        return f - mu * logs
+
+    def barrier(f, z, mu):
+        return f - mu * log_sum(z)
 
     def evaluate(z, st):
         """Scaled f, c at z, sum |c| and finiteness (scaling of state st)."""
         f, c = st.df * f_raw(z), st.Dc * c_raw(z)
         return f, c, jnp.sum(jnp.abs(c)), jnp.isfinite(f) & jnp.all(jnp.isfinite(c))
-
-    def mult_estimate(g, J, zl, zu):
-        # Least-squares y: min ||g - zl + zu + J^T y||, via the KKT solver.
-        fac, _ = K.factor(None, J, jnp.zeros(N, dt), 1.0, 1e-8)
-        _, y = K.solve(fac, -(g - zl + zu), jnp.zeros(m, dt))
-        bad = (_amax(y) > 1e3) | ~jnp.all(jnp.isfinite(y))
-        return jnp.where(bad, 0.0, y)
 
     mu0 = jnp.asarray(opt.mu_init if mu_init is None else mu_init, dt)
     # A warm start's multipliers are unscaled here; `scaled_start` scales them.
@@ -215,18 +221,23 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         zu0 = jnp.where(hasU, 1.0, 0.0).astype(dt)
         y0 = jnp.zeros(m, dt)
         estimate_y0 = jnp.asarray(True)
-    # The least-squares estimate is made by the first `top` (reinit_y), from
-    # the same g and J: a separate copy here would compile the Jacobian, the
-    # factorisation and the solve once more.
+    # The least-squares estimate of y is an iteration of its own (reinit_y,
+    # see `body`), made with the Newton step's factorisation and solve: a
+    # separate copy would compile the Jacobian, the factorisation and the
+    # solve once more.
 
     F = opt.max_filter
     mu_floor = min(opt.tol, opt.compl_inf_tol) / 10.0
     i32 = jnp.int32
 
-    def scaled_start(st, g_raw, J_raw):
-        """The state of the first iteration, with the scaling applied."""
+    def scaled_start(st, f_raw0, c_raw0, g_raw, J_raw):
+        """The state of the first iteration: slacks at the pushed ineq(x0),
+        f and c at the start point, the scaling applied.  ``c_raw0`` is
+        ``c_raw`` at the placeholder slacks (zero), so its inequality part
+        is ineq(x0)."""
         df, Dc = scaling(g_raw, J_raw)
-        c = Dc * st.c
+        x = push_inside(jnp.concatenate([st.x[:n], c_raw0[me:]]))
+        c = Dc * jnp.concatenate([c_raw0[:me], c_raw0[me:] - x[n:]])
         th0 = jnp.sum(jnp.abs(c))
         zl, zu, y = st.zl, st.zu, st.y
         if warm:
@@ -234,23 +245,23 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
             zl = jnp.where(hasL, jnp.maximum(zl * df, floor), 0.0)
             zu = jnp.where(hasU, jnp.maximum(zu * df, floor), 0.0)
             y = y * df / Dc
-        return st._replace(f=df * st.f, c=c, zl=zl, zu=zu, y=y, df=df, Dc=Dc,
+        return st._replace(x=x, f=df * f_raw0, c=c, zl=zl, zu=zu, y=y, df=df, Dc=Dc,
+                           scaled=jnp.asarray(True),
                            theta_max=1e4 * jnp.maximum(1.0, th0),
                            theta_min=1e-4 * jnp.maximum(1.0, th0))
 
     def top(st):
         """Derivatives and optimality measures at the current iterate, and the
         state (scaled in the first iteration, where df = 1 and Dc = 1 so far)."""
-        x = st.x
-        g = D.gradient(lambda z: st.df * f_raw(z), x)
-        J = D.jacobian(lambda z: st.Dc * c_raw(z), x)
-        first = st.it == 0
+        fx, g = D.value_and_gradient(lambda z: st.df * f_raw(z), st.x)
+        cx, J = D.value_and_jacobian(lambda z: st.Dc * c_raw(z), st.x)
+        first = ~st.scaled
         st = jax.tree_util.tree_map(lambda a, b: jnp.where(first, a, b),
-                                    scaled_start(st, g, J), st)
+                                    scaled_start(st, fx, cx, g, J), st)
+        x = st.x
         g = jnp.where(first, st.df, 1.0) * g
         J = jnp.where(first, st.Dc, 1.0)[:, None] * J
         df, Dc, y, zl, zu = st.df, st.Dc, st.y, st.zl, st.zu
-        y = lax.cond(st.reinit_y, lambda: mult_estimate(g, J, zl, zu), lambda: y)
         dL, dU = dists(x)
         JTy = D.jac_t_vec(J, y)
         rd = g + JTy - zl + zu
@@ -273,11 +284,12 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
 
         # The Hessian only feeds the next step: none is taken from a converged
         # iterate, so the last iteration of every solve skips it (one of the
-        # 4-7 Hessians of a warm re-solve).  Under vmap both branches run.
+        # 4-7 Hessians of a warm re-solve), nor by a multiplier estimate.
+        # Under vmap both branches run.
         def hessian():
             return D.hessian(lambda z: df * f_raw(z) + jnp.dot(y, Dc * c_raw(z)), x)
 
-        H = lax.cond(conv, lambda: jax.tree_util.tree_map(
+        H = lax.cond(conv | st.reinit_y, lambda: jax.tree_util.tree_map(
             lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(hessian)), hessian)
         finite = (jnp.isfinite(st.f) & jnp.all(jnp.isfinite(st.c)) & jnp.all(jnp.isfinite(g))
                   & jnp.all(jnp.array([jnp.all(jnp.isfinite(a)) for a in
@@ -311,14 +323,18 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
                            filt_ph=st.filt_ph.at[k].set(ph), filt_n=st.filt_n + 1)
 
     def direction(st, T, mu):
-        """The Newton step of the barrier problem or, in restoration, the
-        Levenberg-Marquardt step on 0.5||c||^2 + mu_r * log-barrier.
+        """The factorised system (inertia-corrected) and right-hand side of
+        the Newton step of the barrier problem; in restoration, the
+        Levenberg-Marquardt step on 0.5||c||^2 + mu_r * log-barrier; in a
+        multiplier estimate (``st.reinit_y``), ``(dx, y)`` of the
+        least-squares problem min ||g - zl + zu + J^T y||.
 
-        Both are solves with the same KKT solver (restoration: H = 0,
-        delta_c = 1, delta_w = lam), so one factorisation site and one solve
-        serve both modes: a copy of each per mode would be compiled otherwise.
+        All three are solves with the same KKT solver (restoration: H = 0,
+        delta_c = 1, delta_w = lam; estimate: H = 0, sigma = 0, delta_w = 1,
+        delta_c = 1e-8), so one factorisation site and one solve serve every
+        mode: a copy of each per mode would be compiled otherwise.
         """
-        rs = st.resto
+        rs, est = st.resto, st.reinit_y
         J, dL, dU = T["J"], T["dL"], T["dU"]
         sigL = jnp.where(hasL, st.zl / dL, 0.0)
         sigU = jnp.where(hasU, st.zu / dU, 0.0)
@@ -327,10 +343,11 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         sig_r = mu_r * (jnp.where(hasL, 1.0 / dL**2, 0.0) + jnp.where(hasU, 1.0 / dU**2, 0.0))
         gb = -jnp.where(hasL, mu_r / dL, 0.0) + jnp.where(hasU, mu_r / dU, 0.0)
         lam = 1e-10 + 1e-3 * jnp.minimum(1.0, jnp.sqrt(jnp.sum(st.c**2)))
-        H = jax.tree_util.tree_map(lambda a: jnp.where(rs, jnp.zeros_like(a), a), T["H"])
-        sigma = jnp.where(rs, sig_r, sigL + sigU)
-        dc = jnp.where(rs, 1.0, opt.delta_c_base * mu ** opt.kappa_c)
-        r_x = jnp.where(rs, -gb, -(gphi + T["JTy"]))
+        H = jax.tree_util.tree_map(lambda a: jnp.where(rs | est, jnp.zeros_like(a), a), T["H"])
+        sigma = jnp.where(est, 0.0, jnp.where(rs, sig_r, sigL + sigU))
+        dc = jnp.where(est, 1e-8, jnp.where(rs, 1.0, opt.delta_c_base * mu ** opt.kappa_c))
+        r_x = jnp.where(est, -(T["g"] - st.zl + st.zu), jnp.where(rs, -gb, -(gphi + T["JTy"])))
+        r_c = jnp.where(est, 0.0, -st.c)
 
         # Inertia correction (Waechter & Biegler 2006, Algorithm IC): try
         # delta_w = 0 first (restoration: lam), then grow it.  One
@@ -340,7 +357,8 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
             first = jnp.where(st.dw_last == 0, opt.delta_w_0,
                               jnp.maximum(opt.delta_w_min, st.dw_last / 3.0))
             grow = jnp.where(st.dw_last == 0, 100.0, 8.0) * dw
-            dw = jnp.where(k == 0, jnp.where(rs, lam, 0.0), jnp.where(k == 1, first, grow))
+            dw = jnp.where(k == 0, jnp.where(est, 1.0, jnp.where(rs, lam, 0.0)),
+                           jnp.where(k == 1, first, grow))
             fac, ok = K.factor(H, J, sigma, dw, dc)
             return dw, fac, ok, k + 1
 
@@ -349,75 +367,105 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         dw, fac, ok, _ = lax.while_loop(
             lambda c: (c[3] == 0) | ((~c[2]) & (c[0] <= opt.delta_w_max)), ic_body,
             (jnp.asarray(0.0, dt),) + fac_init + (jnp.asarray(0, i32),))
-        dx, dy = K.solve(fac, r_x, -st.c)
-        return dict(dx=dx, dy=dy, fac=fac, dw=dw, ok=ok, sigL=sigL, sigU=sigU, gphi=gphi,
-                    r_x=r_x, gb=gb)
+        # the solve is the first trial of `step`'s loop, which also holds the
+        # second-order correction's: one call site, one compiled copy
+        return dict(fac=fac, dw=dw, ok=ok, sigL=sigL, sigU=sigU, gphi=gphi, r_x=r_x, r_c=r_c,
+                    gb=gb)
 
-    def normal_step(st, T, mu, lin):
+    def step(st, T, mu, lin):
+        """Solve for the direction, line search along it, and the new iterate.
+
+        Normal mode: the filter line search (full step, one second-order
+        correction, backtracking), or entry into restoration when it fails.
+        Restoration: Armijo backtracking on psi = 0.5||c||^2 + mu_r *
+        log-barrier.  Multiplier estimate: the solve only.  All modes share
+        one loop of trial points, whose first trial also solves for the
+        direction, so that f, c and the solve are compiled once.
+        """
+        rs, est = st.resto, st.reinit_y
         x, y, zl, zu = st.x, st.y, st.zl, st.zu
         dL, dU = T["dL"], T["dU"]
-        dx, dy, fac, dw, ok = lin["dx"], lin["dy"], lin["fac"], lin["dw"], lin["ok"]
+        fac, dw, ok = lin["fac"], lin["dw"], lin["ok"]
         sigL, sigU, gphi, r_x = lin["sigL"], lin["sigU"], lin["gphi"], lin["r_x"]
+        mu_r = st.mu_r
 
-        tau = jnp.maximum(opt.tau_min, 1.0 - mu)
+        tau = jnp.maximum(opt.tau_min, 1.0 - jnp.where(rs, mu_r, mu))
         theta = jnp.sum(jnp.abs(st.c))
-        phi = barrier(st.f, x, mu)
-        gd = jnp.dot(gphi, dx)
-        amax = ftb(dx, dL, dU, tau)
-        ngd = jnp.maximum(-gd, 1e-300)
-        amin = jnp.where(
-            gd < 0,
-            _GAMMA_ALPHA * jnp.where(
-                theta <= st.theta_min,
-                jnp.minimum(jnp.minimum(_GAMMA_TH, _GAMMA_PH * theta / ngd),
-                            _DELTA * theta ** _S_TH / ngd ** _S_PH),
-                jnp.minimum(_GAMMA_TH, _GAMMA_PH * theta / ngd)),
-            _GAMMA_ALPHA * _GAMMA_TH)
-        amin = jnp.maximum(amin, 1e-14)
-        tiny = _amax(dx / (1.0 + jnp.abs(x))) < 10 * _EPS
+        logs0 = log_sum(x)
+        phi = st.f - mu * logs0
+        psi0 = 0.5 * jnp.sum(st.c**2) - mu_r * logs0
+        g_psi = D.jac_t_vec(T["J"], st.c) + lin["gb"]
+        # restoration backtracks at most 50 trials, with no minimum step
+        kmax = jnp.where(rs, 49, 60)
 
-        def accept(th_t, ph_t, fin_t, a):
+        def along(dx):
+            """What the line search needs to know about the direction dx."""
+            gd = jnp.dot(gphi, dx)
+            ngd = jnp.maximum(-gd, 1e-300)
+            amin = jnp.where(
+                gd < 0,
+                _GAMMA_ALPHA * jnp.where(
+                    theta <= st.theta_min,
+                    jnp.minimum(jnp.minimum(_GAMMA_TH, _GAMMA_PH * theta / ngd),
+                                _DELTA * theta ** _S_TH / ngd ** _S_PH),
+                    jnp.minimum(_GAMMA_TH, _GAMMA_PH * theta / ngd)),
+                _GAMMA_ALPHA * _GAMMA_TH)
+            return dict(gd=gd, ngd=ngd, amax=ftb(dx, dL, dU, tau),
+                        amin=jnp.where(rs, 0.0, jnp.maximum(amin, 1e-14)),
+                        tiny=(_amax(dx / (1.0 + jnp.abs(x))) < 10 * _EPS) & ~rs,
+                        slope=jnp.dot(g_psi, dx))
+
+        def accept(L, th_t, ph_t, ps_t, fin_t, a):
+            gd, ngd = L["gd"], L["ngd"]
             switching = (gd < 0) & (a * ngd ** _S_PH > _DELTA * theta ** _S_TH)
             armijo = ph_t <= phi + _ETA_PHI * a * gd
             f_type = switching & (theta <= st.theta_min)
             suff = (th_t <= (1 - _GAMMA_TH) * theta) | (ph_t <= phi - _GAMMA_PH * theta)
             ok_ = jnp.where(f_type, armijo, suff)
             ok_ = ok_ & ~in_filter(st, th_t, ph_t) & (th_t <= st.theta_max) & fin_t
-            return ok_, f_type & armijo
+            ok_r = fin_t & (ps_t <= psi0 + 1e-4 * a * jnp.minimum(L["slope"], 0.0))
+            return jnp.where(rs, ok_r, ok_), f_type & armijo & ~rs
 
         def trial(a, d):
             zt = x + a * d
             ft, ct, tht, fint = evaluate(zt, st)
-            pht = barrier(ft, zt, mu)
-            fint = fint & jnp.isfinite(pht)
-            return zt, ft, ct, tht, pht, fint
+            lg = log_sum(zt)
+            pht = ft - mu * lg
+            pst = 0.5 * jnp.sum(ct**2) - mu_r * lg
+            fint = fint & jnp.isfinite(jnp.where(rs, pst, pht))
+            return zt, ft, ct, tht, pht, pst, fint
 
         # Line search as one loop of trial points, so that the functions are
-        # compiled once, not once per kind of trial: phase 0 the full step,
-        # phase 1 one second-order correction (when the full step increased
-        # theta), phase 2 backtracking along dx from amax.
+        # compiled once, not once per kind of trial: phase 0 the solve and
+        # the full step, phase 1 one second-order correction (when the full
+        # step increased theta; never in restoration), phase 2 backtracking
+        # along dx from amax.  A multiplier estimate stops after phase 0.
         def ls_more(c):
             return ~(c.acc1 | c.ok_s | c.acc) & (
-                (c.phase < 2) | ((0.5 * c.a >= amin) & (c.kbt < 60)))
+                (c.phase < 2) | ((0.5 * c.a >= c.amin) & (c.kbt < kmax)))
 
         def ls_body(c):
             ph = c.phase
-
-            def soc_dir():
-                dxs_, dys_ = K.solve(fac, r_x, -(amax * st.c + c.cb))
-                return dxs_, dys_, ftb(dxs_, dL, dU, tau)
-
-            dxs, dys, a_s = lax.cond(ph == 1, soc_dir, lambda: (c.dxs, c.dys, c.a_s))
-            a_t = jnp.where(ph == 0, amax, jnp.where(ph == 1, a_s, 0.5 * c.a))
-            zt, ft, ct, tht, pht, fint = trial(a_t, jnp.where(ph == 1, dxs, dx))
-            acc_t, fty_t = accept(tht, pht, fint, jnp.where(ph == 2, a_t, amax))
-            # the corrected trial leaves the backtracking state alone
             full, soc, bt = ph == 0, ph == 1, ph == 2
-            acc1 = jnp.where(full, acc_t | (tiny & fint), c.acc1)
-            need_soc = (~acc1) & fint & (tht >= theta) & (m > 0)
+            amax_c = along(c.dx)["amax"]  # phase 1: the full step's amax
+            dx_n, dy_n = lax.cond(
+                ph <= 1,
+                lambda: K.solve(fac, r_x, jnp.where(full, lin["r_c"], -(amax_c * st.c + c.cb))),
+                lambda: (c.dxs, c.dys))
+            dx, dy = jnp.where(full, dx_n, c.dx), jnp.where(full, dy_n, c.dy)
+            L = along(dx)
+            amax = L["amax"]
+            dxs, dys = jnp.where(soc, dx_n, c.dxs), jnp.where(soc, dy_n, c.dys)
+            a_s = jnp.where(soc, ftb(dxs, dL, dU, tau), c.a_s)
+            a_t = jnp.where(full, amax, jnp.where(soc, a_s, 0.5 * c.a))
+            zt, ft, ct, tht, pht, pst, fint = trial(a_t, jnp.where(soc, dxs, dx))
+            acc_t, fty_t = accept(L, tht, pht, pst, fint, jnp.where(bt, a_t, amax))
+            # the corrected trial leaves the backtracking state alone
+            acc1 = jnp.where(full, acc_t | (L["tiny"] & fint) | est, c.acc1)
+            need_soc = (~acc1) & fint & (tht >= theta) & (m > 0) & ~rs
             return _LineSearch(
-                phase=jnp.where(full & need_soc, 1, 2).astype(i32),
-                a=jnp.where(bt, a_t, c.a), acc1=acc1,
+                phase=jnp.where(full & need_soc, 1, 2).astype(i32), dx=dx, dy=dy,
+                amin=L["amin"], a=jnp.where(full, amax, jnp.where(bt, a_t, c.a)), acc1=acc1,
                 ok_s=jnp.where(soc, acc_t, c.ok_s), acc=jnp.where(bt, acc_t, c.acc),
                 fty=jnp.where(soc, c.fty, fty_t),
                 zb=jnp.where(soc, c.zb, zt), fb=jnp.where(soc, c.fb, ft),
@@ -428,113 +476,109 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
                 dxs=dxs, dys=dys, a_s=a_s)
 
         false = jnp.asarray(False)
+        zero_x, zero_c = jnp.zeros(N, dt), jnp.zeros(m, dt)
         ls = lax.while_loop(ls_more, ls_body, _LineSearch(
-            phase=jnp.asarray(0, i32), a=amax, acc1=false, ok_s=false, acc=false,
+            phase=jnp.asarray(0, i32), dx=zero_x, dy=zero_c, amin=jnp.asarray(0.0, dt),
+            a=jnp.asarray(0.0, dt), acc1=false, ok_s=false, acc=false,
             fty=false, zb=x, fb=st.f, cb=st.c, finb=jnp.asarray(True),
             kbt=jnp.asarray(0, i32), fts=false, zs=x, fs=st.f, cs=st.c,
-            dxs=jnp.zeros_like(dx), dys=jnp.zeros_like(dy), a_s=amax))
-        acc1, ok_s = ls.acc1, ls.ok_s
-        acc = acc1 | ok_s | ls.acc
-        a_bt, finb = ls.a, ls.finb
-        use_soc = (~acc1) & ok_s
-        dxA = jnp.where(use_soc, ls.dxs, dx)
-        dyA = jnp.where(use_soc, ls.dys, dy)
-        aA = jnp.where(use_soc, ls.a_s, a_bt)
-        zA = jnp.where(use_soc, ls.zs, ls.zb)
-        fA = jnp.where(use_soc, ls.fs, ls.fb)
-        cA = jnp.where(use_soc, ls.cs, ls.cb)
-        ftA = jnp.where(use_soc, ls.fts, ls.fty) | (tiny & acc1)
+            dxs=zero_x, dys=zero_c, a_s=jnp.asarray(0.0, dt)))
+        dx, dy = ls.dx, ls.dy
+        tiny = along(dx)["tiny"]
 
-        dzl = jnp.where(hasL, mu / dL - zl - sigL * dxA, 0.0)
-        dzu = jnp.where(hasU, mu / dU - zu + sigU * dxA, 0.0)
-        az = jnp.minimum(ftb_z(zl, dzl, hasL, tau), ftb_z(zu, dzu, hasU, tau))
-        dLn, dUn = dists(zA)
-        zln = jnp.where(hasL, jnp.clip(zl + az * dzl, mu / (opt.kappa_sigma * dLn),
-                                       opt.kappa_sigma * mu / dLn), 0.0)
-        zun = jnp.where(hasU, jnp.clip(zu + az * dzu, mu / (opt.kappa_sigma * dUn),
-                                       opt.kappa_sigma * mu / dUn), 0.0)
-        good = st._replace(x=zA, y=y + aA * dyA, zl=zln, zu=zun, f=fA, c=cA,
-                           alpha_pr=aA, alpha_du=az, dnorm=_amax(dxA), dw_used=dw)
-        aug = add_filter(good, (1 - _GAMMA_TH) * theta, phi - _GAMMA_PH * theta)
-        good = jax.tree_util.tree_map(lambda a_, b_: jnp.where(ftA, a_, b_), good, aug)
+        def normal_post():
+            acc1, ok_s = ls.acc1, ls.ok_s
+            acc = acc1 | ok_s | ls.acc
+            a_bt, finb = ls.a, ls.finb
+            use_soc = (~acc1) & ok_s
+            dxA = jnp.where(use_soc, ls.dxs, dx)
+            dyA = jnp.where(use_soc, ls.dys, dy)
+            aA = jnp.where(use_soc, ls.a_s, a_bt)
+            zA = jnp.where(use_soc, ls.zs, ls.zb)
+            fA = jnp.where(use_soc, ls.fs, ls.fb)
+            cA = jnp.where(use_soc, ls.cs, ls.cb)
+            ftA = jnp.where(use_soc, ls.fts, ls.fty) | (tiny & acc1)
 
-        # Line-search failure: enter restoration (current point into filter).
-        bad = add_filter(st, theta, phi)._replace(
-            resto=jnp.asarray(True), resto_th0=theta, mu_r=mu, stall=jnp.asarray(0, i32),
-            resto_it=jnp.asarray(0, i32), alpha_pr=a_bt, alpha_du=jnp.asarray(0.0, dt),
-            dnorm=_amax(dx), dw_used=dw)
-        bad = bad._replace(status=jnp.where(finb, bad.status, R.NONFINITE))
-        out = jax.tree_util.tree_map(lambda a_, b_: jnp.where(acc, a_, b_), good, bad)
-        out = out._replace(dw_last=jnp.where(dw > 0, dw, st.dw_last))
-        return out._replace(status=jnp.where(ok, out.status, R.LINEAR_SOLVER_FAILED))
+            dzl = jnp.where(hasL, mu / dL - zl - sigL * dxA, 0.0)
+            dzu = jnp.where(hasU, mu / dU - zu + sigU * dxA, 0.0)
+            az = jnp.minimum(ftb_z(zl, dzl, hasL, tau), ftb_z(zu, dzu, hasU, tau))
+            dLn, dUn = dists(zA)
+            zln = jnp.where(hasL, jnp.clip(zl + az * dzl, mu / (opt.kappa_sigma * dLn),
+                                           opt.kappa_sigma * mu / dLn), 0.0)
+            zun = jnp.where(hasU, jnp.clip(zu + az * dzu, mu / (opt.kappa_sigma * dUn),
+                                           opt.kappa_sigma * mu / dUn), 0.0)
+            good = st._replace(x=zA, y=y + aA * dyA, zl=zln, zu=zun, f=fA, c=cA,
+                               alpha_pr=aA, alpha_du=az, dnorm=_amax(dxA), dw_used=dw)
+            aug = add_filter(good, (1 - _GAMMA_TH) * theta, phi - _GAMMA_PH * theta)
+            good = jax.tree_util.tree_map(lambda a_, b_: jnp.where(ftA, a_, b_), good, aug)
 
-    def resto_step(st, T, mu, lin):
-        """One Levenberg-Marquardt step on 0.5||c||^2 + mu_r * log-barrier."""
-        x, J, dL, dU = st.x, T["J"], T["dL"], T["dU"]
-        mu_r = st.mu_r
-        dx, gb, lam = lin["dx"], lin["gb"], lin["dw"]
-        tau = jnp.maximum(opt.tau_min, 1.0 - mu_r)
-        amax = ftb(dx, dL, dU, tau)
+            # Line-search failure: enter restoration (current point into filter).
+            bad = add_filter(st, theta, phi)._replace(
+                resto=jnp.asarray(True), resto_th0=theta, mu_r=mu,
+                stall=jnp.asarray(0, i32), resto_it=jnp.asarray(0, i32), alpha_pr=a_bt,
+                alpha_du=jnp.asarray(0.0, dt), dnorm=_amax(dx), dw_used=dw)
+            bad = bad._replace(status=jnp.where(finb, bad.status, R.NONFINITE))
+            out = jax.tree_util.tree_map(lambda a_, b_: jnp.where(acc, a_, b_), good, bad)
+            out = out._replace(dw_last=jnp.where(dw > 0, dw, st.dw_last))
+            return out._replace(status=jnp.where(ok, out.status, R.LINEAR_SOLVER_FAILED))
 
-        def psi(z, c):
-            dL_, dU_ = dists(z)
-            return 0.5 * jnp.sum(c**2) - mu_r * (jnp.sum(jnp.where(hasL, jnp.log(dL_), 0.0))
-                                                 + jnp.sum(jnp.where(hasU, jnp.log(dU_), 0.0)))
+        def resto_post():
+            # One Levenberg-Marquardt step on psi (the direction's dx).
+            ok_ = ls.acc1 | ls.acc
+            a = ls.a
+            zt = jnp.where(ok_, ls.zb, x)
+            ft = jnp.where(ok_, ls.fb, st.f)
+            ct = jnp.where(ok_, ls.cb, st.c)
+            th_new = jnp.sum(jnp.abs(ct))
+            stalled = th_new >= (1.0 - 1e-6) * theta
+            stall = jnp.where(stalled, st.stall + 1, 0)
+            mu_r_new = jnp.maximum(0.1 * mu_r, 1e-12)
+            exit_ = (th_new <= _KAPPA_RESTO * st.resto_th0) & ~in_filter(
+                st, th_new, barrier(ft, zt, mu))
+            # A stall at a nearly feasible point (violation ~1e-7, seen on the
+            # gait problem) is a failure of the method, not evidence of
+            # infeasibility.
+            infeas = ((stall >= 5) & (mu_r <= 1e-11)
+                      & (violation(zt, ct, st.Dc) > 1e3 * opt.feas_tol) & ~exit_)
+            status = jnp.where(infeas, R.INFEASIBLE, st.status)
+            status = jnp.where((st.resto_it + 1 >= opt.max_resto_iter) & ~exit_ & ~infeas,
+                               R.RESTORATION_FAILED, status)
+            # Already feasible, yet neither the filter nor the restoration line
+            # search accepts any step: nothing left to try.
+            stuck = (~ok_) & (_amax(st.c) <= 0.1 * opt.feas_tol) & ~exit_
+            status = jnp.where(stuck, R.LINE_SEARCH_FAILED, status)
+            dLn, dUn = dists(zt)
+            zl_ = jnp.where(exit_, jnp.where(hasL, mu / dLn, 0.0), st.zl)
+            zu_ = jnp.where(exit_, jnp.where(hasU, mu / dUn, 0.0), st.zu)
+            return st._replace(x=zt, f=ft, c=ct, zl=zl_, zu=zu_, mu_r=mu_r_new, stall=stall,
+                               resto_it=st.resto_it + 1, resto=~exit_, reinit_y=exit_,
+                               status=status, alpha_pr=a, alpha_du=jnp.asarray(0.0, dt),
+                               dnorm=_amax(dx), dw_used=dw)
 
-        psi0 = psi(x, st.c)
-        slope = jnp.dot(D.jac_t_vec(J, st.c) + gb, dx)
+        def estimate_post():
+            # The multiplier estimate: y from the least-squares solve (zero if
+            # it is implausible); no step, no iteration counted.
+            bad = (_amax(dy) > 1e3) | ~jnp.all(jnp.isfinite(dy))
+            return st._replace(y=jnp.where(bad, 0.0, dy), reinit_y=jnp.asarray(False))
 
-        def bt_body(c):
-            a, _, _, _, _, k = c
-            a = jnp.where(k == 0, a, 0.5 * a)
-            zt = x + a * dx
-            ft, ct, _, fint = evaluate(zt, st)
-            pt = psi(zt, ct)
-            ok_ = fint & jnp.isfinite(pt) & (pt <= psi0 + 1e-4 * a * jnp.minimum(slope, 0.0))
-            return a, ok_, zt, ft, ct, k + 1
-
-        a, ok_, zt, ft, ct, _ = lax.while_loop(
-            lambda c: (~c[1]) & (c[5] < 50), bt_body,
-            (amax, jnp.asarray(False), x, st.f, st.c, jnp.asarray(0, i32)))
-        zt = jnp.where(ok_, zt, x)
-        ft = jnp.where(ok_, ft, st.f)
-        ct = jnp.where(ok_, ct, st.c)
-        theta, th_new = jnp.sum(jnp.abs(st.c)), jnp.sum(jnp.abs(ct))
-        stalled = th_new >= (1.0 - 1e-6) * theta
-        stall = jnp.where(stalled, st.stall + 1, 0)
-        mu_r_new = jnp.maximum(0.1 * mu_r, 1e-12)
-        exit_ = (th_new <= _KAPPA_RESTO * st.resto_th0) & ~in_filter(
-            st, th_new, barrier(ft, zt, mu))
-        # A stall at a nearly feasible point (violation ~1e-7, seen on the gait
-        # problem) is a failure of the method, not evidence of infeasibility.
-        infeas = ((stall >= 5) & (mu_r <= 1e-11) & (violation(zt, ct, st.Dc) > 1e3 * opt.feas_tol)
-                  & ~exit_)
-        status = jnp.where(infeas, R.INFEASIBLE, st.status)
-        status = jnp.where((st.resto_it + 1 >= opt.max_resto_iter) & ~exit_ & ~infeas,
-                           R.RESTORATION_FAILED, status)
-        # Already feasible, yet neither the filter nor the restoration line
-        # search accepts any step: nothing left to try.
-        stuck = (~ok_) & (_amax(st.c) <= 0.1 * opt.feas_tol) & ~exit_
-        status = jnp.where(stuck, R.LINE_SEARCH_FAILED, status)
-        dLn, dUn = dists(zt)
-        zl = jnp.where(exit_, jnp.where(hasL, mu / dLn, 0.0), st.zl)
-        zu = jnp.where(exit_, jnp.where(hasU, mu / dUn, 0.0), st.zu)
-        return st._replace(x=zt, f=ft, c=ct, zl=zl, zu=zu, mu_r=mu_r_new, stall=stall,
-                           resto_it=st.resto_it + 1, resto=~exit_, reinit_y=exit_,
-                           status=status, alpha_pr=a, alpha_du=jnp.asarray(0.0, dt),
-                           dnorm=_amax(dx), dw_used=lam)
+        return lax.switch(jnp.where(est, 2, jnp.where(rs, 1, 0)),
+                          [normal_post, resto_post, estimate_post])
 
     def body(st):
         st, T = top(st)
-        st = st._replace(y=T["y"], reinit_y=jnp.asarray(False), kkt=T["E0"],
-                         dual_u=T["dual_u"])
-        if opt.verbose:
+        est = st.reinit_y
+        st = st._replace(kkt=T["E0"], dual_u=T["dual_u"])
+
+        def table_row():
             jax.debug.print(
                 "{it:4d} {r:1d} {f: .7e} {pr:.2e} {du:.2e} {lmu:5.1f} {d:.2e} {lrg:5.1f} "
                 "{adu:.2e} {apr:.2e}", it=st.it, r=jnp.where(st.resto, 1, 0),
                 f=st.f / st.df, pr=T["viol"], du=T["dual_u"], lmu=jnp.log10(st.mu),
                 d=st.dnorm, lrg=jnp.log10(jnp.maximum(st.dw_used, 1e-99)),
                 adu=st.alpha_du, apr=st.alpha_pr, ordered=True)
+
+        if opt.verbose:
+            lax.cond(est, lambda: None, table_row)
         # Monotone barrier update, possibly several decreases at once.
         def mu_body(c):
             mu_, k = c
@@ -543,7 +587,7 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         mu_new, _ = lax.while_loop(
             lambda c: (c[1] < 8) & (T["E"](c[0]) <= opt.kappa_eps * c[0]) & (c[0] > mu_floor),
             mu_body, (st.mu, jnp.asarray(0, i32)))
-        mu_new = jnp.where(st.resto, st.mu, mu_new)
+        mu_new = jnp.where(st.resto | est, st.mu, mu_new)
         changed = mu_new < st.mu
         st = st._replace(
             mu=mu_new,
@@ -556,17 +600,19 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
                                              jnp.where(st.it >= opt.max_iter,
                                                        R.MAX_ITERATIONS, R.RUNNING))))
         Ta = {k: v for k, v in T.items() if k != "E"}
-        lin = direction(st, Ta, mu_new)
-        new = lax.cond(st.resto, resto_step, normal_step, st, Ta, mu_new, lin)
-        new = new._replace(it=st.it + 1)
+        new = step(st, Ta, mu_new, direction(st, Ta, mu_new))
+        new = new._replace(it=jnp.where(est, st.it, st.it + 1))
+        # a multiplier estimate's iteration only estimates: the next one,
+        # with those multipliers, tests for convergence and failure
+        stop = jnp.where(est, R.RUNNING, stop)
         done = stop != R.RUNNING
         out = jax.tree_util.tree_map(lambda a_, b_: jnp.where(done, a_, b_), st, new)
         return out._replace(status=jnp.where(done, stop, out.status))
 
     st0 = _State(
-        x=z0, y=y0, zl=zl0, zu=zu0, f=f_raw(z0), c=c_raw(z0), mu=mu0,
+        x=z0, y=y0, zl=zl0, zu=zu0, f=jnp.asarray(0.0, dt), c=jnp.zeros(m, dt), mu=mu0,
         df=jnp.asarray(1.0, dt), Dc=jnp.ones(m, dt), theta_max=jnp.asarray(jnp.inf, dt),
-        theta_min=jnp.asarray(0.0, dt),
+        theta_min=jnp.asarray(0.0, dt), scaled=jnp.asarray(False),
         filt_th=jnp.full(F, jnp.inf, dt), filt_ph=jnp.full(F, jnp.inf, dt),
         filt_n=jnp.asarray(0, i32), dw_last=jnp.asarray(0.0, dt), it=jnp.asarray(0, i32),
         status=jnp.asarray(R.RUNNING, i32), resto=jnp.asarray(False),
@@ -590,6 +636,6 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         lower=jnp.where(jnp.isfinite(lower), st.zl[:n] / df, 0.0),
         upper=jnp.where(jnp.isfinite(upper), st.zu[:n] / df, 0.0))
     return R.Result(
-        x=x, fun=f_raw(st.x), converged=st.status == R.CONVERGED, status=st.status,
+        x=x, fun=st.f / st.df, converged=st.status == R.CONVERGED, status=st.status,
         iterations=st.it, max_violation=violation(st.x, st.c, Dc), kkt_residual=st.kkt,
         dual_infeasibility=st.dual_u, mu=st.mu, multipliers=mult)

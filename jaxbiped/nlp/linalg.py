@@ -37,7 +37,11 @@ Derivative evaluator protocol
 -----------------------------
 ``gradient(f, x) -> (n,)``, ``jacobian(c, x) -> J`` (format consumed by the
 KKT solver; dense ``(m, n)`` here), ``hessian(lag, x) -> H`` where ``lag``
-is the scalar Lagrangian ``x -> f(x) + y . c(x)``.  The loop forms
+is the scalar Lagrangian ``x -> f(x) + y . c(x)``;
+``value_and_gradient(f, x) -> (f(x), g)`` and ``value_and_jacobian(c, x)
+-> (c(x), J)`` also return the value, which the forward or reverse pass
+computes anyway (the interior-point loop takes its start values from them,
+so no separate copy of ``f`` and ``c`` is compiled).  The loop forms
 ``J^T y`` and ``J v`` only through ``jac_t_vec`` / ``jac_vec`` so that
 structured formats do not need to densify.
 """
@@ -57,8 +61,17 @@ class DenseDerivatives:
     def gradient(self, f, x):
         return jax.grad(f)(x)
 
+    def value_and_gradient(self, f, x):
+        return jax.value_and_grad(f)(x)
+
     def jacobian(self, c, x):
         return jax.jacfwd(c)(x)
+
+    def value_and_jacobian(self, c, x):
+        # jacfwd's own pushforward, keeping the primal it computes anyway
+        v, J = jax.vmap(lambda t: jax.jvp(c, (x,), (t,)), out_axes=(None, 1))(
+            jnp.eye(x.shape[0], dtype=x.dtype))
+        return v, J
 
     def hessian(self, lag, x):
         return jax.hessian(lag)(x)

@@ -335,7 +335,7 @@ class StructuredDerivatives:
         pad = -k % b
         if pad:
             seeds = jnp.concatenate([seeds, jnp.zeros((pad,) + seeds.shape[1:], seeds.dtype)])
-        return lax.map(f, seeds, batch_size=b)[:k]
+        return jax.tree_util.tree_map(lambda a: a[:k], lax.map(f, seeds, batch_size=b))
 
     def _check(self, z):
         S = self.structure
@@ -346,7 +346,13 @@ class StructuredDerivatives:
     def gradient(self, f, x):
         return jax.grad(f)(x)
 
+    def value_and_gradient(self, f, x):
+        return jax.value_and_grad(f)(x)
+
     def jacobian(self, c, z):
+        return self.value_and_jacobian(c, z)[1]
+
+    def value_and_jacobian(self, c, z):
         S = self.structure
         self._check(z)
         t = _tables(S)
@@ -355,11 +361,12 @@ class StructuredDerivatives:
         seeds[:-1, :n] = t["jseed"]
         seeds[-1, n:] = 1.0
         seeds = jnp.asarray(seeds, z.dtype)
-        out = self._push(lambda v: jax.jvp(c, (z,), (v,))[1], seeds,
-                         self.jvp_batch)  # (nc + 1, m)
+        # every pushforward computes c(z) too: keep one (no extra copy of c)
+        vals, out = self._push(lambda v: jax.jvp(c, (z,), (v,)), seeds,
+                               self.jvp_batch)  # (nc + 1, m) each
         d = jnp.where(t["row_ineq"], out[-1], 0.0)
         flat = jnp.concatenate([out[:-1].ravel(), jnp.zeros(1, out.dtype)])
-        return StructuredJacobian(flat[t["Ja"]], flat[t["Jb"]], flat[t["JB"]], d, S)
+        return vals[0], StructuredJacobian(flat[t["Ja"]], flat[t["Jb"]], flat[t["JB"]], d, S)
 
     def hessian(self, lag, z):
         S = self.structure
