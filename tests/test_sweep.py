@@ -99,11 +99,23 @@ def test_killed_sweep_resumes_without_losing_points(tmp_path):
     assert first.stat().st_mtime_ns == stamp  # the finished point was loaded, not redone
     assert sorted(p.name for p in (out / "points").glob("*.npz")) == [
         "00000.npz", "00001.npz", "00002.npz"]
+    # the loaded points are the killed process's results, as it wrote them
+    k = len(done_before)
+    for i in range(k):
+        saved = np.load(out / "points" / f"{i:05d}.npz")
+        assert res.cot[i] == saved["cot"] and res.status[i] == str(saved["status"])
+        np.testing.assert_array_equal(res.q[i], saved["q"])
+    # the points solved after the restart equal a fresh sweep's in this
+    # process. The loaded ones are not compared with it: these are cold
+    # starts, whose path round-off can steer to another local optimum, and
+    # once (session 7, in the full suite only) this process's fresh sweep
+    # reached COT 0.1088 for point 0 where the killed worker, and four fresh
+    # processes since, reached 0.0981.
     fresh = sweep_gaits(masses, sweep_worker.SPEC, chunk=1, progress=False)
-    assert res.status == fresh.status
-    np.testing.assert_allclose(res.cot, fresh.cot, rtol=1e-9)
-    np.testing.assert_allclose(res.q, fresh.q, atol=1e-9)
-    np.testing.assert_array_equal(res.iterations, fresh.iterations)
+    assert res.status[k:] == fresh.status[k:]
+    np.testing.assert_allclose(res.cot[k:], fresh.cot[k:], rtol=1e-9)
+    np.testing.assert_allclose(res.q[k:], fresh.q[k:], atol=1e-9)
+    np.testing.assert_array_equal(res.iterations[k:], fresh.iterations[k:])
 
 
 def test_bad_masses():
