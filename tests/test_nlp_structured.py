@@ -12,7 +12,8 @@ from jaxbiped.nlp.linalg import DenseDerivatives, DenseKKTSolver
 from jaxbiped.nlp.structured import (BlockStructure, SparsityPattern,
                                      StructuredDerivatives, StructuredKKTSolver,
                                      block_structure, detect_sparsity,
-                                     greedy_column_coloring, stacked_var_block)
+                                     greedy_column_coloring, greedy_star_coloring,
+                                     stacked_var_block, symmetric_recovery)
 
 
 # --------------------------------------------------------------------------
@@ -177,6 +178,40 @@ def test_coloring_is_valid(rng):
         cols = np.flatnonzero(col == c)
         assert np.all(pat[:, cols].sum(axis=1) <= 1)
     assert np.all((col >= 0) == pat.any(axis=0))
+
+
+@pytest.mark.parametrize("density", [0.05, 0.15, 0.4])
+def test_star_coloring_recovers_symmetric_matrices(rng, density):
+    """Every entry of a random symmetric matrix with the pattern is read back
+    exactly from its compressed products H @ S, adjacent columns differ in
+    colour, and no path on four columns has two colours."""
+    n = 40
+    pat = rng.uniform(size=(n, n)) < density
+    pat = pat | pat.T
+    pat[np.arange(n), np.arange(n)] = rng.uniform(size=n) < 0.7
+    pat[:, 5] = pat[5, :] = False  # an empty column
+    col = greedy_star_coloring(pat)
+    assert col[5] == -1 and np.all(col[pat.any(axis=0)] >= 0)
+    off = pat & ~np.eye(n, dtype=bool)
+    i, j = np.nonzero(off)
+    assert np.all(col[i] != col[j])
+    for a, b in zip(i, j):  # paths a-b-c-d with col[a] == col[c], col[b] == col[d]
+        for c in np.flatnonzero(off[b]):
+            if c == a or col[c] != col[a]:
+                continue
+            d = np.flatnonzero(off[c])
+            assert not np.any((col[d] == col[b]) & (d != b)), (a, b, c)
+    H = np.where(pat, rng.normal(size=(n, n)), 0.0)
+    H = np.where(pat, H + H.T, 0.0)
+    nc = col.max() + 1
+    seeds = (np.arange(nc)[:, None] == col[None, :]).astype(float)  # (nc, n)
+    flat = np.concatenate([(seeds @ H).ravel(), [0.0]])  # row c = (H s_c)^T
+    rec = flat[symmetric_recovery(pat, col)]
+    np.testing.assert_array_equal(rec, H)
+    # a colouring with too few colours is refused, not misread
+    if off.any():
+        with pytest.raises(ValueError, match="no direct recovery"):
+            symmetric_recovery(pat, np.where(col >= 0, 0, -1))
 
 
 def test_strict_border_raises_and_bad_inputs():

@@ -134,8 +134,8 @@ def _structure(key):
     z0 = tr.flatten(default_guess(params, spec))
     data = tr.GaitData.make(params, spec)
     var_block = stacked_var_block((spec.knots + 1, 5), (spec.knots + 1, 5), (spec.n_inputs, 4))
-    # the exact Hessian pattern (22 colours at N = 60) rather than the
-    # Jacobian-derived superset (48): twice the setup time, half the HVPs
+    # the exact Hessian pattern (14 star colours at N = 60) rather than the
+    # Jacobian-derived superset (39): 3x the setup time, a third of the HVPs
     return block_structure(fun, eq, ineq, z0, var_block, (data, jnp.array([0.5, 0.5, 0.1])),
                            hessian="detect")
 

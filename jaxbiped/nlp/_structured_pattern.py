@@ -166,6 +166,76 @@ def greedy_column_coloring(pattern: np.ndarray) -> np.ndarray:
     return color
 
 
+def greedy_star_coloring(pattern: np.ndarray) -> np.ndarray:
+    """Greedy star colouring of a symmetric ``(n, n)`` pattern (the
+    Lagrangian Hessian's): adjacent columns get different colours and every
+    path on four columns uses at least three colours.  Then each nonzero
+    ``H[i, j]`` is read directly from one compressed product: from
+    ``(H s_{color[j]})[i]`` when ``j`` is the only column of its colour in
+    row ``i``, else from ``(H s_{color[i]})[j]`` (symmetry).  Fewer colours
+    than the distance-2 colouring (14 against 22 on the gait problem).
+
+    Gebremedhin, Manne, Pothen, "What color is your Jacobian? Graph coloring
+    for computing derivatives", SIAM Review 47 (2005), the greedy star
+    colouring algorithm; natural order.  Returns ``color (n,)`` with ``-1``
+    for empty columns."""
+    p = np.asarray(pattern, bool)
+    n = p.shape[0]
+    if p.shape != (n, n):
+        raise ValueError(f"star colouring needs a square pattern, got {p.shape}")
+    p = p | p.T
+    off = p & ~np.eye(n, dtype=bool)
+    nbr = [np.flatnonzero(off[v]) for v in range(n)]
+    color = -np.ones(n, np.int64)
+    # count[x, c]: neighbours of x coloured c so far (a path v-w-x-y with
+    # color[y] == color[w] exists iff count[x, color[w]] >= 2)
+    count = np.zeros((n, max(1, n)), np.int64)
+    for v in range(n):
+        if not p[v].any():
+            continue
+        forbidden = set(color[nbr[v]][color[nbr[v]] >= 0].tolist())
+        for w in nbr[v]:
+            xs = nbr[w][nbr[w] != v]
+            cx = color[xs]
+            colored = cx >= 0
+            if color[w] < 0:
+                forbidden.update(cx[colored].tolist())
+            else:
+                forbidden.update(cx[colored & (count[xs, color[w]] >= 2)].tolist())
+        c = 0
+        while c in forbidden:
+            c += 1
+        color[v] = c
+        count[nbr[v], c] += 1
+    return color
+
+
+def symmetric_recovery(pattern: np.ndarray, color: np.ndarray) -> np.ndarray:
+    """Where each entry of a symmetric matrix with ``pattern`` is read from
+    its compressed products ``H @ S`` (``S[:, c]`` the indicator of colour
+    ``c``): ``(n, n)`` flat indices ``c * n + r`` into ``(H S).T.ravel()``,
+    ``n_colors * n`` for entries outside the pattern.  Raises ``ValueError``
+    if ``color`` admits no direct recovery of some entry (it is then not a
+    star colouring)."""
+    p = np.asarray(pattern, bool)
+    n = p.shape[0]
+    p = p | p.T
+    nc = int(color.max(initial=-1)) + 1
+    cnt = np.zeros((n, max(nc, 1)), np.int64)
+    for c in range(nc):
+        cnt[:, c] = (p & (color == c)[None, :]).sum(axis=1)
+    i, j = np.nonzero(p)
+    if np.any(color[i] < 0) or np.any(color[j] < 0):
+        raise ValueError("a column of the pattern has no colour")
+    direct = cnt[i, color[j]] == 1  # (H s_color[j])[i] = H[i, j]
+    mirror = cnt[j, color[i]] == 1  # (H s_color[i])[j] = H[j, i]
+    if not np.all(direct | mirror):
+        raise ValueError("the colouring admits no direct recovery of some Hessian entries")
+    out = np.full((n, n), nc * n, np.int64)
+    out[i, j] = np.where(direct, color[j] * n + i, color[i] * n + j)
+    return out
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class BlockStructure:
     """Block-tridiagonal-plus-border description of an NLP (x-space).
@@ -360,7 +430,7 @@ class BlockStructure:
             row_idx[k, :len(v)] = v
 
         jc = greedy_column_coloring(jp) if m else -np.ones(n, np.int64)
-        hc = greedy_column_coloring(hp)
+        hc = greedy_star_coloring(hp)
         return cls(n=n, m_eq=me, m_in=mi, nblocks=K, bsize=b, rsize=R, nborder=nB,
                    var_idx=var_idx, border_idx=border_idx, row_idx=row_idx,
                    jac_pattern=jp, hess_pattern=hp, jac_color=jc, hess_color=hc)

@@ -20,7 +20,7 @@ identity, so a new one recompiles the solver.  ``hvp_batch`` / ``jvp_batch``
 time: the gait solver pushes its Hessian seeds one at a time and its
 Jacobian seeds in two batches (``gait.optimize.solver_options``).
 ``block_structure(..., hessian="from_jacobian")`` is a cheaper setup with
-more Hessian colours (48 instead of 22 at N = 60).
+more Hessian colours (39 instead of 14 on the gait problem at N = 60).
 
 How the solver's problem maps onto the structure
 ------------------------------------------------
@@ -36,9 +36,11 @@ blocks, the super-diagonal blocks and the border columns of ``H_xx``.
 
 Derivatives: the Jacobian by colored forward-mode seeds (one batched JVP
 per colour plus one for the slack column), the Hessian by colored
-forward-over-reverse Hessian-vector products; colours come from a greedy
-distance-2 colouring of the patterns (:mod:`._structured_pattern`), so their
-number does not grow with the number of blocks.
+forward-over-reverse Hessian-vector products; colours come from greedy
+colourings of the patterns (:mod:`._structured_pattern`: distance-2 for the
+Jacobian, star for the symmetric Hessian, whose entries are then read from
+one product or its mirror), so their number does not grow with the number
+of blocks.
 
 KKT solve: the slacks are eliminated analytically, the inequality rows and
 equality rows are then condensed (``delta_c > 0``) into the x-space matrix
@@ -69,11 +71,13 @@ from jax.scipy.linalg import solve_triangular
 from .linalg import gmres_restarted
 from ._structured_pattern import (BlockStructure, SparsityPattern, block_structure,
                                   detect_sparsity, greedy_column_coloring,
-                                  stacked_var_block)
+                                  greedy_star_coloring, stacked_var_block,
+                                  symmetric_recovery)
 
 __all__ = [
     "BlockStructure", "SparsityPattern", "detect_sparsity", "block_structure",
-    "stacked_var_block", "greedy_column_coloring", "StructuredDerivatives",
+    "stacked_var_block", "greedy_column_coloring", "greedy_star_coloring",
+    "symmetric_recovery", "StructuredDerivatives",
     "StructuredKKTSolver", "StructuredJacobian", "StructuredHessian",
 ]
 
@@ -94,12 +98,13 @@ def _tables(S: BlockStructure):
     vi_next = np.concatenate([vi[1:], np.full((1, b), n, np.int64)])
     jp = np.zeros((m + 1, n + 1), bool)
     jp[:m, :n] = S.jac_pattern
-    hp = np.zeros((n + 1, n + 1), bool)
-    hp[:n, :n] = S.hess_pattern
     ncj = S.n_jac_colors
     nch = S.n_hess_colors
     jcol = np.concatenate([S.jac_color, [-1]])
-    hcol = np.concatenate([S.hess_color, [-1]])
+    # each Hessian entry's place in the compressed products (padded: row and
+    # column n are outside the pattern)
+    hrec = np.full((n + 1, n + 1), nch * n, np.int64)
+    hrec[:n, :n] = symmetric_recovery(S.hess_pattern, S.hess_color)
 
     def jgather(rows, cols):
         # rows (..), cols (..) broadcastable; flat index into out (ncj * m + 1)
@@ -108,9 +113,7 @@ def _tables(S: BlockStructure):
         return np.where(valid, jcol[cols] * m + rows, ncj * m)
 
     def hgather(rows, cols):
-        rows, cols = np.broadcast_arrays(rows, cols)
-        valid = hp[rows, cols] & (hcol[cols] >= 0)
-        return np.where(valid, hcol[cols] * n + rows, nch * n)
+        return hrec[rows, cols]
 
     t = {}
     t["Ja"] = jgather(ri[:, :, None], vi[:, None, :])
