@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
@@ -48,41 +50,49 @@ class ConstraintReport:
         return "; ".join(lines) if lines else "all constraints met"
 
 
-def _violations(traj: Trajectory, data, spec: GaitSpec):
+@functools.lru_cache(maxsize=16)
+def _labels(spec: GaitSpec) -> tuple:
+    """Labels of `_report_numbers`' violations (they depend on the spec only)."""
     full = dataclasses.replace(spec, redundant_constraints=True)
-    eq_labels, in_labels = tr.constraint_labels(full, data)
+    eq_labels, in_labels = tr.constraint_labels(full)
+    shapes = {"q": (spec.knots + 1, 5), "dq": (spec.knots + 1, 5), "u": (spec.n_inputs, 4)}
+    bound_labels = [f"bound, {name}[{r}, {c}]" for name, (rows, cols) in shapes.items()
+                    for r in range(rows) for c in range(cols)]
+    return tuple(eq_labels + in_labels + bound_labels)
+
+
+@eqx.filter_jit
+def _report_numbers(traj: Trajectory, data, spec: GaitSpec):
+    """Every violation (all constraints, redundant ones included, then the
+    bounds), foot heights, required heights, normal forces, the impact.
+    One compiled call: evaluated op by op, this took ~0.23 s per solution."""
+    from .. import model
+
+    full = dataclasses.replace(spec, redundant_constraints=True)
     z = tr.flatten(traj)
     eq, ineq = tr.constraints(z, data, full)
-    eq, ineq = np.abs(np.asarray(eq)), np.maximum(-np.asarray(ineq), 0.0)
-    lower, upper = (np.asarray(b) for b in tr.bounds(spec))
-    zb = np.asarray(z)
-    bound = np.maximum(np.maximum(lower - zb, zb - upper), 0.0)
-    names = ["q", "dq", "u"]
-    shapes = [traj.q.shape, traj.dq.shape, traj.u.shape]
-    bound_labels = []
-    for name, (rows, cols) in zip(names, shapes):
-        bound_labels += [f"bound, {name}[{r}, {c}]" for r in range(rows) for c in range(cols)]
-    labels = eq_labels + in_labels + bound_labels
-    return labels, np.concatenate([eq, ineq, bound])
+    lower, upper = tr.bounds(spec)
+    bound = jnp.maximum(jnp.maximum(lower - z, z - upper), 0.0)
+    viol = jnp.concatenate([jnp.abs(eq), jnp.maximum(-ineq, 0.0), bound])
+    imp = model.impact(traj.q[-1], traj.dq[-1], data.params)
+    periodic = jnp.concatenate([imp.q_plus - traj.q[0], imp.dq_plus - traj.dq[0]])
+    return dict(viol=viol, feet=tr.foot_heights(traj, data),
+                lower=tr._height_lower(spec, data.clearance),
+                forces=tr.normal_forces(traj, data, spec), periodic=periodic,
+                impulse=imp.impulse[1], liftoff=imp.liftoff_velocity[1])
 
 
 def constraint_report(traj: Trajectory, data, spec: GaitSpec, result=None) -> ConstraintReport:
-    labels, viol = _violations(traj, data, spec)
+    r = {k: np.asarray(v) for k, v in _report_numbers(traj, data, spec).items()}
+    labels, viol = _labels(spec), r["viol"]
     order = np.argsort(-viol)[:5]
-    feet = np.asarray(tr.foot_heights(traj, data))
-    lower = np.asarray(tr._height_lower(spec, data.clearance))
-    forces = np.asarray(tr.normal_forces(traj, data, spec))
-    from .. import model
-
-    imp = model.impact(traj.q[-1], traj.dq[-1], data.params)
-    periodic = np.concatenate([np.asarray(imp.q_plus - traj.q[0]), np.asarray(imp.dq_plus - traj.dq[0])])
     return ConstraintReport(
         max_violation=float(viol.max()),
-        min_clearance=float(np.min(feet[1:-1, 1] - lower[1:-1])),
-        min_normal_force=float(forces[:, 1].min()),
-        periodicity_error=float(np.abs(periodic).max()),
-        normal_impulse=float(imp.impulse[1]),
-        liftoff_velocity=float(imp.liftoff_velocity[1]),
+        min_clearance=float(np.min(r["feet"][1:-1, 1] - r["lower"][1:-1])),
+        min_normal_force=float(r["forces"][:, 1].min()),
+        periodicity_error=float(np.abs(r["periodic"]).max()),
+        normal_impulse=float(r["impulse"]),
+        liftoff_velocity=float(r["liftoff"]),
         worst=tuple((labels[i], float(viol[i])) for i in order),
     )
 
