@@ -425,6 +425,10 @@ class StructuredKKTSolver:
     Consumes :class:`StructuredJacobian` / :class:`StructuredHessian`."""
 
     refinement_steps: int = 3
+    #: refinement stops early once the unreduced residual's largest entry is
+    #: at most this times the right-hand side's (after at least one step,
+    #: like IPOPT's min_refinement_steps = 1); 0 always takes every step
+    refinement_tol: float = 1e-12
     #: 0: iterative refinement on the system as given (default). k > 0: the
     #: condensed factor is built with delta_c raised to at least
     #: `precond_delta_c` and preconditions two restarts of k GMRES steps on
@@ -568,10 +572,8 @@ class StructuredKKTSolver:
         rs = jnp.concatenate([jnp.zeros(me, r_x.dtype), r_x[n:]])
         wb = jnp.where(_tables(S)["var_pad"], 0.0, fac["wx_b"])
 
-        def refine(_, sol):
-            # Residual of the unreduced system, then a condensed correction.
-            # Starting from zero, the first pass is the plain condensed solve
-            # (one traced copy of the solve keeps compile time down).
+        def residual(sol):
+            """Residual of the unreduced system at sol."""
             dxb, dxB, ds, dy = sol
             hb, hB = H.matvec(dxb, dxB)
             jb, jB = J.x_rmatvec(_rows_to_blocks(S, dy))
@@ -580,12 +582,37 @@ class StructuredKKTSolver:
             es = jnp.where(ineq, rs - (w * ds + J.d * dy), 0.0)
             Jdx = _rows_from_blocks(S, J.x_matvec(dxb, dxB))
             ec = r_c - (Jdx + J.d * ds - dc * dy)
-            cb, cB, cs, cy = self._reduced_solve(fac, S, ex_b, ex_B, es, ec)
-            return dxb + cb, dxB + cB, ds + cs, dy + cy
+            return ex_b, ex_B, es, ec
+
+        def correct(sol, res):
+            c = self._reduced_solve(fac, S, *res)
+            return tuple(a + b for a, b in zip(sol, c))
 
         zero = (jnp.zeros_like(rxb), jnp.zeros_like(rxB), jnp.zeros_like(rs),
                 jnp.zeros_like(r_c))
-        dxb, dxB, ds, dy = lax.fori_loop(0, steps + 1, refine, zero)
+        rhs = (rxb, rxB, rs, r_c)  # the residual at zero
+        if steps == 0:
+            sol = correct(zero, rhs)
+        else:
+            def big(res):
+                return jnp.max(jnp.array([jnp.max(jnp.abs(a), initial=0.0) for a in res]))
+
+            scale = self.refinement_tol * big(rhs)
+
+            def more(c):
+                _, res, k = c
+                # k corrections so far: the plain solve, then refinements
+                return (k < steps + 1) & ((k < 2) | (big(res) > scale))
+
+            def body(c):
+                # One traced copy of the correction and of the residual: the
+                # first pass, from zero, is the plain condensed solve.
+                sol, res, k = c
+                sol = correct(sol, res)
+                return sol, residual(sol), k + 1
+
+            sol, _, _ = lax.while_loop(more, body, (zero, rhs, jnp.asarray(0, jnp.int32)))
+        dxb, dxB, ds, dy = sol
         dx = jnp.concatenate([_x_from_blocks(S, dxb, dxB), ds[me:]])
         return dx, dy
 
