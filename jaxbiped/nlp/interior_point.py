@@ -600,13 +600,20 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
                                              jnp.where(st.it >= opt.max_iter,
                                                        R.MAX_ITERATIONS, R.RUNNING))))
         Ta = {k: v for k, v in T.items() if k != "E"}
-        new = step(st, Ta, mu_new, direction(st, Ta, mu_new))
-        new = new._replace(it=jnp.where(est, st.it, st.it + 1))
         # a multiplier estimate's iteration only estimates: the next one,
         # with those multipliers, tests for convergence and failure
         stop = jnp.where(est, R.RUNNING, stop)
         done = stop != R.RUNNING
-        out = jax.tree_util.tree_map(lambda a_, b_: jnp.where(done, a_, b_), st, new)
+
+        def advance():
+            new = step(st, Ta, mu_new, direction(st, Ta, mu_new))
+            return new._replace(it=jnp.where(est, st.it, st.it + 1))
+
+        # The last pass of every solve (converged or stopped) takes no step:
+        # skip its factorisation, solve and line search (a warm re-solve of
+        # 1-6 iterations spent one of its 2-7 of each there).  Under vmap
+        # both branches run.
+        out = lax.cond(done, lambda: st, advance)
         return out._replace(status=jnp.where(done, stop, out.status))
 
     st0 = _State(
