@@ -91,7 +91,7 @@ def _jaxbiped(repeat):
     sigma = jnp.ones(S.n + S.m_in)
     fac, _ = put("factor", lambda H, J: K.factor(H, J, sigma, 1e-4, 1e-8), H, J)(H, J)
     r_x, r_c = jnp.ones(S.n + S.m_in), jnp.ones(S.m)
-    put("solve (3 refinements)", lambda fac: K.solve(fac, r_x, r_c), fac)
+    put("solve (refined: 1-3 steps, to 1e-12)", lambda fac: K.solve(fac, r_x, r_c), fac)
 
     # the whole warm re-solve, with the solver's seed batching and with all
     # seeds vmapped, alternating so that both see the same machine

@@ -153,11 +153,11 @@ def solver_options(spec: GaitSpec, *, structured: bool = True, **overrides) -> n
 
         S = _structure(_static_key(spec))
         # The model's derivatives batch badly under vmap on CPU. Set 5, N = 60,
-        # timed alone (benchmarks/iteration_cost.py, two runs): the Hessian with
-        # its 22 seeds one at a time 3.1-4.3 ms against 6.3-7.0 ms vmapped; the
-        # Jacobian's 26 seeds in two batches of 13 0.9 ms against 2.0 ms (each
-        # 0.5-0.8 s more compile time); the warm re-solve 0.031 s against
-        # 0.067 s with all seeds vmapped.
+        # timed alone (benchmarks/iteration_cost.py, two runs, session 7): the
+        # Hessian with its 14 seeds one at a time 2.9-3.1 ms against 3.3-3.5 ms
+        # vmapped; the Jacobian's 26 seeds in two batches of 13 1.0-1.1 ms
+        # against 1.8-1.9 ms (each 0.3-0.6 s more compile time); the warm
+        # re-solve 0.031-0.033 s against 0.053-0.054 s with all seeds vmapped.
         opts |= {"derivatives": StructuredDerivatives(
                      S, hvp_batch=1, jvp_batch=-(-(S.n_jac_colors + 1) // 2)),
                  "kkt_solver": StructuredKKTSolver()}
