@@ -138,8 +138,9 @@ def greedy_column_coloring(pattern: np.ndarray) -> np.ndarray:
     """Greedy distance-2 colouring of the columns of a boolean ``(m, n)``
     pattern: two columns that share a nonzero row get different colours, so
     ``A @ (sum of unit vectors of one colour)`` recovers every entry of those
-    columns directly (``A[i, j] = (A s_{color[j]})[i]``).  For the Lagrangian
-    Hessian this is the direct (non-substitution) symmetric recovery.
+    columns directly (``A[i, j] = (A s_{color[j]})[i]``).  Used for the
+    Jacobian; the symmetric Hessian takes :func:`greedy_star_coloring`,
+    which needs fewer colours.
     Columns are visited in natural order, which for block-banded patterns
     gives about ``(2 * bandwidth + 1) * block size`` colours, independent of
     the number of blocks.  Returns ``color (n,)`` with ``-1`` for empty
