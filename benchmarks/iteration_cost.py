@@ -1,7 +1,9 @@
 """Where the time of one interior-point iteration goes, jaxbiped beside IPOPT.
 
-The gait problem (paper set 5, N = 60) at the set-5 optimum that
-`jaxbiped optimize --set 5` writes (benchmarks/results/jaxbiped_set5):
+The gait problem (paper set 5, N = 60) at the set-5 optimum committed in
+benchmarks/results/jaxbiped_set5 (written by `jaxbiped optimize --set 5` on
+2026-12-13; today's code reaches another optimum, which only the pieces'
+evaluation point depends on):
 
 - jaxbiped: each piece of an iteration jitted alone and timed after
   compilation (median of `--repeat` calls): the constraints c, the colored
