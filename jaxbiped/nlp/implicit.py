@@ -132,7 +132,9 @@ def _kkt_tangent(spec, options, x, mult, mu, args, lower, upper, dargs, dl, du):
     def lag(zz, a):
         return df * jnp.asarray(spec.fun(zz[:n], *a)).reshape(()) + jnp.dot(y, Dc * c_raw(zz, a))
 
-    J = D.jacobian(lambda zz: Dc * c_raw(zz, args), z)
+    # the rows scaled as in the solve; scaling J0 rather than differentiating
+    # Dc * c again saves a compiled copy of the Jacobian (round-off only)
+    J = Dc[:, None] * J0
     H = D.hessian(lambda zz: lag(zz, args), z)
     sigma = df * (sigL + sigU)
     dc = options.delta_c_base * jnp.maximum(mu, 1e-300) ** options.kappa_c
