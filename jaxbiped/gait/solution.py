@@ -55,9 +55,10 @@ def _labels(spec: GaitSpec) -> tuple:
     """Labels of `_report_numbers`' violations (they depend on the spec only)."""
     full = dataclasses.replace(spec, redundant_constraints=True)
     eq_labels, in_labels = tr.constraint_labels(full)
-    shapes = {"q": (spec.knots + 1, 5), "dq": (spec.knots + 1, 5), "u": (spec.n_inputs, 4)}
-    bound_labels = [f"bound, {name}[{r}, {c}]" for name, (rows, cols) in shapes.items()
-                    for r in range(rows) for c in range(cols)]
+    zero = tr.zero_trajectory(spec)
+    bound_labels = [f"bound, {name}[{r}, {c}]" for name in ("q", "dq", "u")
+                    for r in range(getattr(zero, name).shape[0])
+                    for c in range(getattr(zero, name).shape[1])]
     return tuple(eq_labels + in_labels + bound_labels)
 
 

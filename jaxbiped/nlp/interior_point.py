@@ -101,7 +101,7 @@ class _LineSearch(NamedTuple):
     phase: jax.Array  # next: 0 solve + full step, 1 second-order correction, 2 backtracking
     dx: jax.Array  # the direction (solved in phase 0)
     dy: jax.Array
-    amin: jax.Array  # smallest backtracking step (from dx)
+    geo: dict  # what `step.along` found for dx (amax, amin, slope, ...)
     a: jax.Array  # backtracking step (amax until phase 2)
     acc1: jax.Array  # full step accepted
     ok_s: jax.Array  # corrected step accepted
@@ -294,7 +294,7 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         finite = (jnp.isfinite(st.f) & jnp.all(jnp.isfinite(st.c)) & jnp.all(jnp.isfinite(g))
                   & jnp.all(jnp.array([jnp.all(jnp.isfinite(a)) for a in
                                        jax.tree_util.tree_leaves((J, H))] + [True])))
-        return st, dict(g=g, J=J, H=H, y=y, JTy=JTy, finite=finite, E=E, E0=E(0.0),
+        return st, dict(g=g, J=J, H=H, JTy=JTy, finite=finite, E=E, E0=E(0.0),
                         viol=viol, conv=conv, dual_u=dual / df, dL=dL, dU=dU)
 
     def violation(z, c, Dc):
@@ -442,18 +442,20 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         # along dx from amax.  A multiplier estimate stops after phase 0.
         def ls_more(c):
             return ~(c.acc1 | c.ok_s | c.acc) & (
-                (c.phase < 2) | ((0.5 * c.a >= c.amin) & (c.kbt < kmax)))
+                (c.phase < 2) | ((0.5 * c.a >= c.geo["amin"]) & (c.kbt < kmax)))
 
         def ls_body(c):
             ph = c.phase
             full, soc, bt = ph == 0, ph == 1, ph == 2
-            amax_c = along(c.dx)["amax"]  # phase 1: the full step's amax
+            # phase 1's right-hand side uses the full step's amax (c.geo)
             dx_n, dy_n = lax.cond(
                 ph <= 1,
-                lambda: K.solve(fac, r_x, jnp.where(full, lin["r_c"], -(amax_c * st.c + c.cb))),
+                lambda: K.solve(fac, r_x, jnp.where(full, lin["r_c"],
+                                                    -(c.geo["amax"] * st.c + c.cb))),
                 lambda: (c.dxs, c.dys))
             dx, dy = jnp.where(full, dx_n, c.dx), jnp.where(full, dy_n, c.dy)
-            L = along(dx)
+            L = jax.tree_util.tree_map(lambda a_, b_: jnp.where(full, a_, b_), along(dx_n),
+                                       c.geo)
             amax = L["amax"]
             dxs, dys = jnp.where(soc, dx_n, c.dxs), jnp.where(soc, dy_n, c.dys)
             a_s = jnp.where(soc, ftb(dxs, dL, dU, tau), c.a_s)
@@ -465,7 +467,7 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
             need_soc = (~acc1) & fint & (tht >= theta) & (m > 0) & ~rs
             return _LineSearch(
                 phase=jnp.where(full & need_soc, 1, 2).astype(i32), dx=dx, dy=dy,
-                amin=L["amin"], a=jnp.where(full, amax, jnp.where(bt, a_t, c.a)), acc1=acc1,
+                geo=L, a=jnp.where(full, amax, jnp.where(bt, a_t, c.a)), acc1=acc1,
                 ok_s=jnp.where(soc, acc_t, c.ok_s), acc=jnp.where(bt, acc_t, c.acc),
                 fty=jnp.where(soc, c.fty, fty_t),
                 zb=jnp.where(soc, c.zb, zt), fb=jnp.where(soc, c.fb, ft),
@@ -478,13 +480,12 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         false = jnp.asarray(False)
         zero_x, zero_c = jnp.zeros(N, dt), jnp.zeros(m, dt)
         ls = lax.while_loop(ls_more, ls_body, _LineSearch(
-            phase=jnp.asarray(0, i32), dx=zero_x, dy=zero_c, amin=jnp.asarray(0.0, dt),
+            phase=jnp.asarray(0, i32), dx=zero_x, dy=zero_c, geo=along(zero_x),
             a=jnp.asarray(0.0, dt), acc1=false, ok_s=false, acc=false,
             fty=false, zb=x, fb=st.f, cb=st.c, finb=jnp.asarray(True),
             kbt=jnp.asarray(0, i32), fts=false, zs=x, fs=st.f, cs=st.c,
             dxs=zero_x, dys=zero_c, a_s=jnp.asarray(0.0, dt)))
-        dx, dy = ls.dx, ls.dy
-        tiny = along(dx)["tiny"]
+        dx, dy, tiny = ls.dx, ls.dy, ls.geo["tiny"]
 
         def normal_post():
             acc1, ok_s = ls.acc1, ls.ok_s
