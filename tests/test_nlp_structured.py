@@ -297,18 +297,22 @@ def kkt_system(kind, seed):
     return Js, Hs, Jd, Hd, sigma, r_x, r_c
 
 
+@pytest.mark.parametrize("elimination", ["sequential", "cyclic"])
 @pytest.mark.parametrize("kind", list(PROBLEMS))
-def test_kkt_solve_and_inertia_match_dense(kind):
+def test_kkt_solve_and_inertia_match_dense(kind, elimination):
     """Solutions agree with the dense solver and with numpy; the inertia flag
     agrees with the exact eigenvalue count, False for small delta_w (H is
-    indefinite) and True for large delta_w."""
+    indefinite) and True for large delta_w. Both chain eliminations (the
+    chains have 6 to 11 blocks: the cyclic one pads them to a power of two)."""
     C = case(kind)
+    skkt = (C["skkt"] if elimination == "sequential" else
+            jax.jit(StructuredKKTSolver(elimination=elimination).factor_and_solve))
     Js, Hs, Jd, Hd, sigma, r_x, r_c = kkt_system(kind, seed=5)
     N, m = Hd.shape[0], Jd.shape[0]
     flags = []
     for dw in [0.0, 0.1, 1.0, 3.0, 10.0, 100.0]:
         for dc in [1e-8, 1e-4, 1.0]:
-            (dx, dy), ok = C["skkt"](Hs, Js, sigma, dw, dc, r_x, r_c)
+            (dx, dy), ok = skkt(Hs, Js, sigma, dw, dc, r_x, r_c)
             (dx0, dy0), ok0 = C["dkkt"](Hd, Jd, sigma, dw, dc, r_x, r_c)
             Km = dense_K(Hd, Jd, sigma, dw, dc)
             assert bool(ok) == inertia_ok_exact(Km, N, m) == bool(ok0), (dw, dc)
@@ -321,6 +325,11 @@ def test_kkt_solve_and_inertia_match_dense(kind):
                 np.testing.assert_allclose(dx, dx0, rtol=1e-6,
                                            atol=1e-7 * (1 + np.max(np.abs(dx0))))
     assert not flags[0] and flags[-1]
+
+
+def test_bad_elimination_raises():
+    with pytest.raises(ValueError, match="elimination"):
+        StructuredKKTSolver(elimination="nested")
 
 
 def test_kkt_H_none_multiplier_estimate():

@@ -51,7 +51,8 @@ of :mod:`.linalg` (block elimination of the ``-delta_c I`` block, then of
 the diagonal slack block ``w + d^2/delta_c``), ``K`` has inertia ``(n, m, 0)``
 iff every ``w_i + d_i^2/delta_c > 0`` and ``C`` is positive definite.  ``C``
 is block-tridiagonal with a border, and a block Cholesky factorisation
-(``lax.scan`` along the chain, then a dense Cholesky of the border's Schur
+(``lax.scan`` along the chain, or odd-even cyclic reduction with
+``elimination="cyclic"``, then a dense Cholesky of the border's Schur
 complement) succeeds iff ``C`` is positive definite, so the inertia flag is
 exact, as in the dense solver.  ``solve`` applies iterative refinement on the
 unreduced system.  Cost per factorisation ``O(K (b^3 + r b^2 + b^2 n_B +
@@ -418,6 +419,162 @@ def _tri(L, B, trans=False):
     return solve_triangular(L, B, lower=True, trans="T" if trans else "N")
 
 
+# --------------------------------------------------------------------------
+# Block Cholesky of the condensed matrix: chain blocks, then the border.
+#
+# Both eliminations factor P C P^T = L L^T for a block permutation P that
+# keeps the border last; they return a dict of factor pieces and the
+# success flag (every pivot block positive definite, i.e. C is).
+# --------------------------------------------------------------------------
+def _border_factor(SB):
+    if SB.shape[0] == 0:
+        return SB, jnp.asarray(True)
+    LBB = jnp.linalg.cholesky(SB)
+    return LBB, jnp.all(jnp.isfinite(LBB))
+
+
+def _sequential_factor(Cd, Co, CkB, CBB):
+    """Blocks 0, 1, ..., K-1 in order: a K-step scan."""
+    b, nB = Cd.shape[1], CBB.shape[0]
+    dt = Cd.dtype
+
+    def step(carry, inp):
+        Lsub, LBp = carry
+        Ck, CkBk, Cnext = inp
+        L = jnp.linalg.cholesky(Ck - Lsub @ Lsub.T)
+        LB = _tri(L, (CkBk.T - LBp @ Lsub.T).T).T  # (nB, b)
+        Lsub_next = _tri(L, Cnext).T  # C[k+1, k] L_k^{-T}
+        return (Lsub_next, LB), (L, Lsub, LB)
+
+    init = (jnp.zeros((b, b), dt), jnp.zeros((nB, b), dt))
+    _, (L, Lsub, LB) = lax.scan(step, init, (Cd, CkB, Co))
+    LBB, okB = _border_factor(CBB - jnp.einsum("klb,kjb->lj", LB, LB))
+    return dict(L=L, Lsub=Lsub, LB=LB, LBB=LBB), jnp.all(jnp.isfinite(L)) & okB
+
+
+def _cyclic_factor(Cd, Co, CkB, CBB):
+    """Odd-even reduction: eliminate the odd blocks of the chain (each
+    coupled only to its two even neighbours, so all at once), which leaves
+    a block-tridiagonal chain of the even blocks; repeat down to one block.
+    The chain is padded to a power of two with decoupled identity blocks.
+
+    Level pieces, for the eliminated block ``i = 2j + 1`` with Cholesky
+    factor ``L_i``: ``Linv = L_i^-1``, ``X = Linv C[i-1, i]^T``,
+    ``Y = Linv C[i, i+1]``, ``Z = Linv C[i, border]`` (one triangular solve
+    for all four); the kept chain then has ``D[2j] -= X^T X + (Y^T Y)[j-1]``,
+    ``C'[2j, 2j+2] = -X^T Y`` and the border ``-= X^T Z``, ``(Y^T Z)[j-1]``,
+    ``Z^T Z``.  The solves then need products only: on the CPU each
+    distinct triangular solve costs XLA about 0.2 s of compilation, and a
+    batch of small ones one LAPACK call per block."""
+    K, b = Cd.shape[0], Cd.shape[1]
+    nB = CBB.shape[0]
+    dt = Cd.dtype
+    Kp = 1 << max(K - 1, 0).bit_length()
+    pad = Kp - K
+    eye = jnp.eye(b, dtype=dt)
+    D = jnp.concatenate([Cd, jnp.broadcast_to(eye, (pad, b, b))])
+    E = jnp.concatenate([Co, jnp.zeros((pad,) + Co.shape[1:], dt)])  # E[k] = C[k, k+1]
+    B = jnp.concatenate([CkB, jnp.zeros((pad,) + CkB.shape[1:], dt)])
+    SB = CBB
+    levels, ok = [], jnp.asarray(True)
+    while D.shape[0] > 1:
+        L = jnp.linalg.cholesky(D[1::2])
+        k = L.shape[0]
+        R = _tri(L, jnp.concatenate([jnp.broadcast_to(eye, (k, b, b)),
+                                     jnp.swapaxes(E[0::2], 1, 2), E[1::2], B[1::2]], axis=2))
+        Linv, X, Y, Z = R[..., :b], R[..., b:2 * b], R[..., 2 * b:3 * b], R[..., 3 * b:]
+        D = (D[0::2] - jnp.einsum("kij,kil->kjl", X, X)
+             - _shift_down(jnp.einsum("kij,kil->kjl", Y, Y)))
+        E = -jnp.einsum("kij,kil->kjl", X, Y)
+        B = (B[0::2] - jnp.einsum("kij,kil->kjl", X, Z)
+             - _shift_down(jnp.einsum("kij,kil->kjl", Y, Z)))
+        SB = SB - jnp.einsum("kij,kil->jl", Z, Z)
+        ok = ok & jnp.all(jnp.isfinite(L))
+        levels.append(dict(Linv=Linv, X=X, Y=Y, Z=Z))
+    L0 = jnp.linalg.cholesky(D[0])
+    R0 = _tri(L0, jnp.concatenate([eye, B[0]], axis=1))
+    L0inv, Z0 = R0[:, :b], R0[:, b:]
+    ok = ok & jnp.all(jnp.isfinite(L0))
+    LBB, okB = _border_factor(SB - Z0.T @ Z0)
+    LBBinv = _tri(LBB, jnp.eye(nB, dtype=dt)) if nB else LBB
+    return dict(levels=levels, L0inv=L0inv, Z0=Z0, LBBinv=LBBinv), ok & okB
+
+
+def _finite_factor(chain, ok):
+    """Replace a failed factor by identity pivots and zero couplings."""
+    def fix(path, a):
+        name = path[-1].key
+        if name in ("L", "LBB", "Linv", "L0inv", "LBBinv"):
+            return jnp.where(ok, a, jnp.broadcast_to(jnp.eye(a.shape[-1], dtype=a.dtype),
+                                                     a.shape))
+        return jnp.where(ok, a, 0.0)
+    return jax.tree_util.tree_map_with_path(fix, chain)
+
+
+def _chain_solve(chain, rb, rB):
+    """Solve C x = r with either factor: ``rb (K, b)`` on the chain blocks,
+    ``rB (nB,)`` on the border; returns ``(xb, xB)``."""
+    if "levels" in chain:
+        return _cyclic_solve(chain, rb, rB)
+    return _sequential_solve(chain, rb, rB)
+
+
+def _sequential_solve(chain, rb, rB):
+    L, Lsub, LB, LBB = chain["L"], chain["Lsub"], chain["LB"], chain["LBB"]
+
+    def fwd(yp, inp):
+        Lk, Ls, r = inp
+        y = _tri(Lk, r - Ls @ yp)
+        return y, y
+
+    _, y = lax.scan(fwd, jnp.zeros(rb.shape[1], rb.dtype), (L, Lsub, rb))
+    yB = _tri(LBB, rB - jnp.einsum("klb,kb->l", LB, y))
+    xB = _tri(LBB, yB, trans=True)
+    tt = y - jnp.einsum("klb,l->kb", LB, xB)
+
+    def bwd(xn, inp):
+        Lk, Lsn, tk = inp
+        x = _tri(Lk, tk - Lsn.T @ xn, trans=True)
+        return x, x
+
+    _, x = lax.scan(bwd, jnp.zeros(rb.shape[1], rb.dtype), (L, _shift_up(Lsub), tt),
+                    reverse=True)
+    return x, xB
+
+
+def _mv(A, v):
+    """``A (k, i, j) @ v (k, j)`` per block, as a multiply and a sum: XLA
+    fuses these with their neighbours, where a dot is a kernel of its own
+    (the sizes are tiny, so kernels, not flops, are the cost)."""
+    return jnp.sum(A * v[:, None, :], axis=2)
+
+
+def _mtv(A, v):
+    """``A (k, i, j)^T @ v (k, i)`` per block."""
+    return jnp.sum(A * v[:, :, None], axis=1)
+
+
+def _cyclic_solve(chain, rb, rB):
+    K, b = rb.shape
+    levels, L0inv, Z0, LBBinv = chain["levels"], chain["L0inv"], chain["Z0"], chain["LBBinv"]
+    Kp = 2 * levels[0]["Linv"].shape[0] if levels else 1
+    r = jnp.concatenate([rb, jnp.zeros((Kp - K, b), rb.dtype)])
+    ys = []
+    for lv in levels:  # forward: L y = r, level by level
+        y = _mv(lv["Linv"], r[1::2])
+        r = r[0::2] - _mtv(lv["X"], y) - _shift_down(_mtv(lv["Y"], y))
+        rB = rB - jnp.sum(_mtv(lv["Z"], y), axis=0)
+        ys.append(y)
+    y0 = L0inv @ r[0]
+    xB = LBBinv.T @ (LBBinv @ (rB - Z0.T @ y0))
+    x = (L0inv.T @ (y0 - Z0 @ xB))[None]
+    for lv, y in zip(reversed(levels), reversed(ys)):  # backward: L^T x = y
+        t = y - _mv(lv["X"], x) - _mv(lv["Y"], _shift_up(x)) - jnp.sum(lv["Z"] * xB, axis=2)
+        xo = _mtv(lv["Linv"], t)
+        x = jnp.stack([x, xo], axis=1).reshape(-1, b)
+    return x[:K], xB
+
+
 @dataclasses.dataclass(frozen=True)
 class StructuredKKTSolver:
     """Block-tridiagonal-plus-border Cholesky of the condensed KKT matrix
@@ -437,6 +594,20 @@ class StructuredKKTSolver:
     #: weakness"). Experimental: not the default.
     krylov_steps: int = 0
     precond_delta_c: float = 1e-8
+    #: order of the block elimination along the chain: "sequential" (one
+    #: block after another, a K-step scan; the default) or "cyclic" (odd-even
+    #: reduction: log2(K) levels of batched block operations, for hardware
+    #: where a long scan of tiny steps is what costs). Both are a Cholesky
+    #: factorisation of a symmetric permutation of the condensed matrix, so
+    #: both test its definiteness exactly. On the 2-core CPU the cyclic
+    #: solve is faster, its factor not, and it compiles longer
+    #: (docs/design.md, session 8).
+    elimination: str = "sequential"
+
+    def __post_init__(self):
+        if self.elimination not in ("cyclic", "sequential"):
+            raise ValueError(f"elimination must be 'cyclic' or 'sequential', "
+                             f"got {self.elimination!r}")
 
     def factor(self, H, J, sigma, delta_w, delta_c):
         S = J.structure
@@ -476,58 +647,17 @@ class StructuredKKTSolver:
                + _shift_down(jnp.einsum("kri,krl->kil", JbE, JB)))
         CBB = HBB + jnp.diag(wx_B) + jnp.einsum("krl,krj->lj", JB * eb, JB)
 
-        def step(carry, inp):
-            Lsub, LBp = carry
-            Ck, CkBk, Cnext = inp
-            A = Ck - Lsub @ Lsub.T
-            L = jnp.linalg.cholesky(A)
-            LB = _tri(L, (CkBk.T - LBp @ Lsub.T).T).T  # (nB, b)
-            Lsub_next = _tri(L, Cnext).T  # C[k+1, k] L_k^{-T}
-            return (Lsub_next, LB), (L, Lsub, LB)
-
-        init = (jnp.zeros((b, b), dt), jnp.zeros((nB, b), dt))
-        _, (L, Lsub, LB) = lax.scan(step, init, (Cd, CkB, Co))
-        ok = slack_ok & jnp.all(jnp.isfinite(L))
-        if nB:
-            SB = CBB - jnp.einsum("klb,kjb->lj", LB, LB)
-            LBB = jnp.linalg.cholesky(SB)
-            ok = ok & jnp.all(jnp.isfinite(LBB))
+        if self.elimination == "cyclic":
+            chain, ok = _cyclic_factor(Cd, Co, CkB, CBB)
         else:
-            LBB = jnp.zeros((0, 0), dt)
+            chain, ok = _sequential_factor(Cd, Co, CkB, CBB)
+        ok = ok & slack_ok
         # Keep the pytree finite so a failed factor never poisons selects.
-        eye = jnp.broadcast_to(jnp.eye(b, dtype=dt), L.shape)
-        L = jnp.where(ok, L, eye)
-        Lsub = jnp.where(ok, Lsub, 0.0)
-        LB = jnp.where(ok, LB, 0.0)
-        LBB = jnp.where(ok, LBB, jnp.eye(nB, dtype=dt))
+        chain = _finite_factor(chain, ok)
         Hs = StructuredHessian(Hd, Ho, HB, HBB, S)
-        fac = dict(L=L, Lsub=Lsub, LB=LB, LBB=LBB, J=J, H=Hs, wx_b=wx_b, wx_B=wx_B,
+        fac = dict(chain=chain, J=J, H=Hs, wx_b=wx_b, wx_B=wx_B,
                    w=w, p=p, dc=dc, dc_true=dc_true, sig_dw=sigma + dw)
         return fac, ok
-
-    # condensed x-space solve with the block Cholesky factor
-    @staticmethod
-    def _chol_solve(fac, rb, rB):
-        L, Lsub, LB, LBB = fac["L"], fac["Lsub"], fac["LB"], fac["LBB"]
-
-        def fwd(yp, inp):
-            Lk, Ls, r = inp
-            y = _tri(Lk, r - Ls @ yp)
-            return y, y
-
-        _, y = lax.scan(fwd, jnp.zeros(rb.shape[1], rb.dtype), (L, Lsub, rb))
-        yB = _tri(LBB, rB - jnp.einsum("klb,kb->l", LB, y))
-        xB = _tri(LBB, yB, trans=True)
-        tt = y - jnp.einsum("klb,l->kb", LB, xB)
-
-        def bwd(xn, inp):
-            Lk, Lsn, tk = inp
-            x = _tri(Lk, tk - Lsn.T @ xn, trans=True)
-            return x, x
-
-        _, x = lax.scan(bwd, jnp.zeros(rb.shape[1], rb.dtype), (L, _shift_up(Lsub), tt),
-                        reverse=True)
-        return x, xB
 
     def _reduced_solve(self, fac, S, rxb, rxB, rs, rc):
         """Solve with the condensed factor; vectors: x blocked, slacks (m,)
@@ -536,7 +666,7 @@ class StructuredKKTSolver:
         d = J.d
         g = rc / dc - d / (dc * p) * (rs + d * rc / dc)
         gb, gB = J.x_rmatvec(_rows_to_blocks(S, g))
-        dxb, dxB = self._chol_solve(fac, rxb + gb, rxB + gB)
+        dxb, dxB = _chain_solve(fac["chain"], rxb + gb, rxB + gB)
         Jdx = _rows_from_blocks(S, J.x_matvec(dxb, dxB))
         ds = (rs + d * rc / dc - d * Jdx / dc) / p
         ds = jnp.where(_tables(S)["row_ineq"], ds, 0.0)
