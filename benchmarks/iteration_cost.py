@@ -9,9 +9,10 @@ evaluation point depends on):
   compilation (median of `--repeat` calls): the constraints c, the colored
   Jacobian and the colored Hessian of the Lagrangian (their seeds all vmapped
   and batched as the gait solver does, `StructuredDerivatives.jvp_batch` /
-  `hvp_batch`), the block factorisation and the refined solve; then a whole
-  warm re-solve (torso +0.5 kg) per iteration, with the solver's batching and
-  with all seeds vmapped.
+  `hvp_batch`), the block factorisation and the refined solve (with the
+  default sequential chain elimination and with `elimination="cyclic"`);
+  then a whole warm re-solve (torso +0.5 kg) per iteration, with the
+  solver's options, with all seeds vmapped, and with the cyclic elimination.
 - IPOPT strong (`casadi_biped.gait.GaitSolver("strong")`, generated C code,
   MUMPS): the same warm re-solve; per-call times of its functions from the
   solver's own statistics (`t_wall_nlp_*` / `n_call_nlp_*`), and the
@@ -94,6 +95,9 @@ def _jaxbiped(repeat):
     fac, _ = put("factor", lambda H, J: K.factor(H, J, sigma, 1e-4, 1e-8), H, J)(H, J)
     r_x, r_c = jnp.ones(S.n + S.m_in), jnp.ones(S.m)
     put("solve (refined: 1-3 steps, to 1e-12)", lambda fac: K.solve(fac, r_x, r_c), fac)
+    Kc = dataclasses.replace(K, elimination="cyclic")
+    fac_c, _ = put("factor (cyclic)", lambda H, J: Kc.factor(H, J, sigma, 1e-4, 1e-8), H, J)(H, J)
+    put("solve (cyclic, refined)", lambda fac: Kc.solve(fac, r_x, r_c), fac_c)
 
     # the whole warm re-solve, with the solver's seed batching and with all
     # seeds vmapped, alternating so that both see the same machine
@@ -102,7 +106,8 @@ def _jaxbiped(repeat):
     variants = {
         f"jvp_batch={D.jvp_batch}, hvp_batch={D.hvp_batch}": opts,
         "jvp_batch=None, hvp_batch=None": dataclasses.replace(
-            opts, derivatives=dataclasses.replace(D, hvp_batch=None, jvp_batch=None))}
+            opts, derivatives=dataclasses.replace(D, hvp_batch=None, jvp_batch=None)),
+        "elimination=cyclic": dataclasses.replace(opts, kkt_solver=Kc)}
     runs = {name: [] for name in variants}
     for _ in range(max(3, repeat // 4)):
         for name, o in variants.items():
@@ -174,7 +179,8 @@ def main(argv=None):
     ipopt = _ipopt(a.repeat)
     out = {"benchmark": "iteration_cost", "date": time.strftime("%Y-%m-%d"),
            "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
-                       "jax_device": str(jax.devices()[0])},
+                       "jax_device": str(jax.devices()[0]),
+                       "load_avg_1_5_15": list(os.getloadavg())},
            "problem": "paper set 5, N = 60, FORMULATION.md defaults", "repeat": a.repeat,
            "jaxbiped": ours, "ipopt_strong": ipopt,
            "ms_per_iteration_ratio_jaxbiped_over_ipopt":

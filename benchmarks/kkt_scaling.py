@@ -4,7 +4,9 @@ Collocation-like problem with 14 variables per knot (q 5, dq 5, u 4),
 10 trapezoid dynamics defects per interval, 10 periodicity rows linking knot
 N and knot 0, and 3 inequality rows per knot, in the decision-vector order
 of ``jaxbiped.gait.transcription`` (q_0..q_N, dq_0..dq_N, u_0..u_{N-1}).
-Everything is timed after JIT (median of ``--reps`` runs, each blocked until
+The structured KKT solve is timed with both chain eliminations
+(sequential scan, the default, and odd-even cyclic reduction). Everything is
+timed after JIT (median of ``--reps`` runs, each blocked until
 ready); compile time is reported separately.  Writes
 ``benchmarks/results/kkt_scaling.json`` and prints a table.
 
@@ -25,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxbiped  # noqa: F401  (float64)
+from jaxbiped.io import atomic_write_bytes
 from jaxbiped.nlp.linalg import DenseDerivatives, DenseKKTSolver
 from jaxbiped.nlp.structured import (BlockStructure, StructuredDerivatives,
                                      StructuredKKTSolver, detect_sparsity,
@@ -121,27 +124,35 @@ def run_one(N, reps, dense, dense_reps):
                block_size=S.bsize, rows_per_block=S.rsize, border=S.nborder,
                jac_colors=S.n_jac_colors, hess_colors=S.n_hess_colors, setup_s=setup_s)
 
-    def measure(D, K, tag, reps):
-        @jax.jit
-        def derivs(z_):
-            return D.jacobian(c, z_), D.hessian(lag, z_)
-
+    def measure_kkt(H, J, K, tag, reps):
         @jax.jit
         def kkt(H, J, sigma_, r_x_, r_c_):
             # delta_w large enough that the inertia test passes
             return K.factor_and_solve(H, J, sigma_, 10.0, 1e-8, r_x_, r_c_)
 
-        row[f"{tag}_deriv_s"], row[f"{tag}_deriv_compile_s"] = timeit(derivs, z, reps=reps)
-        J, H = derivs(z)
         row[f"{tag}_kkt_s"], row[f"{tag}_kkt_compile_s"] = timeit(
             kkt, H, J, sigma, r_x, r_c, reps=reps)
         (dx, dy), ok = kkt(H, J, sigma, r_x, r_c)
         return np.concatenate([dx, dy]), bool(ok)
 
-    sol_s, ok_s = measure(StructuredDerivatives(S), StructuredKKTSolver(), "structured", reps)
+    def measure(D, K, tag, reps):
+        @jax.jit
+        def derivs(z_):
+            return D.jacobian(c, z_), D.hessian(lag, z_)
+
+        row[f"{tag}_deriv_s"], row[f"{tag}_deriv_compile_s"] = timeit(derivs, z, reps=reps)
+        J, H = derivs(z)
+        return measure_kkt(H, J, K, tag, reps), (H, J)
+
+    (sol_s, ok_s), (H, J) = measure(StructuredDerivatives(S), StructuredKKTSolver(),
+                                    "structured", reps)
     row["structured_inertia_ok"] = ok_s
+    # the same structured system, chain eliminated by odd-even reduction
+    sol_c, ok_c = measure_kkt(H, J, StructuredKKTSolver(elimination="cyclic"), "cyclic", reps)
+    row["cyclic_inertia_ok"] = ok_c
+    row["max_abs_diff_cyclic_vs_sequential"] = float(np.max(np.abs(sol_c - sol_s)))
     if dense:
-        sol_d, ok_d = measure(DenseDerivatives(), DenseKKTSolver(), "dense", dense_reps)
+        (sol_d, ok_d), _ = measure(DenseDerivatives(), DenseKKTSolver(), "dense", dense_reps)
         row["dense_inertia_ok"] = ok_d
         row["max_abs_diff_solution"] = float(np.max(np.abs(sol_s - sol_d)))
     return row
@@ -168,8 +179,7 @@ def main():
                 note="medians after JIT; *_compile_s = first call incl. compile; "
                      "timings on a shared machine are noisy, see load_avg")
     os.makedirs(os.path.dirname(a.out), exist_ok=True)
-    with open(a.out, "w") as fh:
-        json.dump(dict(meta=meta, rows=rows), fh, indent=1)
+    atomic_write_bytes(a.out, json.dumps(dict(meta=meta, rows=rows), indent=1).encode())
 
     def ms(r, k):
         v = r.get(k)
@@ -177,10 +187,12 @@ def main():
 
     print()
     print(f"{'N':>4} {'n':>5} {'m':>5} {'colJ':>4} {'colH':>4} {'brd':>3} | "
-          f"{'KKT str ms':>10} {'KKT dns ms':>10} | {'J+H str ms':>10} {'J+H dns ms':>10}")
+          f"{'KKT str ms':>10} {'KKT cyc ms':>10} {'KKT dns ms':>10} | "
+          f"{'J+H str ms':>10} {'J+H dns ms':>10}")
     for r in rows:
         print(f"{r['N']:4d} {r['n']:5d} {r['m_eq'] + r['m_in']:5d} {r['jac_colors']:4d} "
               f"{r['hess_colors']:4d} {r['border']:3d} | {ms(r, 'structured_kkt_s'):>10} "
+              f"{ms(r, 'cyclic_kkt_s'):>10} "
               f"{ms(r, 'dense_kkt_s'):>10} | {ms(r, 'structured_deriv_s'):>10} "
               f"{ms(r, 'dense_deriv_s'):>10}")
     print(f"\nwritten {a.out}")
