@@ -1,6 +1,8 @@
-"""Sweep throughput: P mass distributions around set 5, solved three ways in one run.
+"""Sweep throughput: P mass distributions around set 5, solved four ways in one run.
 
 (a) `jaxbiped.sweep_gaits`: one batched (vmapped) solve for all points;
+(a') `jaxbiped.sweep_gaits(chunk=device count)`: one point per device at a
+    time (on a CPU host: chunks of 1 in sequence), still resumable;
 (b) a Python loop of `jaxbiped.optimize`, one point at a time;
 (c) a Python loop of IPOPT solves (the strong CasADi baseline of
     `benchmarks/casadi_biped`: mapped SX, generated C, MUMPS) on the same
@@ -15,7 +17,8 @@ with the full continuation instead. Masses: femur and tibia each scaled by
 a factor in [0.8, 1.2] (a deterministic grid), the torso takes the rest of
 70 kg. Compile/setup time is reported separately from solve time; solves
 per second count solve time only and, separately, wall time including
-compilation. Writes `benchmarks/results/sweep_throughput.json` and prints a
+compilation; each point's iteration count is kept for (a), (a') and (b).
+Writes `benchmarks/results/sweep_throughput.json` and prints a
 table.
 
     python benchmarks/sweep_throughput.py [--knots 60] [--points 32] [--cold]
@@ -60,37 +63,42 @@ def mass_grid(points: int) -> np.ndarray:
     return np.array(out)
 
 
-def _summary(name, statuses, cots, solve_s, compile_s, wall_s):
+def _summary(name, statuses, cots, solve_s, compile_s, wall_s, iterations=None):
     conv = [s == "converged" for s in statuses]
+    extra = {} if iterations is None else dict(iterations=[int(i) for i in iterations])
     return dict(method=name, points=len(statuses), converged=int(sum(conv)), statuses=list(statuses),
+                **extra,
                 cot=[float(c) for c in cots], solve_seconds=solve_s, compile_seconds=compile_s,
                 wall_seconds=wall_s, solves_per_second=len(statuses) / solve_s if solve_s > 0 else None,
                 solves_per_second_with_compile=len(statuses) / wall_s if wall_s > 0 else None)
 
 
-def run_batched(masses, spec, anchor, cold):
+def run_batched(masses, spec, anchor, cold, chunk=None):
     t0 = time.perf_counter()
     # warm: the same start settings as the loop's `optimize(init=anchor)` (WARM_RESOLVE)
     sw = jb.sweep_gaits(masses, spec, init=None if cold else anchor, progress=False,
-                        continuation=None if cold else WARM_RESOLVE)
+                        continuation=None if cold else WARM_RESOLVE, chunk=chunk)
     wall = time.perf_counter() - t0
-    return _summary("jaxbiped sweep_gaits (vmap)", sw.status, sw.cot, sw.wall_seconds, sw.compile_seconds,
-                    wall), sw
+    name = ("jaxbiped sweep_gaits (vmap)" if chunk is None else
+            f"jaxbiped sweep_gaits, chunk={chunk} (chunks in sequence)")
+    return _summary(name, sw.status, sw.cot, sw.wall_seconds, sw.compile_seconds,
+                    wall, sw.iterations), sw
 
 
 def run_loop(masses, spec, anchor, cold):
     t0 = time.perf_counter()
-    statuses, cots, solve = [], [], 0.0
+    statuses, cots, iters, solve = [], [], [], 0.0
     compile_s = 0.0
     for m in masses:
         # warm: one stage from the anchor's primal and dual (optimize's default for a GaitSolution init)
         sol = jb.optimize(jb.from_masses(m), spec, init=None if cold else anchor)
         statuses.append(sol.status)
         cots.append(sol.cot)
+        iters.append(sol.iterations)
         solve += sol.solve_seconds
         compile_s += sol.compile_seconds if np.isfinite(sol.compile_seconds) else 0.0
     wall = time.perf_counter() - t0
-    return _summary("jaxbiped optimize, Python loop", statuses, cots, solve, compile_s, wall)
+    return _summary("jaxbiped optimize, Python loop", statuses, cots, solve, compile_s, wall, iters)
 
 
 def run_ipopt(masses, spec, cold):
@@ -128,7 +136,7 @@ def main(argv=None):
     ap.add_argument("--knots", type=int, default=60, help="intervals N (default 60)")
     ap.add_argument("--points", type=int, default=32, help="mass distributions (default 32)")
     ap.add_argument("--cold", action="store_true", help="default guess + continuation for every point")
-    ap.add_argument("--skip", nargs="*", default=(), choices=("batched", "loop", "ipopt"))
+    ap.add_argument("--skip", nargs="*", default=(), choices=("batched", "chunked", "loop", "ipopt"))
     ap.add_argument("--out", type=Path, default=RESULTS / "sweep_throughput.json")
     args = ap.parse_args(argv)
     if args.points < 1:
@@ -138,7 +146,7 @@ def main(argv=None):
 
     results = {}
     anchor = None
-    if not args.cold or "loop" not in args.skip or "batched" not in args.skip:
+    if not args.cold or {"loop", "batched", "chunked"} - set(args.skip):
         t0 = time.perf_counter()
         anchor = jb.optimize(jb.paper_params(5), spec)
         results["jaxbiped_anchor"] = dict(status=anchor.status, cot=anchor.cot, seconds=time.perf_counter() - t0,
@@ -148,6 +156,11 @@ def main(argv=None):
     if "batched" not in args.skip:
         results["batched"], _ = run_batched(masses, spec, anchor, args.cold)
         print("batched done", flush=True)
+    if "chunked" not in args.skip:
+        # one point per device at a time: no lockstep with the slowest point
+        results["chunked"], _ = run_batched(masses, spec, anchor, args.cold,
+                                            chunk=len(jax.devices()))
+        print("chunked done", flush=True)
     if "loop" not in args.skip:
         results["loop"] = run_loop(masses, spec, anchor, args.cold)
         print("loop done", flush=True)
@@ -167,13 +180,16 @@ def main(argv=None):
     print(f"\nN = {args.knots}, {args.points} points, {report['start']}; devices {report['machine']['devices']}")
     print(f"{'method':<48} {'conv':>6} {'solve s':>9} {'compile s':>10} {'wall s':>8} {'solves/s':>9} "
           f"{'incl. compile':>13}")
-    for key in ("batched", "loop", "ipopt"):
+    for key in ("batched", "chunked", "loop", "ipopt"):
         r = results.get(key)
         if r is None:
             continue
         print(f"{r['method']:<48} {r['converged']:>3}/{r['points']:<2} {r['solve_seconds']:>9.2f} "
               f"{r['compile_seconds']:>10.2f} {r['wall_seconds']:>8.2f} {r['solves_per_second']:>9.3f} "
               f"{r['solves_per_second_with_compile']:>13.3f}")
+        if "iterations" in r:
+            it = np.asarray(r["iterations"])
+            print(f"{'':<48} iterations per point: median {np.median(it):.0f}, max {it.max()}")
     print(f"wrote {args.out}")
 
 

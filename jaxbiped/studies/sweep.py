@@ -169,7 +169,11 @@ def sweep_gaits(
       the spec's cost, its primal and dual values); default: the default
       guess of each point and the full `continuation`.
     - `chunk`: points per batched solve (default: all, rounded up to a
-      multiple of the device count). Smaller chunks save finished points sooner.
+      multiple of the device count). Smaller chunks save finished points
+      sooner. A batch runs in lockstep until its slowest point is done, so
+      on a CPU host, where a batch adds no parallel width, `chunk=1` per
+      device is usually much faster (`benchmarks/sweep_throughput.py`);
+      one large batch is the form for accelerators.
     - `out_dir`: directory for point-by-point results; a rerun with the
       same arguments loads the finished points and solves only the rest.
     - `devices`: devices to shard each chunk over (default `jax.devices()`).
