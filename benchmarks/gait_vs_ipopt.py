@@ -41,7 +41,7 @@ import jaxbiped  # noqa: E402,F401
 from jaxbiped import model  # noqa: E402
 from jaxbiped.gait import GaitSpec, default_guess, optimize  # noqa: E402
 from jaxbiped.gait import transcription as tr  # noqa: E402
-from jaxbiped.io import atomic_write_bytes  # noqa: E402
+from jaxbiped.io import atomic_write_bytes, cpu_model, package_versions  # noqa: E402
 
 
 def _jaxbiped(k, repeat, krylov=0):
@@ -127,9 +127,10 @@ def main(argv=None):
               f"{irow['warm_torso_plus_0.5kg']['solve_seconds_median']:.2f} s) | paper {model.PAPER_COT[k]}", flush=True)
 
     res = {"benchmark": "gait_vs_ipopt", "date": time.strftime("%Y-%m-%d"),
-           "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
+           "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "cpu": cpu_model(),
                        "jax_device": str(jax.devices()[0]),
                        "load_average_at_end": os.getloadavg()},
+           "versions": package_versions(),
            "initial_guess": "jaxbiped.gait.default_guess (lift=1, lean=0)",
            "jaxbiped_kkt": f"StructuredKKTSolver(krylov_steps={args.krylov})",
            "options": GaitSpec().options_summary(), "sets": rows}

@@ -43,7 +43,7 @@ import jax.numpy as jnp  # noqa: E402
 
 import jaxbiped as jb  # noqa: E402
 from jaxbiped.gait import transcription as tr  # noqa: E402
-from jaxbiped.io import atomic_write_bytes, load_gait  # noqa: E402
+from jaxbiped.io import atomic_write_bytes, cpu_model, load_gait, package_versions  # noqa: E402
 from kkt_scaling import timeit  # noqa: E402
 
 _opt = importlib.import_module("jaxbiped.gait.optimize")
@@ -178,9 +178,10 @@ def main(argv=None):
     print("IPOPT strong (same problem, warm re-solve):")
     ipopt = _ipopt(a.repeat)
     out = {"benchmark": "iteration_cost", "date": time.strftime("%Y-%m-%d"),
-           "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
+           "machine": {"cpus": os.cpu_count(), "cpu": cpu_model(), "platform": platform.platform(),
                        "jax_device": str(jax.devices()[0]),
                        "load_avg_1_5_15": list(os.getloadavg())},
+           "versions": package_versions(),
            "problem": "paper set 5, N = 60, FORMULATION.md defaults", "repeat": a.repeat,
            "jaxbiped": ours, "ipopt_strong": ipopt,
            "ms_per_iteration_ratio_jaxbiped_over_ipopt":

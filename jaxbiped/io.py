@@ -110,6 +110,23 @@ def load_gait(path):
     return t, traj, cot
 
 
+def cpu_model() -> str | None:
+    """The host CPU's model name (Linux ``/proc/cpuinfo``; else
+    ``platform.processor()``), for benchmark records: XLA compiles for the
+    host's instruction set, so round-off, and with it a solver's path, can
+    differ between CPUs."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or None
+
+
 def package_versions() -> dict:
     from importlib.metadata import PackageNotFoundError, version
 
