@@ -511,15 +511,9 @@ def _finite_factor(chain, ok):
     return jax.tree_util.tree_map_with_path(fix, chain)
 
 
-def _chain_solve(chain, rb, rB):
-    """Solve C x = r with either factor: ``rb (K, b)`` on the chain blocks,
-    ``rB (nB,)`` on the border; returns ``(xb, xB)``."""
-    if "levels" in chain:
-        return _cyclic_solve(chain, rb, rB)
-    return _sequential_solve(chain, rb, rB)
-
-
 def _sequential_solve(chain, rb, rB):
+    """Solve C x = r with the factor: ``rb (K, b)`` on the chain blocks,
+    ``rB (nB,)`` on the border; returns ``(xb, xB)``."""
     L, Lsub, LB, LBB = chain["L"], chain["Lsub"], chain["LB"], chain["LBB"]
 
     def fwd(yp, inp):
@@ -555,6 +549,7 @@ def _mtv(A, v):
 
 
 def _cyclic_solve(chain, rb, rB):
+    """As `_sequential_solve`, with `_cyclic_factor`'s factor."""
     K, b = rb.shape
     levels, L0inv, Z0, LBBinv = chain["levels"], chain["L0inv"], chain["Z0"], chain["LBBinv"]
     Kp = 2 * levels[0]["Linv"].shape[0] if levels else 1
@@ -573,6 +568,11 @@ def _cyclic_solve(chain, rb, rB):
         xo = _mtv(lv["Linv"], t)
         x = jnp.stack([x, xo], axis=1).reshape(-1, b)
     return x[:K], xB
+
+
+#: chain elimination name -> (factor, solve)
+_ELIMINATIONS = {"sequential": (_sequential_factor, _sequential_solve),
+                 "cyclic": (_cyclic_factor, _cyclic_solve)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -605,8 +605,8 @@ class StructuredKKTSolver:
     elimination: str = "sequential"
 
     def __post_init__(self):
-        if self.elimination not in ("cyclic", "sequential"):
-            raise ValueError(f"elimination must be 'cyclic' or 'sequential', "
+        if self.elimination not in _ELIMINATIONS:
+            raise ValueError(f"elimination must be one of {sorted(_ELIMINATIONS)}, "
                              f"got {self.elimination!r}")
 
     def factor(self, H, J, sigma, delta_w, delta_c):
@@ -647,10 +647,7 @@ class StructuredKKTSolver:
                + _shift_down(jnp.einsum("kri,krl->kil", JbE, JB)))
         CBB = HBB + jnp.diag(wx_B) + jnp.einsum("krl,krj->lj", JB * eb, JB)
 
-        if self.elimination == "cyclic":
-            chain, ok = _cyclic_factor(Cd, Co, CkB, CBB)
-        else:
-            chain, ok = _sequential_factor(Cd, Co, CkB, CBB)
+        chain, ok = _ELIMINATIONS[self.elimination][0](Cd, Co, CkB, CBB)
         ok = ok & slack_ok
         # Keep the pytree finite so a failed factor never poisons selects.
         chain = _finite_factor(chain, ok)
@@ -666,7 +663,7 @@ class StructuredKKTSolver:
         d = J.d
         g = rc / dc - d / (dc * p) * (rs + d * rc / dc)
         gb, gB = J.x_rmatvec(_rows_to_blocks(S, g))
-        dxb, dxB = _chain_solve(fac["chain"], rxb + gb, rxB + gB)
+        dxb, dxB = _ELIMINATIONS[self.elimination][1](fac["chain"], rxb + gb, rxB + gB)
         Jdx = _rows_from_blocks(S, J.x_matvec(dxb, dxB))
         ds = (rs + d * rc / dc - d * Jdx / dc) / p
         ds = jnp.where(_tables(S)["row_ineq"], ds, 0.0)
