@@ -40,19 +40,15 @@ import jax  # noqa: E402
 import jaxbiped  # noqa: E402,F401
 from jaxbiped import model  # noqa: E402
 from jaxbiped.gait import GaitSpec, default_guess, optimize  # noqa: E402
+from jaxbiped.gait.optimize import solver_options  # noqa: E402
 from jaxbiped.gait import transcription as tr  # noqa: E402
 from jaxbiped.io import atomic_write_bytes, cpu_model, package_versions  # noqa: E402
 
 
-def _jaxbiped(k, repeat, krylov=0):
+def _jaxbiped(k, repeat, krylov=None):
     p = model.paper_params(k)
     spec = GaitSpec()
-    opts = None
-    if krylov:
-        from jaxbiped.gait.optimize import solver_options
-        from jaxbiped.nlp.structured import StructuredKKTSolver
-
-        opts = solver_options(spec, kkt_solver=StructuredKKTSolver(krylov_steps=krylov))
+    opts = solver_options(spec, krylov_steps=krylov)
     sol = optimize(p, spec, options=opts)
     times = [sol.solve_seconds]
     for _ in range(repeat - 1):
@@ -100,8 +96,9 @@ def main(argv=None):
     ap.add_argument("--sets", type=int, nargs="+", default=[1, 2, 3, 4, 5])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--naive", action="store_true", help="also run the naive IPOPT build")
-    ap.add_argument("--krylov", type=int, default=0, metavar="K",
-                    help="jaxbiped with StructuredKKTSolver(krylov_steps=K) (default 0: off)")
+    ap.add_argument("--krylov", type=int, default=None, metavar="K",
+                    help="GMRES steps of jaxbiped's KKT solve (default: the gait solver's, 20; "
+                         "0: plain iterative refinement)")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/gait_vs_ipopt.json"))
     args = ap.parse_args(argv)
     from casadi_biped import gait as cg
@@ -132,7 +129,7 @@ def main(argv=None):
                        "load_average_at_end": os.getloadavg()},
            "versions": package_versions(),
            "initial_guess": "jaxbiped.gait.default_guess (lift=1, lean=0)",
-           "jaxbiped_kkt": f"StructuredKKTSolver(krylov_steps={args.krylov})",
+           "jaxbiped_kkt": repr(solver_options(GaitSpec(), krylov_steps=args.krylov).kkt_solver),
            "options": GaitSpec().options_summary(), "sets": rows}
     atomic_write_bytes(args.out, (json.dumps(res, indent=2, default=float) + "\n").encode())
     print(f"wrote {args.out}")

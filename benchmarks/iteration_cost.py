@@ -9,10 +9,11 @@ evaluation point depends on):
   compilation (median of `--repeat` calls): the constraints c, the colored
   Jacobian and the colored Hessian of the Lagrangian (their seeds all vmapped
   and batched as the gait solver does, `StructuredDerivatives.jvp_batch` /
-  `hvp_batch`), the block factorisation and the refined solve (with the
-  default sequential chain elimination and with `elimination="cyclic"`);
-  then a whole warm re-solve (torso +0.5 kg) per iteration, with the
-  solver's options, with all seeds vmapped, and with the cyclic elimination.
+  `hvp_batch`), the block factorisation and the solve (the default GMRES
+  preconditioned by the condensed factor, the plain iterative refinement,
+  and the cyclic chain elimination); then a whole warm re-solve (torso
+  +0.5 kg) per iteration, with the solver's options, with all seeds
+  vmapped, with the cyclic elimination and with the plain refinement.
 - IPOPT strong (`casadi_biped.gait.GaitSolver("strong")`, generated C code,
   MUMPS): the same warm re-solve; per-call times of its functions from the
   solver's own statistics (`t_wall_nlp_*` / `n_call_nlp_*`), and the
@@ -92,12 +93,19 @@ def _jaxbiped(repeat):
             for hb in (None, D.hvp_batch)}
     H = hess[D.hvp_batch](z)
     sigma = jnp.ones(S.n + S.m_in)
-    fac, _ = put("factor", lambda H, J: K.factor(H, J, sigma, 1e-4, 1e-8), H, J)(H, J)
+    # delta_c as at the end of a solve (1e-8 mu^(1/4), mu = 1e-9), where the
+    # GMRES preconditioner differs from the system solved
+    dc = opts.delta_c_base * 1e-9 ** opts.kappa_c
+    fac, _ = put("factor", lambda H, J: K.factor(H, J, sigma, 1e-4, dc), H, J)(H, J)
     r_x, r_c = jnp.ones(S.n + S.m_in), jnp.ones(S.m)
-    put("solve (refined: 1-3 steps, to 1e-12)", lambda fac: K.solve(fac, r_x, r_c), fac)
+    put(f"solve (GMRES, <= {K.krylov_steps} steps, to {K.krylov_tol:g})",
+        lambda fac: K.solve(fac, r_x, r_c), fac)
+    Kp = dataclasses.replace(K, krylov_steps=0)
+    fac_p, _ = jax.jit(lambda H, J: Kp.factor(H, J, sigma, 1e-4, dc))(H, J)
+    put("solve (plain refinement: 1-3 steps, to 1e-12)", lambda fac: Kp.solve(fac, r_x, r_c), fac_p)
     Kc = dataclasses.replace(K, elimination="cyclic")
-    fac_c, _ = put("factor (cyclic)", lambda H, J: Kc.factor(H, J, sigma, 1e-4, 1e-8), H, J)(H, J)
-    put("solve (cyclic, refined)", lambda fac: Kc.solve(fac, r_x, r_c), fac_c)
+    fac_c, _ = put("factor (cyclic)", lambda H, J: Kc.factor(H, J, sigma, 1e-4, dc), H, J)(H, J)
+    put("solve (cyclic, GMRES)", lambda fac: Kc.solve(fac, r_x, r_c), fac_c)
 
     # the whole warm re-solve, with the solver's seed batching and with all
     # seeds vmapped, alternating so that both see the same machine
@@ -107,7 +115,8 @@ def _jaxbiped(repeat):
         f"jvp_batch={D.jvp_batch}, hvp_batch={D.hvp_batch}": opts,
         "jvp_batch=None, hvp_batch=None": dataclasses.replace(
             opts, derivatives=dataclasses.replace(D, hvp_batch=None, jvp_batch=None)),
-        "elimination=cyclic": dataclasses.replace(opts, kkt_solver=Kc)}
+        "elimination=cyclic": dataclasses.replace(opts, kkt_solver=Kc),
+        "krylov_steps=0 (plain refinement)": dataclasses.replace(opts, kkt_solver=Kp)}
     runs = {name: [] for name in variants}
     for _ in range(max(3, repeat // 4)):
         for name, o in variants.items():

@@ -16,6 +16,7 @@ import time
 import jaxbiped  # noqa: F401  (float64)
 from jaxbiped import model
 from jaxbiped.gait import GaitSpec, optimize
+from jaxbiped.gait.optimize import solver_options
 from jaxbiped.io import atomic_write_json, package_versions
 
 
@@ -25,20 +26,16 @@ def main(argv=None):
     ap.add_argument("--friction", type=float, default=None)
     ap.add_argument("--torque-bound", type=float, default=None)
     ap.add_argument("--knee-limit", action="store_true")
-    ap.add_argument("--krylov", type=int, default=0, metavar="K",
-                    help="StructuredKKTSolver(krylov_steps=K) (default 0: off)")
+    ap.add_argument("--krylov", type=int, default=None, metavar="K",
+                    help="GMRES steps of the KKT solve (default: the gait solver's, 20; "
+                         "0: plain iterative refinement)")
     ap.add_argument("--sets", type=int, nargs="+", default=[1, 2, 3, 4, 5])
     ap.add_argument("--out", default="benchmarks/results/table2.json")
     a = ap.parse_args(argv)
     exempt = 5 if a.knots >= 60 else max(1, round(5 * a.knots / 60))
     spec = GaitSpec(knots=a.knots, exempt=exempt, friction=a.friction,
                     torque_bound=a.torque_bound, knee_limit=a.knee_limit)
-    opts = None
-    if a.krylov:
-        from jaxbiped.gait.optimize import solver_options
-        from jaxbiped.nlp.structured import StructuredKKTSolver
-
-        opts = solver_options(spec, kkt_solver=StructuredKKTSolver(krylov_steps=a.krylov))
+    opts = solver_options(spec, krylov_steps=a.krylov)
     rows = []
     for s in a.sets:
         t0 = time.perf_counter()
@@ -60,7 +57,7 @@ def main(argv=None):
                      f"{r['max_abs_torque_Nm']:.0f} |")
     table = "\n".join(lines)
     print(table)
-    atomic_write_json(a.out, {"spec": spec.options_summary(), "krylov_steps": a.krylov,
+    atomic_write_json(a.out, {"spec": spec.options_summary(), "kkt_solver": repr(opts.kkt_solver),
                               "rows": rows, "markdown": table,
                               "versions": package_versions()})
     print(f"wrote {a.out}")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import jaxbiped  # noqa: F401  (float64)
-from jaxbiped.nlp.linalg import DenseDerivatives, DenseKKTSolver
+from jaxbiped.nlp.linalg import DenseDerivatives, DenseKKTSolver, gmres
 from jaxbiped.nlp.structured import (BlockStructure, SparsityPattern,
                                      StructuredDerivatives, StructuredKKTSolver,
                                      block_structure, detect_sparsity,
@@ -327,9 +327,13 @@ def test_kkt_solve_and_inertia_match_dense(kind, elimination):
     assert not flags[0] and flags[-1]
 
 
-def test_bad_elimination_raises():
-    with pytest.raises(ValueError, match="elimination"):
-        StructuredKKTSolver(elimination="nested")
+@pytest.mark.parametrize("field, value", [("elimination", "nested"), ("krylov_steps", -1),
+                                          ("krylov_steps", 2.5), ("krylov_tol", -1e-12),
+                                          ("precond_delta_c", 0.0), ("refinement_steps", -1),
+                                          ("refinement_tol", float("nan"))])
+def test_bad_kkt_solver_field_raises(field, value):
+    with pytest.raises(ValueError, match=field):
+        StructuredKKTSolver(**{field: value})
 
 
 def test_kkt_H_none_multiplier_estimate():
@@ -451,15 +455,40 @@ def test_structured_implicit_tangent_matches_pinv_and_finite_differences():
     np.testing.assert_allclose(d_kkt, fd, rtol=1e-4, atol=1e-6)
 
 
+def test_gmres_solves_and_stops_once_converged():
+    """linalg.gmres on a nonsymmetric matrix with three distinct eigenvalues,
+    where GMRES is exact after three steps: with rtol > 0 it stops there
+    (three Arnoldi products and one true-residual check), with rtol = 0 it
+    takes every step of the cycle; both return the solution."""
+    rng = np.random.default_rng(3)
+    n, k = 12, 10
+    P = rng.normal(size=(n, n)) + 3 * np.eye(n)
+    A = P @ np.diag(rng.choice([1.0, 2.0, 5.0], size=n)) @ np.linalg.inv(P)
+    b = rng.normal(size=n)
+    ref = np.linalg.solve(A, b)
+    for rtol, expect in [(1e-10, lambda c: c == 4), (0.0, lambda c: c >= k + 1)]:
+        count = []
+
+        def mv(v):
+            jax.debug.callback(lambda: count.append(1))
+            return jnp.asarray(A) @ v
+
+        d = jax.jit(lambda b: gmres(mv, lambda v: v, b, k, rtol=rtol))(jnp.asarray(b))
+        jax.effects_barrier()
+        np.testing.assert_allclose(d, ref, rtol=1e-9, atol=1e-9)
+        assert expect(len(count)), (rtol, len(count))
+
+
 @pytest.mark.parametrize("kind", ["border", "pendulum"])
-def test_krylov_kkt_solve_matches_the_system_asked_for(kind):
+@pytest.mark.parametrize("tol", [0.0, 1e-12])
+def test_krylov_kkt_solve_matches_the_system_asked_for(kind, tol):
     """StructuredKKTSolver(krylov_steps=k): the factor is built with delta_c
     raised to precond_delta_c, GMRES solves the system with the delta_c asked
     for; its residual there, its inertia flag and its solution match the
     exact ones."""
     Js, Hs, Jd, Hd, sigma, r_x, r_c = kkt_system(kind, seed=7)
     N, m = Hd.shape[0], Jd.shape[0]
-    solve = jax.jit(StructuredKKTSolver(krylov_steps=10).factor_and_solve)
+    solve = jax.jit(StructuredKKTSolver(krylov_steps=10, krylov_tol=tol).factor_and_solve)
     for dw, dc in [(100.0, 1e-13), (100.0, 1e-10), (10.0, 1e-4), (0.0, 1e-12)]:
         (dx, dy), ok = solve(Hs, Js, sigma, dw, dc, r_x, r_c)
         Km = dense_K(Hd, Jd, sigma, dw, dc)

@@ -140,12 +140,16 @@ def _structure(key):
                            hessian="detect")
 
 
-def solver_options(spec: GaitSpec, *, structured: bool = True, **overrides) -> nlp.SolverOptions:
+def solver_options(spec: GaitSpec, *, structured: bool = True, krylov_steps: int | None = None,
+                   **overrides) -> nlp.SolverOptions:
     """Default `SolverOptions` for the gait problem (override any field).
 
     `structured`: exploit the knot-by-knot sparsity (colored derivatives and a
     block-tridiagonal KKT factorisation, cost linear in N); False uses the
     dense linear algebra (cubic in N), for checking.
+    `krylov_steps`: GMRES steps per restart of the structured KKT solve
+    (None: the default, 20; 0: plain iterative refinement, which stalls near
+    feasibility on some stages).
     """
     opts = {"max_iter": 1000}
     if structured:
@@ -158,9 +162,15 @@ def solver_options(spec: GaitSpec, *, structured: bool = True, **overrides) -> n
         # vmapped; the Jacobian's 26 seeds in two batches of 13 1.0-1.1 ms
         # against 1.8-1.9 ms (each 0.3-0.6 s more compile time); the warm
         # re-solve 0.031-0.033 s against 0.053-0.054 s with all seeds vmapped.
+        # GMRES on the unreduced system, preconditioned by the condensed factor
+        # (docs/design.md, "Known solver weakness"): with the plain refinement
+        # some stage of some paper set stalls near feasibility at every change
+        # of round-off; with it every stage of sets 1-5 converges, at about
+        # 1.3x the cost per iteration (session 9).
         opts |= {"derivatives": StructuredDerivatives(
                      S, hvp_batch=1, jvp_batch=-(-(S.n_jac_colors + 1) // 2)),
-                 "kkt_solver": StructuredKKTSolver()}
+                 "kkt_solver": StructuredKKTSolver(
+                     krylov_steps=20 if krylov_steps is None else krylov_steps, krylov_tol=1e-12)}
     return nlp.SolverOptions(**(opts | overrides))
 
 

@@ -38,7 +38,7 @@ import jax
 import jax.numpy as jnp
 
 from . import _results as R
-from .linalg import gmres_restarted
+from .linalg import gmres
 
 
 def _parts(spec, x, mult, args, lower, upper):
@@ -160,7 +160,7 @@ def _kkt_tangent(spec, options, x, mult, mu, args, lower, upper, dargs, dl, du):
         return jnp.concatenate([a, b])
 
     def solve(mv, b):
-        return gmres_restarted(mv, precond, b, options.implicit_gmres_iter)
+        return gmres(mv, precond, b, options.implicit_gmres_iter)
 
     # custom_linear_solve makes the tangent transposable (reverse mode): the
     # KKT matrix is symmetric, so the transpose solve is the same solve.

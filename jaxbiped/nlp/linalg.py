@@ -52,6 +52,7 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
+from jax import lax
 
 
 @dataclasses.dataclass(frozen=True)
@@ -137,38 +138,72 @@ class DenseKKTSolver:
         return self.solve(fac, r_x, r_c), ok
 
 
-def gmres_fixed(matvec, precond, r, k):
-    """k steps of right-preconditioned GMRES for A d = r from d = 0.
+def gmres(matvec, precond, b, k, restarts=2, rtol=0.0):
+    """Solve A d = b by right-preconditioned GMRES from d = 0: at most
+    `restarts` cycles of at most k Arnoldi steps each.
 
-    A fixed k keeps it jit- and vmap-friendly; unlike jax.scipy's gmres it
-    needs no transpose of `matvec` (so it can sit inside a
-    `custom_linear_solve`). Returns the (k-step) correction d."""
-    beta = jnp.linalg.norm(r)
-    safe = jnp.where(beta > 0, beta, 1.0)
-    V = jnp.zeros((k + 1, r.shape[0]), r.dtype).at[0].set(r / safe)
-    Hm = jnp.zeros((k + 1, k), r.dtype)
+    A cycle stops early once its residual estimate ||b - A d||_2 is at most
+    ``rtol * ||b||_2``, and a restart is taken only while the true residual
+    is above it; ``rtol = 0`` always takes every step. The small least-squares
+    problem is kept in QR form, updated by one Givens rotation per step (the
+    orthogonal factor is stored whole, so each update is vectorised), which
+    gives the residual estimate for free. Fixed shapes and `lax.while_loop`
+    keep it jit- and vmap-friendly; it needs no transpose of `matvec`, so it
+    can sit inside a `custom_linear_solve`. Returns d."""
+    dt = b.dtype
+    tol = rtol * jnp.linalg.norm(b)
+    below = jnp.arange(k + 1)
 
-    def arnoldi(j, c):
-        V, Hm = c
-        w = matvec(precond(V[j]))
-        for _ in range(2):  # classical Gram-Schmidt, twice (CGS2) for orthogonality
-            h = V @ w * (jnp.arange(k + 1) <= j)
-            w = w - h @ V
-            Hm = Hm.at[:, j].add(h)
-        nw = jnp.linalg.norm(w)
-        Hm = Hm.at[j + 1, j].set(nw)
-        V = V.at[j + 1].set(jnp.where(nw > 0, w / jnp.where(nw > 0, nw, 1.0), 0.0))
-        return V, Hm
+    def cycle(r):
+        beta = jnp.linalg.norm(r)
+        V = jnp.zeros((k + 1, r.shape[0]), dt).at[0].set(r / jnp.where(beta > 0, beta, 1.0))
+        R = jnp.zeros((k + 1, k), dt)
+        Q = jnp.eye(k + 1, dtype=dt)  # Q^T Hessenberg = R
+        g = jnp.zeros(k + 1, dt).at[0].set(beta)  # Q^T beta e1
 
-    V, Hm = jax.lax.fori_loop(0, k, arnoldi, (V, Hm))
-    e1 = jnp.zeros(k + 1, r.dtype).at[0].set(beta)
-    yk = jnp.linalg.lstsq(Hm, e1)[0]
-    return precond(yk @ V[:k])
+        def more(c):
+            j, _, _, _, g = c
+            return (j < k) & (jnp.abs(g[j]) > tol)
 
+        def arnoldi(c):
+            j, V, R, Q, g = c
+            w = matvec(precond(V[j]))
+            h = jnp.zeros(k + 1, dt)
+            for _ in range(2):  # classical Gram-Schmidt, twice (CGS2) for orthogonality
+                hj = V @ w * (below <= j)
+                w = w - hj @ V
+                h = h + hj
+            nw = jnp.linalg.norm(w)
+            h = h.at[j + 1].set(nw)
+            V = V.at[j + 1].set(jnp.where(nw > 0, w / jnp.where(nw > 0, nw, 1.0), 0.0))
+            r_new = Q.T @ h
+            a, e = r_new[j], r_new[j + 1]
+            rho = jnp.hypot(a, e)
+            cs = jnp.where(rho > 0, a / jnp.where(rho > 0, rho, 1.0), 1.0)
+            sn = jnp.where(rho > 0, e / jnp.where(rho > 0, rho, 1.0), 0.0)
+            R = R.at[:, j].set(r_new.at[j].set(rho).at[j + 1].set(0.0))
+            gj, gj1 = g[j], g[j + 1]
+            g = g.at[j].set(cs * gj + sn * gj1).at[j + 1].set(cs * gj1 - sn * gj)
+            qj, qj1 = Q[:, j], Q[:, j + 1]
+            Q = Q.at[:, j].set(cs * qj + sn * qj1).at[:, j + 1].set(cs * qj1 - sn * qj)
+            return j + 1, V, R, Q, g
 
-def gmres_restarted(matvec, precond, b, k, restarts=2):
-    """Solve A d = b by `restarts` restarts of `gmres_fixed` (k steps each), from
-    d = 0; one traced copy of the inner loop (compile time)."""
-    return jax.lax.fori_loop(
-        0, restarts, lambda _, d: d + gmres_fixed(matvec, precond, b - matvec(d), k),
-        jnp.zeros_like(b))
+        j, V, R, _, g = lax.while_loop(more, arnoldi, (jnp.asarray(0, jnp.int32), V, R, Q, g))
+        # the steps not taken become identity rows with a zero right-hand side
+        taken = below[:k] < j
+        Rk = jnp.where(taken[:, None] & taken[None, :], R[:k], jnp.eye(k, dtype=dt))
+        Rk = Rk + jnp.diag(jnp.where(jnp.diagonal(Rk) == 0, 1.0, 0.0))  # breakdown guard
+        y = jax.scipy.linalg.solve_triangular(Rk, jnp.where(taken, g[:k], 0.0), lower=False)
+        return precond(y @ V[:k])
+
+    def again(c):
+        i, _, r = c
+        return (i < restarts) & (jnp.linalg.norm(r) > tol)
+
+    def restart(c):
+        i, d, r = c
+        d = d + cycle(r)
+        return i + 1, d, b - matvec(d)
+
+    _, d, _ = lax.while_loop(again, restart, (jnp.asarray(0, jnp.int32), jnp.zeros_like(b), b))
+    return d

@@ -69,7 +69,7 @@ import numpy as np
 from jax import lax
 from jax.scipy.linalg import solve_triangular
 
-from .linalg import gmres_restarted
+from .linalg import gmres
 from ._structured_pattern import (BlockStructure, SparsityPattern, block_structure,
                                   detect_sparsity, greedy_column_coloring,
                                   greedy_star_coloring, stacked_var_block,
@@ -586,14 +586,18 @@ class StructuredKKTSolver:
     #: at most this times the right-hand side's (after at least one step,
     #: like IPOPT's min_refinement_steps = 1); 0 always takes every step
     refinement_tol: float = 1e-12
-    #: 0: iterative refinement on the system as given (default). k > 0: the
-    #: condensed factor is built with delta_c raised to at least
-    #: `precond_delta_c` and preconditions two restarts of k GMRES steps on
-    #: the system with the delta_c asked for; a tiny delta_c then no longer
-    #: swamps H in the condensed matrix (docs/design.md, "Known solver
-    #: weakness"). Experimental: not the default.
+    #: 0: iterative refinement on the system as given (the class default;
+    #: its inertia test is exact). k > 0: the condensed factor is built with
+    #: delta_c raised to at least `precond_delta_c` and preconditions GMRES
+    #: (two restarts of at most k steps) on the system with the delta_c asked
+    #: for; a tiny delta_c then no longer swamps H in the condensed matrix
+    #: (docs/design.md, "Known solver weakness"). A factor that succeeds with
+    #: the raised delta_c still certifies the inertia asked for. The gait
+    #: solver's default (`gait.solver_options`) is k = 20, krylov_tol = 1e-12.
     krylov_steps: int = 0
     precond_delta_c: float = 1e-8
+    #: GMRES stops once ||residual||_2 <= krylov_tol ||rhs||_2 (0: every step)
+    krylov_tol: float = 0.0
     #: order of the block elimination along the chain: "sequential" (one
     #: block after another, a K-step scan; the default) or "cyclic" (odd-even
     #: reduction: log2(K) levels of batched block operations, for hardware
@@ -608,6 +612,13 @@ class StructuredKKTSolver:
         if self.elimination not in _ELIMINATIONS:
             raise ValueError(f"elimination must be one of {sorted(_ELIMINATIONS)}, "
                              f"got {self.elimination!r}")
+        count = (lambda v: isinstance(v, int) and v >= 0, "a non-negative integer")
+        for name, (ok, want) in {"refinement_steps": count, "krylov_steps": count,
+                                 "refinement_tol": (lambda v: v >= 0, ">= 0"),
+                                 "krylov_tol": (lambda v: v >= 0, ">= 0"),
+                                 "precond_delta_c": (lambda v: v > 0, "> 0")}.items():
+            if not ok(getattr(self, name)):
+                raise ValueError(f"{name} must be {want}, got {getattr(self, name)!r}")
 
     def factor(self, H, J, sigma, delta_w, delta_c):
         S = J.structure
@@ -685,7 +696,8 @@ class StructuredKKTSolver:
             a, c = self._refined_solve(fac, v[:N], v[N:], steps=0)
             return jnp.concatenate([a, c])
 
-        sol = gmres_restarted(matvec, precond, jnp.concatenate([r_x, r_c]), self.krylov_steps)
+        sol = gmres(matvec, precond, jnp.concatenate([r_x, r_c]), self.krylov_steps,
+                    rtol=self.krylov_tol)
         return sol[:N], sol[N:]
 
     def _refined_solve(self, fac, r_x, r_c, steps=None):
