@@ -458,15 +458,15 @@ def test_structured_implicit_tangent_matches_pinv_and_finite_differences():
 def test_gmres_solves_and_stops_once_converged():
     """linalg.gmres on a nonsymmetric matrix with three distinct eigenvalues,
     where GMRES is exact after three steps: with rtol > 0 it stops there
-    (three Arnoldi products and one true-residual check), with rtol = 0 it
-    takes every step of the cycle; both return the solution."""
+    (three products with A), with rtol = 0 it takes every step of the cycle;
+    both return the solution."""
     rng = np.random.default_rng(3)
     n, k = 12, 10
     P = rng.normal(size=(n, n)) + 3 * np.eye(n)
     A = P @ np.diag(rng.choice([1.0, 2.0, 5.0], size=n)) @ np.linalg.inv(P)
     b = rng.normal(size=n)
     ref = np.linalg.solve(A, b)
-    for rtol, expect in [(1e-10, lambda c: c == 4), (0.0, lambda c: c >= k + 1)]:
+    for rtol, expect in [(1e-10, lambda c: c == 3), (0.0, lambda c: c >= k)]:
         count = []
 
         def mv(v):

@@ -147,27 +147,35 @@ def gmres(matvec, precond, b, k, restarts=2, rtol=0.0):
     is above it; ``rtol = 0`` always takes every step. The small least-squares
     problem is kept in QR form, updated by one Givens rotation per step (the
     orthogonal factor is stored whole, so each update is vectorised), which
-    gives the residual estimate for free. Fixed shapes and `lax.while_loop`
-    keep it jit- and vmap-friendly; it needs no transpose of `matvec`, so it
-    can sit inside a `custom_linear_solve`. Returns d."""
-    dt = b.dtype
+    gives the residual estimate for free. Each step's preconditioned vector
+    z_j and its product A z_j are kept, so the correction (sum y_j z_j) and
+    the true residual after it come without another call: the program holds
+    one traced copy each of `matvec` and `precond` (compile time). Fixed
+    shapes and `lax.while_loop` keep it jit- and vmap-friendly; it needs no
+    transpose of `matvec`, so it can sit inside a `custom_linear_solve`.
+    Returns d."""
+    dt, n = b.dtype, b.shape[0]
     tol = rtol * jnp.linalg.norm(b)
     below = jnp.arange(k + 1)
 
-    def cycle(r):
+    def cycle(d, r):
         beta = jnp.linalg.norm(r)
-        V = jnp.zeros((k + 1, r.shape[0]), dt).at[0].set(r / jnp.where(beta > 0, beta, 1.0))
+        V = jnp.zeros((k + 1, n), dt).at[0].set(r / jnp.where(beta > 0, beta, 1.0))
+        Z = jnp.zeros((k, n), dt)  # z_j = precond(V[j])
+        W = jnp.zeros((k, n), dt)  # A z_j
         R = jnp.zeros((k + 1, k), dt)
         Q = jnp.eye(k + 1, dtype=dt)  # Q^T Hessenberg = R
         g = jnp.zeros(k + 1, dt).at[0].set(beta)  # Q^T beta e1
 
         def more(c):
-            j, _, _, _, g = c
+            j, g = c[0], c[-1]
             return (j < k) & (jnp.abs(g[j]) > tol)
 
         def arnoldi(c):
-            j, V, R, Q, g = c
-            w = matvec(precond(V[j]))
+            j, V, Z, W, R, Q, g = c
+            z = precond(V[j])
+            w = matvec(z)
+            Z, W = Z.at[j].set(z), W.at[j].set(w)
             h = jnp.zeros(k + 1, dt)
             for _ in range(2):  # classical Gram-Schmidt, twice (CGS2) for orthogonality
                 hj = V @ w * (below <= j)
@@ -176,25 +184,26 @@ def gmres(matvec, precond, b, k, restarts=2, rtol=0.0):
             nw = jnp.linalg.norm(w)
             h = h.at[j + 1].set(nw)
             V = V.at[j + 1].set(jnp.where(nw > 0, w / jnp.where(nw > 0, nw, 1.0), 0.0))
-            r_new = Q.T @ h
-            a, e = r_new[j], r_new[j + 1]
+            col = Q.T @ h
+            a, e = col[j], col[j + 1]
             rho = jnp.hypot(a, e)
             cs = jnp.where(rho > 0, a / jnp.where(rho > 0, rho, 1.0), 1.0)
             sn = jnp.where(rho > 0, e / jnp.where(rho > 0, rho, 1.0), 0.0)
-            R = R.at[:, j].set(r_new.at[j].set(rho).at[j + 1].set(0.0))
+            R = R.at[:, j].set(col.at[j].set(rho).at[j + 1].set(0.0))
             gj, gj1 = g[j], g[j + 1]
             g = g.at[j].set(cs * gj + sn * gj1).at[j + 1].set(cs * gj1 - sn * gj)
             qj, qj1 = Q[:, j], Q[:, j + 1]
             Q = Q.at[:, j].set(cs * qj + sn * qj1).at[:, j + 1].set(cs * qj1 - sn * qj)
-            return j + 1, V, R, Q, g
+            return j + 1, V, Z, W, R, Q, g
 
-        j, V, R, _, g = lax.while_loop(more, arnoldi, (jnp.asarray(0, jnp.int32), V, R, Q, g))
+        j, _, Z, W, R, _, g = lax.while_loop(
+            more, arnoldi, (jnp.asarray(0, jnp.int32), V, Z, W, R, Q, g))
         # the steps not taken become identity rows with a zero right-hand side
         taken = below[:k] < j
         Rk = jnp.where(taken[:, None] & taken[None, :], R[:k], jnp.eye(k, dtype=dt))
         Rk = Rk + jnp.diag(jnp.where(jnp.diagonal(Rk) == 0, 1.0, 0.0))  # breakdown guard
         y = jax.scipy.linalg.solve_triangular(Rk, jnp.where(taken, g[:k], 0.0), lower=False)
-        return precond(y @ V[:k])
+        return d + y @ Z, r - y @ W
 
     def again(c):
         i, _, r = c
@@ -202,8 +211,7 @@ def gmres(matvec, precond, b, k, restarts=2, rtol=0.0):
 
     def restart(c):
         i, d, r = c
-        d = d + cycle(r)
-        return i + 1, d, b - matvec(d)
+        return (i + 1, *cycle(d, r))
 
     _, d, _ = lax.while_loop(again, restart, (jnp.asarray(0, jnp.int32), jnp.zeros_like(b), b))
     return d
