@@ -21,7 +21,6 @@ import argparse
 import hashlib
 import json
 import os
-import platform
 import statistics
 import sys
 import time
@@ -35,6 +34,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 import jaxbiped  # noqa: E402,F401
+from jaxbiped.io import machine_info  # noqa: E402
 from jaxbiped import model  # noqa: E402
 
 
@@ -114,8 +114,7 @@ def main(argv=None):
     res = {
         "benchmark": "forward_dynamics",
         "date": time.strftime("%Y-%m-%d"),
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
-                    "jax_device": str(jax.devices()[0])},
+        "machine": machine_info(),
         "batch": B,
         "max_relative_difference": agree,
         "single_call_seconds": {"jaxbiped_jit": jax_single, "casadi_function": cas_vm_single,

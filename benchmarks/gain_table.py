@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import time
 from pathlib import Path
 
@@ -30,7 +28,7 @@ from jaxbiped import model
 from jaxbiped import simulate as sim
 from jaxbiped.cli import _parse_range
 from jaxbiped.control import TVLQR, Reference
-from jaxbiped.io import load_gait, package_versions
+from jaxbiped.io import load_gait, machine_info, package_versions
 from jaxbiped.studies.closed_loop import gain_study, markdown_table, nominal_work_fraction
 
 HERE = Path(__file__).parent
@@ -81,7 +79,7 @@ def main(argv=None):
         raise SystemExit(f"{args.gait}: no optimizer COT in the file or its metadata")
     gains = _parse_range(args.wn)
     res = {"benchmark": "gain_table", "date": time.strftime("%Y-%m-%d"),
-           "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+           "machine": machine_info(),
            "versions": package_versions(), "gait": str(args.gait), "set": args.set,
            "cot_optimized": cot_opt,
            "nominal_early_work_fraction": nominal_work_fraction(t, traj.dq, traj.u, 0.1),

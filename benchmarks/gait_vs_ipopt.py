@@ -24,8 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
 import sys
 import time
@@ -35,14 +33,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import jax  # noqa: E402
 
 import jaxbiped  # noqa: E402,F401
 from jaxbiped import model  # noqa: E402
 from jaxbiped.gait import GaitSpec, default_guess, optimize  # noqa: E402
 from jaxbiped.gait.optimize import solver_options  # noqa: E402
 from jaxbiped.gait import transcription as tr  # noqa: E402
-from jaxbiped.io import atomic_write_bytes, cpu_model, package_versions  # noqa: E402
+from jaxbiped.io import atomic_write_bytes, machine_info, package_versions  # noqa: E402
 
 
 def _jaxbiped(k, repeat, krylov=None):
@@ -124,9 +121,7 @@ def main(argv=None):
               f"{irow['warm_torso_plus_0.5kg']['solve_seconds_median']:.2f} s) | paper {model.PAPER_COT[k]}", flush=True)
 
     res = {"benchmark": "gait_vs_ipopt", "date": time.strftime("%Y-%m-%d"),
-           "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "cpu": cpu_model(),
-                       "jax_device": str(jax.devices()[0]),
-                       "load_average_at_end": os.getloadavg()},
+           "machine": machine_info(),
            "versions": package_versions(),
            "initial_guess": "jaxbiped.gait.default_guess (lift=1, lean=0)",
            "jaxbiped_kkt": repr(solver_options(GaitSpec(), krylov_steps=args.krylov).kkt_solver),

@@ -28,8 +28,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
 import sys
 import time
@@ -43,6 +41,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 import jaxbiped  # noqa: E402,F401
+from jaxbiped.io import machine_info  # noqa: E402
 from jaxbiped import model  # noqa: E402
 from jaxbiped.codesign import optimal_cot, optimal_cot_gradient  # noqa: E402
 from jaxbiped.gait import GaitSpec, optimize  # noqa: E402
@@ -157,8 +156,7 @@ def main(argv=None):
            "jaxbiped": jb, "ipopt": ip,
            "speedup_vs_ipopt_fd": {"envelope": t_ip / jb["envelope"]["median_s"],
                                    "implicit": t_ip / jb["implicit"]["median_s"]},
-           "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
-                       "load_average": os.getloadavg()},
+           "machine": machine_info(),
            "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "wall_s": time.time() - t0}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(res, indent=2))

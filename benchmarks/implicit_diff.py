@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
 import time
 from pathlib import Path
@@ -36,7 +34,7 @@ from jaxbiped.codesign.gradients import _solve
 from jaxbiped.gait import GaitSpec, optimize
 from jaxbiped.gait import transcription as tr
 from jaxbiped.gait.optimize import solver_options
-from jaxbiped.io import atomic_write_bytes
+from jaxbiped.io import atomic_write_bytes, machine_info
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -88,8 +86,7 @@ def main(argv=None):
     a, b = jac["kkt"], jac["pinv"]
     res = {"benchmark": "implicit_diff", "date": time.strftime("%Y-%m-%d"), "knots": args.knots,
            "fd_step_kg": args.h, "warm_mu": args.warm_mu,
-           "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
-                       "jax_device": str(jax.devices()[0]), "load_average_at_end": os.getloadavg()},
+           "machine": machine_info(),
            "methods": rows,
            "kkt_vs_pinv_relative": float(np.max(np.abs(a - b)) / np.max(np.abs(b))),
            "speed_ratio_pinv_over_kkt": rows["pinv"]["run_seconds_median"] / rows["kkt"]["run_seconds_median"]}

@@ -28,8 +28,6 @@ import argparse
 import dataclasses
 import importlib
 import json
-import os
-import platform
 import statistics
 import sys
 import time
@@ -44,7 +42,7 @@ import jax.numpy as jnp  # noqa: E402
 
 import jaxbiped as jb  # noqa: E402
 from jaxbiped.gait import transcription as tr  # noqa: E402
-from jaxbiped.io import atomic_write_bytes, cpu_model, load_gait, package_versions  # noqa: E402
+from jaxbiped.io import atomic_write_bytes, load_gait, machine_info, package_versions  # noqa: E402
 from kkt_scaling import timeit  # noqa: E402
 
 _opt = importlib.import_module("jaxbiped.gait.optimize")
@@ -187,9 +185,7 @@ def main(argv=None):
     print("IPOPT strong (same problem, warm re-solve):")
     ipopt = _ipopt(a.repeat)
     out = {"benchmark": "iteration_cost", "date": time.strftime("%Y-%m-%d"),
-           "machine": {"cpus": os.cpu_count(), "cpu": cpu_model(), "platform": platform.platform(),
-                       "jax_device": str(jax.devices()[0]),
-                       "load_avg_1_5_15": list(os.getloadavg())},
+           "machine": machine_info(),
            "versions": package_versions(),
            "problem": "paper set 5, N = 60, FORMULATION.md defaults", "repeat": a.repeat,
            "jaxbiped": ours, "ipopt_strong": ipopt,

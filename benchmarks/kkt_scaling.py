@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import time
 
 import jax
@@ -27,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxbiped  # noqa: F401  (float64)
-from jaxbiped.io import atomic_write_bytes
+from jaxbiped.io import atomic_write_bytes, machine_info, package_versions
 from jaxbiped.nlp.linalg import DenseDerivatives, DenseKKTSolver
 from jaxbiped.nlp.structured import (BlockStructure, StructuredDerivatives,
                                      StructuredKKTSolver, detect_sparsity,
@@ -172,12 +171,10 @@ def main():
     for N in a.knots:
         rows.append(run_one(N, a.reps, dense=N <= a.dense_max, dense_reps=a.dense_reps))
         print(json.dumps(rows[-1]), flush=True)
-    meta = dict(jax=jax.__version__, backend=jax.default_backend(),
-                device=str(jax.devices()[0]), cpu_count=os.cpu_count(),
-                machine=platform.machine(), reps=a.reps, dense_reps=a.dense_reps,
-                load_avg_1_5_15=list(os.getloadavg()),
+    meta = dict(machine=machine_info(), versions=package_versions(),
+                reps=a.reps, dense_reps=a.dense_reps,
                 note="medians after JIT; *_compile_s = first call incl. compile; "
-                     "timings on a shared machine are noisy, see load_avg")
+                     "timings on a shared machine are noisy, see machine.load_average")
     os.makedirs(os.path.dirname(a.out), exist_ok=True)
     atomic_write_bytes(a.out, json.dumps(dict(meta=meta, rows=rows), indent=1).encode())
 

@@ -16,7 +16,6 @@ import argparse
 import datetime
 import json
 import os
-import platform
 import statistics
 import sys
 import time
@@ -27,6 +26,7 @@ import jax.numpy as jnp
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 
 import jaxbiped  # noqa: E402,F401  (float64)
+from jaxbiped.io import machine_info, package_versions  # noqa: E402
 from jaxbiped.nlp import minimize  # noqa: E402
 from hs_problems import HARD, PROBLEMS, casadi_namespace  # noqa: E402
 
@@ -119,9 +119,7 @@ def main(argv=None):
     summary["jax"]["median_compile_s"] = (
         statistics.median([r["jax"]["compile_s"] for r in rows]) if rows else None)
     meta = dict(date=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-                machine=platform.platform(), processor=platform.processor(),
-                cpu_count=os.cpu_count(), jax=jax.__version__,
-                jax_backend=jax.default_backend(), repeats=a.repeats)
+                machine=machine_info(), versions=package_versions(), repeats=a.repeats)
     try:
         import casadi
 

@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
 import time
 from pathlib import Path
@@ -36,6 +34,7 @@ import jaxbiped  # noqa: F401
 from jaxbiped import model
 from jaxbiped import simulate as sim
 from jaxbiped import stability
+from jaxbiped.io import machine_info
 from jaxbiped.control import PFL, Reference
 
 
@@ -178,8 +177,7 @@ def main(argv=None):
 
     res = {
         "benchmark": "sim_vs_scipy", "date": time.strftime("%Y-%m-%d"),
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
-                    "jax_device": str(jax.devices()[0])},
+        "machine": machine_info(),
         "set": args.set, "wn": args.wn,
         "step_seconds": {"jaxbiped": jax_step, "scipy_dop853": scipy_step_s},
         "step_speedup": scipy_step_s / jax_step,

@@ -27,9 +27,6 @@ table.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -170,9 +167,7 @@ def main(argv=None):
 
     report = dict(knots=args.knots, points=args.points, start="cold" if args.cold else "warm from set-5 optimum",
                   masses=masses.tolist(), results=results,
-                  machine=dict(platform=platform.platform(), cpus=os.cpu_count(),
-                               devices=[str(d) for d in jax.devices()],
-                               load_average=os.getloadavg()),
+                  machine=io.machine_info(),
                   versions=io.package_versions(),
                   date=time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()))
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -127,6 +127,20 @@ def cpu_model() -> str | None:
     return platform.processor() or None
 
 
+def machine_info() -> dict:
+    """The record of the machine a benchmark ran on: platform, CPU count and
+    model, JAX's devices and the load average (1, 5, 15 min) now; every
+    benchmark writes this under "machine"."""
+    import os
+    import platform
+
+    import jax
+
+    return {"platform": platform.platform(), "cpus": os.cpu_count(), "cpu": cpu_model(),
+            "devices": [str(d) for d in jax.devices()],
+            "load_average": list(os.getloadavg())}
+
+
 def package_versions() -> dict:
     from importlib.metadata import PackageNotFoundError, version
 
