@@ -41,7 +41,7 @@ import jax  # noqa: E402
 import jaxbiped as jb  # noqa: E402
 from jaxbiped import io  # noqa: E402
 from jaxbiped.gait import transcription as tr  # noqa: E402
-from jaxbiped.gait.optimize import WARM_RESOLVE  # noqa: E402
+from jaxbiped.gait.optimize import WARM_RESOLVE, solver_options  # noqa: E402
 from jaxbiped.model.params import PAPER_MASS_SETS  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
@@ -70,11 +70,11 @@ def _summary(name, statuses, cots, solve_s, compile_s, wall_s, iterations=None):
                 solves_per_second_with_compile=len(statuses) / wall_s if wall_s > 0 else None)
 
 
-def run_batched(masses, spec, anchor, cold, chunk=None):
+def run_batched(masses, spec, anchor, cold, chunk=None, options=None):
     t0 = time.perf_counter()
     # warm: the same start settings as the loop's `optimize(init=anchor)` (WARM_RESOLVE)
     sw = jb.sweep_gaits(masses, spec, init=None if cold else anchor, progress=False,
-                        continuation=None if cold else WARM_RESOLVE, chunk=chunk)
+                        continuation=None if cold else WARM_RESOLVE, chunk=chunk, options=options)
     wall = time.perf_counter() - t0
     name = ("jaxbiped sweep_gaits (vmap)" if chunk is None else
             f"jaxbiped sweep_gaits, chunk={chunk} (chunks in sequence)")
@@ -82,13 +82,13 @@ def run_batched(masses, spec, anchor, cold, chunk=None):
                     wall, sw.iterations), sw
 
 
-def run_loop(masses, spec, anchor, cold):
+def run_loop(masses, spec, anchor, cold, options=None):
     t0 = time.perf_counter()
     statuses, cots, iters, solve = [], [], [], 0.0
     compile_s = 0.0
     for m in masses:
         # warm: one stage from the anchor's primal and dual (optimize's default for a GaitSolution init)
-        sol = jb.optimize(jb.from_masses(m), spec, init=None if cold else anchor)
+        sol = jb.optimize(jb.from_masses(m), spec, init=None if cold else anchor, options=options)
         statuses.append(sol.status)
         cots.append(sol.cot)
         iters.append(sol.iterations)
@@ -133,6 +133,9 @@ def main(argv=None):
     ap.add_argument("--knots", type=int, default=60, help="intervals N (default 60)")
     ap.add_argument("--points", type=int, default=32, help="mass distributions (default 32)")
     ap.add_argument("--cold", action="store_true", help="default guess + continuation for every point")
+    ap.add_argument("--krylov", type=int, default=None, metavar="K",
+                    help="GMRES steps of jaxbiped's KKT solve in the sweep (default: the gait "
+                         "solver's, 20; 0: plain iterative refinement)")
     ap.add_argument("--skip", nargs="*", default=(), choices=("batched", "chunked", "loop", "ipopt"))
     ap.add_argument("--out", type=Path, default=RESULTS / "sweep_throughput.json")
     args = ap.parse_args(argv)
@@ -141,6 +144,9 @@ def main(argv=None):
     spec = jb.GaitSpec(knots=args.knots, exempt=5)  # the CasADi baseline exempts 5 knots at each end
     masses = mass_grid(args.points)
 
+    # the anchor is always solved with the default options, so --krylov
+    # changes only the sweep's solves
+    opts = solver_options(spec, krylov_steps=args.krylov)
     results = {}
     anchor = None
     if not args.cold or {"loop", "batched", "chunked"} - set(args.skip):
@@ -151,21 +157,22 @@ def main(argv=None):
         print(f"jaxbiped set-5 anchor: {anchor.message()} ({results['jaxbiped_anchor']['seconds']:.0f} s "
               f"incl. compile)", flush=True)
     if "batched" not in args.skip:
-        results["batched"], _ = run_batched(masses, spec, anchor, args.cold)
+        results["batched"], _ = run_batched(masses, spec, anchor, args.cold, options=opts)
         print("batched done", flush=True)
     if "chunked" not in args.skip:
         # one point per device at a time: no lockstep with the slowest point
         results["chunked"], _ = run_batched(masses, spec, anchor, args.cold,
-                                            chunk=len(jax.devices()))
+                                            chunk=len(jax.devices()), options=opts)
         print("chunked done", flush=True)
     if "loop" not in args.skip:
-        results["loop"] = run_loop(masses, spec, anchor, args.cold)
+        results["loop"] = run_loop(masses, spec, anchor, args.cold, options=opts)
         print("loop done", flush=True)
     if "ipopt" not in args.skip:
         results["ipopt"] = run_ipopt(masses, spec, args.cold)
         print("ipopt done", flush=True)
 
-    report = dict(knots=args.knots, points=args.points, start="cold" if args.cold else "warm from set-5 optimum",
+    report = dict(knots=args.knots, points=args.points, kkt_solver=repr(opts.kkt_solver),
+                  start="cold" if args.cold else "warm from set-5 optimum",
                   masses=masses.tolist(), results=results,
                   machine=io.machine_info(),
                   versions=io.package_versions(),

@@ -55,7 +55,9 @@ is block-tridiagonal with a border, and a block Cholesky factorisation
 ``elimination="cyclic"``, then a dense Cholesky of the border's Schur
 complement) succeeds iff ``C`` is positive definite, so the inertia flag is
 exact, as in the dense solver.  ``solve`` applies iterative refinement on the
-unreduced system.  Cost per factorisation ``O(K (b^3 + r b^2 + b^2 n_B +
+unreduced system, or (``krylov_steps > 0``, the gait solver's default) GMRES
+on it, preconditioned by a factor built with a larger ``delta_c``.  Cost per
+factorisation ``O(K (b^3 + r b^2 + b^2 n_B +
 b n_B^2) + n_B^3)``.
 """
 
@@ -578,7 +580,8 @@ _ELIMINATIONS = {"sequential": (_sequential_factor, _sequential_solve),
 @dataclasses.dataclass(frozen=True)
 class StructuredKKTSolver:
     """Block-tridiagonal-plus-border Cholesky of the condensed KKT matrix
-    (exact inertia test) with iterative refinement on the unreduced system.
+    (exact inertia test) with iterative refinement, or GMRES preconditioned
+    by the factor (`krylov_steps`), on the unreduced system.
     Consumes :class:`StructuredJacobian` / :class:`StructuredHessian`."""
 
     refinement_steps: int = 3
