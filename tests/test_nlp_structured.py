@@ -329,6 +329,7 @@ def test_kkt_solve_and_inertia_match_dense(kind, elimination):
 
 @pytest.mark.parametrize("field, value", [("elimination", "nested"), ("krylov_steps", -1),
                                           ("krylov_steps", 2.5), ("krylov_tol", -1e-12),
+                                          ("krylov_tol", "tight"), ("krylov_steps", True),
                                           ("precond_delta_c", 0.0), ("refinement_steps", -1),
                                           ("refinement_tol", float("nan"))])
 def test_bad_kkt_solver_field_raises(field, value):

@@ -165,8 +165,9 @@ def solver_options(spec: GaitSpec, *, structured: bool = True, krylov_steps: int
         # GMRES on the unreduced system, preconditioned by the condensed factor
         # (docs/design.md, "Known solver weakness"): with the plain refinement
         # some stage of some paper set stalls near feasibility at every change
-        # of round-off; with it every stage of sets 1-5 converges, at about
-        # 1.3x the cost per iteration (session 9).
+        # of round-off; with it every stage of sets 1-5 converges, and its
+        # solve costs 1.9 ms against 1.5 ms (benchmarks/iteration_cost.py,
+        # session 9).
         opts |= {"derivatives": StructuredDerivatives(
                      S, hvp_batch=1, jvp_batch=-(-(S.n_jac_colors + 1) // 2)),
                  "kkt_solver": StructuredKKTSolver(

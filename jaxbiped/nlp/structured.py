@@ -64,6 +64,7 @@ b n_B^2) + n_B^3)``.
 from __future__ import annotations
 
 import dataclasses
+import numbers
 
 import jax
 import jax.numpy as jnp
@@ -615,11 +616,19 @@ class StructuredKKTSolver:
         if self.elimination not in _ELIMINATIONS:
             raise ValueError(f"elimination must be one of {sorted(_ELIMINATIONS)}, "
                              f"got {self.elimination!r}")
-        count = (lambda v: isinstance(v, int) and v >= 0, "a non-negative integer")
-        for name, (ok, want) in {"refinement_steps": count, "krylov_steps": count,
-                                 "refinement_tol": (lambda v: v >= 0, ">= 0"),
-                                 "krylov_tol": (lambda v: v >= 0, ">= 0"),
-                                 "precond_delta_c": (lambda v: v > 0, "> 0")}.items():
+        def count(v):
+            return isinstance(v, numbers.Integral) and not isinstance(v, bool) and v >= 0
+
+        def real(v, positive):
+            return (isinstance(v, numbers.Real) and not isinstance(v, bool)
+                    and (v > 0 if positive else v >= 0))
+
+        for name, ok, want in [
+                ("refinement_steps", count, "a non-negative integer"),
+                ("krylov_steps", count, "a non-negative integer"),
+                ("refinement_tol", lambda v: real(v, False), ">= 0"),
+                ("krylov_tol", lambda v: real(v, False), ">= 0"),
+                ("precond_delta_c", lambda v: real(v, True), "> 0")]:
             if not ok(getattr(self, name)):
                 raise ValueError(f"{name} must be {want}, got {getattr(self, name)!r}")
 
