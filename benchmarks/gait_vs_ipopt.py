@@ -33,7 +33,6 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-
 import jaxbiped  # noqa: E402,F401
 from jaxbiped import model  # noqa: E402
 from jaxbiped.gait import GaitSpec, default_guess, optimize  # noqa: E402

@@ -613,9 +613,6 @@ class StructuredKKTSolver:
     elimination: str = "sequential"
 
     def __post_init__(self):
-        if self.elimination not in _ELIMINATIONS:
-            raise ValueError(f"elimination must be one of {sorted(_ELIMINATIONS)}, "
-                             f"got {self.elimination!r}")
         def count(v):
             return isinstance(v, numbers.Integral) and not isinstance(v, bool) and v >= 0
 
@@ -624,6 +621,8 @@ class StructuredKKTSolver:
                     and (v > 0 if positive else v >= 0))
 
         for name, ok, want in [
+                ("elimination", lambda v: isinstance(v, str) and v in _ELIMINATIONS,
+                 f"one of {sorted(_ELIMINATIONS)}"),
                 ("refinement_steps", count, "a non-negative integer"),
                 ("krylov_steps", count, "a non-negative integer"),
                 ("refinement_tol", lambda v: real(v, False), ">= 0"),
