@@ -66,10 +66,44 @@ def test_vmap_mixed_statuses():
     assert res.status_name == ["converged", "infeasible", "converged"]
     np.testing.assert_allclose(res.x[0], [2 ** -0.5] * 2, atol=1e-7)
     np.testing.assert_allclose(res.x[2], [2 ** 0.5] * 2, atol=1e-7)
-    # Each batch member equals its own unbatched solve.
-    single = solve(ps[2])
-    assert int(single.iterations) == int(res.iterations[2])
-    np.testing.assert_allclose(single.x, res.x[2], atol=1e-12)
+    # Each batch member equals its own unbatched solve, though members finish
+    # at different iterations (finished ones idle under vmap).
+    for i, p in enumerate(ps):
+        single = solve(p)
+        assert int(single.iterations) == int(res.iterations[i])
+        assert int(single.status) == int(res.status[i])
+        np.testing.assert_allclose(single.x, res.x[i], atol=1e-12)
+
+
+def test_any_cond_runs_the_branch_only_when_a_member_needs_it():
+    from jaxbiped.nlp._batching import any_cond
+
+    calls = []
+
+    def expensive(x, y):
+        jax.debug.callback(lambda: calls.append(1))
+        return jnp.sin(x) * y
+
+    def f(p, x, y):
+        return any_cond(p, expensive, lambda x, y: -x, x, y)
+
+    x = jnp.arange(3.0)
+    batched = jax.jit(jax.vmap(f, in_axes=(0, 0, None)))
+    for p in ([True, False, True], [False, True, False]):
+        out = batched(jnp.array(p), x, 2.0)
+        np.testing.assert_allclose(out, [f(pi, xi, 2.0) for pi, xi in zip(p, x)], atol=0)
+        np.testing.assert_allclose(out, np.where(p, np.sin(x) * 2.0, -x), atol=1e-15)
+    calls.clear()
+    out = batched(jnp.array([False, False, False]), x, 2.0)
+    jax.effects_barrier()
+    np.testing.assert_allclose(out, -x)
+    assert calls == []  # a plain lax.cond under vmap would have run it
+    # an unbatched predicate with batched operands, and vmap of vmap
+    np.testing.assert_allclose(jax.vmap(f, in_axes=(None, 0, None))(True, x, 2.0),
+                               np.sin(x) * 2.0, atol=1e-15)
+    pp = jnp.array([[True, False, False], [False, False, True]])
+    out = jax.vmap(jax.vmap(f, in_axes=(0, 0, None)), in_axes=(0, None, None))(pp, x, 2.0)
+    np.testing.assert_allclose(out, np.where(pp, np.sin(x) * 2.0, -x), atol=1e-15)
 
 
 # ------------------------------------------------------ degenerate problems

@@ -48,6 +48,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from . import _results as R
+from ._batching import any_cond
 
 _EPS = jnp.finfo(jnp.float64).eps
 # Filter line-search constants (Waechter & Biegler 2006, section 2 and 3).
@@ -285,12 +286,12 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         # The Hessian only feeds the next step: none is taken from a converged
         # iterate, so the last iteration of every solve skips it (one of the
         # 4-7 Hessians of a warm re-solve), nor by a multiplier estimate.
-        # Under vmap both branches run.
+        # (`any_cond`: under vmap, the batch skips it only if no member needs it.)
         def hessian():
             return D.hessian(lambda z: df * f_raw(z) + jnp.dot(y, Dc * c_raw(z)), x)
 
-        H = lax.cond(conv | st.reinit_y, lambda: jax.tree_util.tree_map(
-            lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(hessian)), hessian)
+        H = any_cond(~(conv | st.reinit_y), hessian, lambda: jax.tree_util.tree_map(
+            lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(hessian)))
         finite = (jnp.isfinite(st.f) & jnp.all(jnp.isfinite(st.c)) & jnp.all(jnp.isfinite(g))
                   & jnp.all(jnp.array([jnp.all(jnp.isfinite(a)) for a in
                                        jax.tree_util.tree_leaves((J, H))] + [True])))
@@ -322,7 +323,7 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         return st._replace(filt_th=st.filt_th.at[k].set(th),
                            filt_ph=st.filt_ph.at[k].set(ph), filt_n=st.filt_n + 1)
 
-    def direction(st, T, mu):
+    def direction(st, T, mu, idle):
         """The factorised system (inertia-corrected) and right-hand side of
         the Newton step of the barrier problem; in restoration, the
         Levenberg-Marquardt step on 0.5||c||^2 + mu_r * log-barrier; in a
@@ -332,7 +333,9 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         All three are solves with the same KKT solver (restoration: H = 0,
         delta_c = 1, delta_w = lam; estimate: H = 0, sigma = 0, delta_w = 1,
         delta_c = 1e-8), so one factorisation site and one solve serve every
-        mode: a copy of each per mode would be compiled otherwise.
+        mode: a copy of each per mode would be compiled otherwise.  ``idle``:
+        the step will be discarded (see `body`), so one factorisation is
+        enough.
         """
         rs, est = st.resto, st.reinit_y
         J, dL, dU = T["J"], T["dL"], T["dU"]
@@ -365,14 +368,14 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         fac_shape = jax.eval_shape(lambda: K.factor(H, J, sigma, 0.0, dc))
         fac_init = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), fac_shape)
         dw, fac, ok, _ = lax.while_loop(
-            lambda c: (c[3] == 0) | ((~c[2]) & (c[0] <= opt.delta_w_max)), ic_body,
+            lambda c: (c[3] == 0) | ((~c[2]) & (c[0] <= opt.delta_w_max) & ~idle), ic_body,
             (jnp.asarray(0.0, dt),) + fac_init + (jnp.asarray(0, i32),))
         # the solve is the first trial of `step`'s loop, which also holds the
         # second-order correction's: one call site, one compiled copy
         return dict(fac=fac, dw=dw, ok=ok, sigL=sigL, sigU=sigU, gphi=gphi, r_x=r_x, r_c=r_c,
                     gb=gb)
 
-    def step(st, T, mu, lin):
+    def step(st, T, mu, lin, idle):
         """Solve for the direction, line search along it, and the new iterate.
 
         Normal mode: the filter line search (full step, one second-order
@@ -380,7 +383,8 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         Restoration: Armijo backtracking on psi = 0.5||c||^2 + mu_r *
         log-barrier.  Multiplier estimate: the solve only.  All modes share
         one loop of trial points, whose first trial also solves for the
-        direction, so that f, c and the solve are compiled once.
+        direction, so that f, c and the solve are compiled once.  ``idle``:
+        the step will be discarded (see `body`): one trial is enough.
         """
         rs, est = st.resto, st.reinit_y
         x, y, zl, zu = st.x, st.y, st.zl, st.zu
@@ -447,12 +451,14 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         def ls_body(c):
             ph = c.phase
             full, soc, bt = ph == 0, ph == 1, ph == 2
-            # phase 1's right-hand side uses the full step's amax (c.geo)
-            dx_n, dy_n = lax.cond(
-                ph <= 1,
-                lambda: K.solve(fac, r_x, jnp.where(full, lin["r_c"],
-                                                    -(c.geo["amax"] * st.c + c.cb))),
-                lambda: (c.dxs, c.dys))
+            # phase 1's right-hand side uses the full step's amax (c.geo).
+            # `any_cond`: under vmap, backtracking trials skip the solve.  An
+            # idle member solves with a zero right-hand side, which ends
+            # GMRES at once instead of holding the batch's Krylov loop.
+            r_c = jnp.where(full, lin["r_c"], -(c.geo["amax"] * st.c + c.cb))
+            r_x_, r_c = jnp.where(idle, 0.0, r_x), jnp.where(idle, 0.0, r_c)
+            dx_n, dy_n = any_cond(ph <= 1, lambda f_, rx, rc, *_: K.solve(f_, rx, rc),
+                                  lambda *o: (o[3], o[4]), fac, r_x_, r_c, c.dxs, c.dys)
             dx, dy = jnp.where(full, dx_n, c.dx), jnp.where(full, dy_n, c.dy)
             L = jax.tree_util.tree_map(lambda a_, b_: jnp.where(full, a_, b_), along(dx_n),
                                        c.geo)
@@ -463,7 +469,7 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
             zt, ft, ct, tht, pht, pst, fint = trial(a_t, jnp.where(soc, dxs, dx))
             acc_t, fty_t = accept(L, tht, pht, pst, fint, jnp.where(bt, a_t, amax))
             # the corrected trial leaves the backtracking state alone
-            acc1 = jnp.where(full, acc_t | (L["tiny"] & fint) | est, c.acc1)
+            acc1 = jnp.where(full, acc_t | (L["tiny"] & fint) | est | idle, c.acc1)
             need_soc = (~acc1) & fint & (tht >= theta) & (m > 0) & ~rs
             return _LineSearch(
                 phase=jnp.where(full & need_soc, 1, 2).astype(i32), dx=dx, dy=dy,
@@ -607,14 +613,19 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         done = stop != R.RUNNING
 
         def advance():
-            new = step(st, Ta, mu_new, direction(st, Ta, mu_new))
+            new = step(st, Ta, mu_new, direction(st, Ta, mu_new, done), done)
             return new._replace(it=jnp.where(est, st.it, st.it + 1))
 
         # The last pass of every solve (converged or stopped) takes no step:
         # skip its factorisation, solve and line search (a warm re-solve of
         # 1-6 iterations spent one of its 2-7 of each there).  Under vmap
-        # both branches run.
-        out = lax.cond(done, lambda: st, advance)
+        # `advance` runs for every member while any is running (`any_cond`,
+        # which, unlike a cond turned select, leaves constants unbatched), and
+        # its result is discarded for members that are done: `done` tells its
+        # loops to stop after one pass, or a finished member's line search (on
+        # a zero Hessian, see `top`) would backtrack up to 60 times and hold
+        # the whole batch.
+        out = any_cond(~done, advance, lambda: st)
         return out._replace(status=jnp.where(done, stop, out.status))
 
     st0 = _State(
