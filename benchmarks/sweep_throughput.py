@@ -2,7 +2,8 @@
 
 (a) `jaxbiped.sweep_gaits`: one batched (vmapped) solve for all points;
 (a') `jaxbiped.sweep_gaits(chunk=device count)`: one point per device at a
-    time (on a CPU host: chunks of 1 in sequence), still resumable;
+    time, each device running the unbatched solve (on a CPU host: one point
+    after another), still resumable;
 (b) a Python loop of `jaxbiped.optimize`, one point at a time;
 (c) a Python loop of IPOPT solves (the strong CasADi baseline of
     `benchmarks/casadi_biped`: mapped SX, generated C, MUMPS) on the same
@@ -77,7 +78,7 @@ def run_batched(masses, spec, anchor, cold, chunk=None, options=None):
                         continuation=None if cold else WARM_RESOLVE, chunk=chunk, options=options)
     wall = time.perf_counter() - t0
     name = ("jaxbiped sweep_gaits (vmap)" if chunk is None else
-            f"jaxbiped sweep_gaits, chunk={chunk} (chunks in sequence)")
+            f"jaxbiped sweep_gaits, chunk={chunk} (one point per device, unbatched)")
     return _summary(name, sw.status, sw.cot, sw.wall_seconds, sw.compile_seconds,
                     wall, sw.iterations), sw
 

@@ -69,6 +69,16 @@ def test_sharded_sweep_equals_unsharded(batched):
         assert a["max_violation"] < 1e-8 and b["max_violation"] < 1e-8
 
 
+def test_unbatched_per_device_sweep_equals_separate_solves(batched):
+    """With one point per device the sweep runs the unbatched solve on each
+    device (shard_map), the same program as `optimize`: same path, same
+    optimum as the separate solves of the same schedule."""
+    for a, s in zip(batched["per_device"], batched["separate"]):
+        assert a["status"] == s["status"] == "converged"
+        assert a["iterations"] == s["iterations"]
+        assert a["cot"] == pytest.approx(s["cot"], rel=1e-10)
+
+
 def test_failed_point_is_reported_not_dropped(batched):
     near, far = batched["capped"]
     assert near["converged"] and near["status"] == "converged"
@@ -123,3 +133,14 @@ def test_bad_masses():
         sweep_gaits(np.ones((2, 4)))
     with pytest.raises(ValueError, match="masses"):
         sweep_gaits(-np.ones((2, 5)))
+
+
+@pytest.mark.parametrize("kw, msg", [(dict(chunk=2, vectorize=False), "one point per device"),
+                                     (dict(vectorize="no"), "vectorize must be")])
+def test_bad_vectorize_raises(kw, msg):
+    import jax
+
+    if len(jax.devices()) != 1:
+        pytest.skip("written for one device")
+    with pytest.raises(ValueError, match=msg):
+        sweep_gaits(sweep_worker.RESUME, sweep_worker.SPEC, progress=False, **kw)

@@ -129,11 +129,25 @@ class _Progress:
         sys.stderr.flush()
 
 
-def _batched_solve(spec: GaitSpec, options):
+def _batched_solve(spec: GaitSpec, options, mesh=None):
+    """The jitted stage solve over a leading points axis: `vmap`ped, or with
+    `mesh` (one point per device) the unbatched solve on each device under
+    `shard_map`, so that its loops and conditionals stay unbatched."""
     def one(params, z, w, mult, mu, push):
         return solve_stage(params, spec, z, w, options, mult, mu, push)
 
-    return jax.jit(jax.vmap(one, in_axes=(0, 0, None, 0, None, None)))
+    if mesh is None:
+        return jax.jit(jax.vmap(one, in_axes=(0, 0, None, 0, None, None)))
+    pts, rep = PartitionSpec("points"), PartitionSpec()
+
+    def per_device(params, z, w, mult, mu, push):
+        sq = lambda t: jax.tree_util.tree_map(lambda a: a[0], t)  # noqa: E731
+        r = one(sq(params), z[0], w, sq(mult), mu, push)
+        return jax.tree_util.tree_map(lambda a: a[None], r)
+
+    # check_vma=False: the solver's loops start from unsharded constants
+    return jax.jit(jax.shard_map(per_device, mesh=mesh, in_specs=(pts, pts, rep, pts, rep, rep),
+                                 out_specs=pts, check_vma=False))
 
 
 _BATCHED: dict = {}
@@ -156,6 +170,7 @@ def sweep_gaits(
     chunk: int | None = None,
     out_dir=None,
     devices=None,
+    vectorize: bool | None = None,
     progress: bool = True,
 ) -> GaitSweep:
     """Optimize the gait for each mass distribution, batched under `vmap`.
@@ -177,6 +192,12 @@ def sweep_gaits(
     - `out_dir`: directory for point-by-point results; a rerun with the
       same arguments loads the finished points and solves only the rest.
     - `devices`: devices to shard each chunk over (default `jax.devices()`).
+    - `vectorize`: solve a device's points as one `vmap`ped batch (True),
+      or, with one point per device, run the unbatched solve on each
+      device (False: under `vmap` every iteration of the batch pays for its
+      slowest point's loops, about twice the unbatched cost even for a
+      batch of one). Default: False when the chunk holds one point per
+      device, else True.
     - `progress`: show a progress bar on stderr.
 
     **Returns:** a `GaitSweep`.
@@ -193,6 +214,13 @@ def sweep_gaits(
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
     chunk = -(-chunk // nd) * nd  # a multiple of the device count
+    if vectorize is None:
+        vectorize = chunk > nd
+    if not isinstance(vectorize, (bool, np.bool_)):
+        raise ValueError(f"vectorize must be True, False or None, got {vectorize!r}")
+    if not vectorize and chunk != nd:
+        raise ValueError(f"vectorize=False needs one point per device: chunk = {nd} "
+                         f"(the device count), got chunk = {chunk}")
     options = solver_options(spec) if options is None else options
     if continuation is None:
         continuation = NO_CONTINUATION if init is not None else Continuation()
@@ -233,10 +261,10 @@ def sweep_gaits(
     mesh = Mesh(np.array(devices), ("points",))
     shard = NamedSharding(mesh, PartitionSpec("points"))
     rep = NamedSharding(mesh, PartitionSpec())
-    key = (_static_key(spec), options)
+    key = (_static_key(spec), options, None if vectorize else tuple(devices))
     fn = _BATCHED.get(key)
     if fn is None:
-        fn = _BATCHED[key] = _batched_solve(spec, options)
+        fn = _BATCHED[key] = _batched_solve(spec, options, None if vectorize else mesh)
     compile_s, wall = 0.0, 0.0
     ckey = (key, chunk, tuple(devices), warm)
 

@@ -26,8 +26,11 @@ if __name__ == "__main__":
     if mode == "batched":
         assert len(jax.devices()) == 2, jax.devices()
         base = jb.optimize(jb.from_masses(SET5), SPEC)
-        sharded = sweep_gaits(NEAR, SPEC, init=base, progress=False)
+        # one vmapped batch of two, laid out over two devices or on one
+        sharded = sweep_gaits(NEAR, SPEC, init=base, vectorize=True, progress=False)
         single = sweep_gaits(NEAR, SPEC, init=base, devices=jax.devices()[:1], progress=False)
+        # one point per device, unbatched (shard_map): the default for chunk = 2 here
+        per_device = sweep_gaits(NEAR, SPEC, init=base, progress=False)
         # the sweep's own schedule (one warm stage, barrier 1e-4), not optimize's
         # default for a re-solve (WARM_RESOLVE: barrier 1e-6 and fallbacks),
         # whose path can end at another local optimum
@@ -52,6 +55,7 @@ if __name__ == "__main__":
         json.dump(dict(base=dict(status=base.status, iterations=base.iterations, cot=base.cot),
                        violation_own=own, violation_other=other,
                        sharded=sharded.rows(), single=single.rows(),
+                       per_device=per_device.rows(),
                        separate=[dict(status=s.status, iterations=s.iterations, cot=s.cot,
                                       q=s.q.tolist()) for s in separate],
                        sharded_q=sharded.q.tolist(), capped=capped.rows()),
