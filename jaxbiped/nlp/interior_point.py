@@ -33,6 +33,9 @@ Design notes (deviations from IPOPT, and why):
   termination level.
 * Non-finite trial points are rejected by the line search (backtracking);
   non-finite values at an accepted iterate end the solve as ``nonfinite``.
+* Under ``vmap`` the expensive branches (Hessian, step, KKT solve of a
+  trial) are `any_cond`s, which stay branches for the batch, and members
+  that are done idle through the step (see `body`).
 
 Reference: A. Waechter, L. T. Biegler, "On the implementation of an
 interior-point filter line-search algorithm for large-scale nonlinear

@@ -6,7 +6,9 @@ parameters, and the batch is laid out over the available devices with a
 `jax.sharding.NamedSharding` (one mesh axis, ``"points"``), so the same code
 runs on one CPU, several CPU devices
 (``XLA_FLAGS=--xla_force_host_platform_device_count=k``), a GPU, or several
-hosts after `jax.distributed.initialize`.
+hosts after `jax.distributed.initialize`. With one point per device per
+chunk, each device runs the unbatched solve instead (`jax.shard_map`), which
+on a CPU avoids the batch's lockstep and its per-iteration overhead.
 
 Points are processed in chunks; each finished point is written at once
 (atomically) to ``out_dir/points/NNNNN.npz``, so an interrupted sweep, even
