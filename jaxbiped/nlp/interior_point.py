@@ -338,7 +338,7 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         delta_c = 1e-8), so one factorisation site and one solve serve every
         mode: a copy of each per mode would be compiled otherwise.  ``idle``:
         the step will be discarded (see `body`), so one factorisation is
-        enough.
+        enough and the right-hand side is zero.
         """
         rs, est = st.resto, st.reinit_y
         J, dL, dU = T["J"], T["dL"], T["dU"]
@@ -354,6 +354,9 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         dc = jnp.where(est, 1e-8, jnp.where(rs, 1.0, opt.delta_c_base * mu ** opt.kappa_c))
         r_x = jnp.where(est, -(T["g"] - st.zl + st.zu), jnp.where(rs, -gb, -(gphi + T["JTy"])))
         r_c = jnp.where(est, 0.0, -st.c)
+        # an idle member's zero right-hand side ends GMRES at once, instead
+        # of holding the batch's Krylov loop
+        r_x, r_c = jnp.where(idle, 0.0, r_x), jnp.where(idle, 0.0, r_c)
 
         # Inertia correction (Waechter & Biegler 2006, Algorithm IC): try
         # delta_w = 0 first (restoration: lam), then grow it.  One
@@ -455,13 +458,11 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
             ph = c.phase
             full, soc, bt = ph == 0, ph == 1, ph == 2
             # phase 1's right-hand side uses the full step's amax (c.geo).
-            # `any_cond`: under vmap, backtracking trials skip the solve.  An
-            # idle member solves with a zero right-hand side, which ends
-            # GMRES at once instead of holding the batch's Krylov loop.
+            # `any_cond`: under vmap, backtracking trials skip the solve (an
+            # idle member never gets past the first trial)
             r_c = jnp.where(full, lin["r_c"], -(c.geo["amax"] * st.c + c.cb))
-            r_x_, r_c = jnp.where(idle, 0.0, r_x), jnp.where(idle, 0.0, r_c)
             dx_n, dy_n = any_cond(ph <= 1, lambda f_, rx, rc, *_: K.solve(f_, rx, rc),
-                                  lambda *o: (o[3], o[4]), fac, r_x_, r_c, c.dxs, c.dys)
+                                  lambda *o: (o[3], o[4]), fac, r_x, r_c, c.dxs, c.dys)
             dx, dy = jnp.where(full, dx_n, c.dx), jnp.where(full, dy_n, c.dy)
             L = jax.tree_util.tree_map(lambda a_, b_: jnp.where(full, a_, b_), along(dx_n),
                                        c.geo)

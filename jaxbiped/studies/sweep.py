@@ -143,9 +143,9 @@ def _batched_solve(spec: GaitSpec, options, mesh=None):
     pts, rep = PartitionSpec("points"), PartitionSpec()
 
     def per_device(params, z, w, mult, mu, push):
-        sq = lambda t: jax.tree_util.tree_map(lambda a: a[0], t)  # noqa: E731
-        r = one(sq(params), z[0], w, sq(mult), mu, push)
-        return jax.tree_util.tree_map(lambda a: a[None], r)
+        # this device's block holds one point: drop its axis, and restore it
+        params, z, mult = jax.tree_util.tree_map(lambda a: a[0], (params, z, mult))
+        return jax.tree_util.tree_map(lambda a: a[None], one(params, z, w, mult, mu, push))
 
     # check_vma=False: the solver's loops start from unsharded constants
     return jax.jit(jax.shard_map(per_device, mesh=mesh, in_specs=(pts, pts, rep, pts, rep, rep),
