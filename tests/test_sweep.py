@@ -15,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+import jax
 import numpy as np
 import pytest
 
@@ -138,9 +139,38 @@ def test_bad_masses():
 @pytest.mark.parametrize("kw, msg", [(dict(chunk=2, vectorize=False), "one point per device"),
                                      (dict(vectorize="no"), "vectorize must be")])
 def test_bad_vectorize_raises(kw, msg):
-    import jax
-
     if len(jax.devices()) != 1:
         pytest.skip("written for one device")
     with pytest.raises(ValueError, match=msg):
         sweep_gaits(sweep_worker.RESUME, sweep_worker.SPEC, progress=False, **kw)
+
+
+def test_per_device_path_solves_unbatched(monkeypatch):
+    """`_batched_solve` with a mesh traces the stage solve outside `vmap`
+    (so its loops and conditionals stay unbatched); without one, under it.
+    Traced only (`eval_shape`), not compiled."""
+    import jax.numpy as jnp
+    from jax.sharding import Mesh
+
+    import jaxbiped as jb
+    from jaxbiped.gait import transcription as tr
+    from jaxbiped.gait.optimize import neutral_multipliers, solver_options
+    from jaxbiped.studies import sweep as sw
+
+    spec, p = sweep_worker.SPEC, jb.from_masses(sweep_worker.SET5)
+    one = lambda t: jax.tree_util.tree_map(lambda a: jnp.asarray(a)[None], t)  # noqa: E731
+    args = (one(p), one(tr.flatten(jb.default_guess(p, spec))),
+            jnp.array([1.0, 0.0, 0.01]), one(neutral_multipliers(p, spec)),
+            jnp.asarray(1e-4), jnp.asarray(1e-2))
+    seen, real = [], sw.solve_stage
+
+    def spy(*a, **k):
+        seen.append(jax.extend.core.unsafe_am_i_under_a_vmap_DO_NOT_USE())
+        return real(*a, **k)
+
+    monkeypatch.setattr(sw, "solve_stage", spy)
+    mesh = Mesh(np.array(jax.devices()[:1]), ("points",))
+    for m, batched in ((mesh, False), (None, True)):
+        seen.clear()
+        jax.eval_shape(sw._batched_solve(spec, solver_options(spec), m), *args)
+        assert seen == [batched]
