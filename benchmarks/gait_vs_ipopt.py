@@ -73,9 +73,11 @@ def _ipopt(solver, k, repeat):
     sol = runs[0]
     # the same warm re-solve as jaxbiped's: torso 0.5 kg heavier, from this
     # optimum (primal and dual), final stage only, IPOPT's warm-start options
+    # and the same start barrier as jaxbiped's (1e-8)
     heavier = masses + np.array([0, 0, 0, 0, 0.5])
     warm = [solver.solve(heavier, stages=cg.DEFAULT_STAGES[-1:], x0=sol.x, lam_x0=sol.lam_x,
-                         lam_g0=sol.lam_g, refine=0) for _ in range(repeat)]
+                         lam_g0=sol.lam_g, refine=0, mu_init=cg.RESOLVE_MU_INIT)
+            for _ in range(repeat)]
     return sol, {"status": "converged" if sol.success else "failed", "converged": bool(sol.success),
                  "warm_torso_plus_0.5kg": {
                      "status": "converged" if warm[0].success else "failed",

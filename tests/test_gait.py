@@ -102,7 +102,8 @@ def test_continuation_attempts_pair_each_barrier_with_its_push():
     from jaxbiped.nlp import SolverOptions
 
     opts = SolverOptions(warm_start_bound_push=1e-6)
-    # the re-solve default: IPOPT-like first try, then the ordinary warm settings
-    assert WARM_RESOLVE.attempts(opts) == [(1e-6, 1e-8), (1e-4, 1e-6), (1e-2, 1e-6)]
+    # the re-solve default: a first try one barrier step above the final one, then
+    # the ordinary warm settings
+    assert WARM_RESOLVE.attempts(opts) == [(1e-8, 1e-8), (1e-4, 1e-6), (1e-2, 1e-6)]
     assert Continuation().attempts(opts) == [(1e-4, 1e-6), (1e-2, 1e-6)]
     assert NO_CONTINUATION.attempts(opts) == [(1e-4, 1e-6)]

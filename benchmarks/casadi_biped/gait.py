@@ -396,6 +396,12 @@ WARM_IPOPT = {
     "warm_start_mult_bound_push": 1e-8,
     "mu_init": 1e-5,
 }
+#: IPOPT's start barrier for a warm re-solve from a neighbouring optimum (the
+#: first stage of `GaitSolver.solve(x0=..., mu_init=RESOLVE_MU_INIT)`), the same
+#: as jaxbiped's `WARM_RESOLVE`: set 5's re-solve with the torso 0.5 kg heavier
+#: takes IPOPT 4 iterations from it, against 5 from the 1e-5 of the stage
+#: continuation (`benchmarks/warm_barrier.py`)
+RESOLVE_MU_INIT = 1e-8
 
 
 @dataclass
@@ -504,24 +510,29 @@ class GaitSolver:
         self._solver(False)  # creating the solver is setup, not solve time
         self.setup_s = time.perf_counter() - t0
 
-    def _solver(self, warm):
-        if warm not in self._solvers:
+    def _solver(self, warm, mu_init=None):
+        key = (warm, mu_init if warm else None)
+        if key not in self._solvers:
             ip = dict(self.base)
             if warm:
                 ip.update({k: v for k, v in WARM_IPOPT.items() if k not in self.base or k == "warm_start_init_point"})
+                if mu_init is not None:
+                    ip["mu_init"] = float(mu_init)
             opts = {"ipopt": ip, "print_time": False}
-            self._solvers[warm] = ca.nlpsol(f"{self.variant}_{int(warm)}", "ipopt", self.source, opts)
-        return self._solvers[warm]
+            self._solvers[key] = ca.nlpsol(f"{self.variant}_{int(warm)}", "ipopt", self.source, opts)
+        return self._solvers[key]
 
     def to_x(self, w, eps2):
         """Internal x from the 850 numbers (slacks, if any, strictly feasible)."""
         w = np.asarray(w, float).ravel()
         return np.concatenate([w, epigraph_slacks(w, eps2, self.N)]) if self.epigraph else w
 
-    def solve_stage(self, x0, masses, eps2, w_cot, w_u2, lam_x0=None, lam_g0=None, T=T_DEFAULT, d=D_DEFAULT):
-        """One IPOPT call from internal x0; warm (primal-dual) when lam_g0 is given."""
+    def solve_stage(self, x0, masses, eps2, w_cot, w_u2, lam_x0=None, lam_g0=None, T=T_DEFAULT, d=D_DEFAULT,
+                    mu_init=None):
+        """One IPOPT call from internal x0; warm (primal-dual) when lam_g0 is given,
+        then from barrier `mu_init` (None: WARM_IPOPT's)."""
         warm = lam_g0 is not None
-        S = self._solver(warm)
+        S = self._solver(warm, mu_init)
         if self.epigraph:  # keep the slacks strictly feasible for this eps2
             x0 = np.asarray(x0, float).copy()
             nx = n_vars(self.N)
@@ -535,8 +546,8 @@ class GaitSolver:
         dt = time.perf_counter() - t0
         return r, S.stats(), dt
 
-    def _stage(self, sol, name, x, lx, lg, masses, eps2, w_cot, w_u2, T, d):
-        r, st, dt = self.solve_stage(x, masses, eps2, w_cot, w_u2, lx, lg, T, d)
+    def _stage(self, sol, name, x, lx, lg, masses, eps2, w_cot, w_u2, T, d, mu_init=None):
+        r, st, dt = self.solve_stage(x, masses, eps2, w_cot, w_u2, lx, lg, T, d, mu_init)
         # only a full convergence counts: IPOPT's "Solved_To_Acceptable_Level" has a
         # dual-infeasibility tolerance of 1e10 and is not an optimum
         ok = st["return_status"] == "Solve_Succeeded"
@@ -544,14 +555,15 @@ class GaitSolver:
         return (*(np.array(r[a]).ravel() for a in ("x", "lam_x", "lam_g")), ok)
 
     def solve(self, masses, w0=None, stages=DEFAULT_STAGES, x0=None, lam_x0=None, lam_g0=None, refine=2,
-              T=T_DEFAULT, d=D_DEFAULT):
+              T=T_DEFAULT, d=D_DEFAULT, mu_init=None):
         """Run the continuation; stage j > 0 warm-starts primal and dual from stage j-1.
 
         Start from `x0` (internal, with multipliers `lam_x0`, `lam_g0`: a warm
         re-solve), else from `w0` (850 numbers), else from :func:`initial_guess`.
         A failed COT stage is retried through intermediate eps2 (`refine` times).
         Every IPOPT call, retries included, is in ``sol.stages``; the solution
-        counts as successful when the last call succeeded.
+        counts as successful when the last call succeeded. `mu_init` is the
+        start barrier of a warm re-solve's first stage (None: WARM_IPOPT's).
         """
         masses = np.asarray(masses, float)
         if x0 is None:
@@ -562,9 +574,11 @@ class GaitSolver:
         lx, lg = lam_x0, lam_g0
         sol = GaitSolution(w=x[: n_vars(self.N)], x=x, lam_x=None, lam_g=None, masses=masses, setup_s=self.setup_s)
         prev_eps2 = None
+        first_mu = mu_init if x0 is not None else None
         for name, eps2, w_cot, w_u2 in stages:
             x_in, lx_in, lg_in = x, lx, lg
-            x, lx, lg, ok = self._stage(sol, name, x, lx, lg, masses, eps2, w_cot, w_u2, T, d)
+            x, lx, lg, ok = self._stage(sol, name, x, lx, lg, masses, eps2, w_cot, w_u2, T, d, first_mu)
+            first_mu = None
             # fallback: a COT stage that fails is retried from the last good point
             # through an intermediate eps2 (geometric mean), up to `refine` times
             tries = 0

@@ -73,12 +73,15 @@ class Continuation(eqx.Module):
 NO_CONTINUATION = Continuation(eps2=(), start_with_u2=False, fallback_warm_mu=())
 
 #: `optimize`'s default for a re-solve from a `GaitSolution`: one stage started
-#: close to the optimum (barrier 1e-6, bound push 1e-8, as a warm-started IPOPT
-#: is usually run), falling back to the ordinary warm settings and then to a
-#: more interior restart if that fails. From a start far from the new optimum
-#: the small barrier can end in a different local optimum than the default
-#: warm settings would; pass `continuation=NO_CONTINUATION` to avoid it.
-WARM_RESOLVE = Continuation(eps2=(), start_with_u2=False, warm_mu=1e-6, warm_push=1e-8,
+#: close to the optimum (barrier 1e-8, one step above the final 1e-9, and bound
+#: push 1e-8), falling back to the ordinary warm settings and then to a more
+#: interior restart if that fails. `benchmarks/warm_barrier.py` chose 1e-8: on
+#: its 32-point mass sweep it took the fewest iterations in all and the smallest
+#: largest count (what a vmapped batch waits for), against 1e-5 to 1e-9. From a
+#: start far from the new optimum the small barrier can end in a different local
+#: optimum than the default warm settings would; pass
+#: `continuation=NO_CONTINUATION` to avoid it.
+WARM_RESOLVE = Continuation(eps2=(), start_with_u2=False, warm_mu=1e-8, warm_push=1e-8,
                             fallback_warm_mu=(1e-4, 1e-2))
 
 

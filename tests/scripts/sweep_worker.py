@@ -32,7 +32,7 @@ if __name__ == "__main__":
         # one point per device, unbatched (shard_map): the default for chunk = 2 here
         per_device = sweep_gaits(NEAR, SPEC, init=base, progress=False)
         # the sweep's own schedule (one warm stage, barrier 1e-4), not optimize's
-        # default for a re-solve (WARM_RESOLVE: barrier 1e-6 and fallbacks),
+        # default for a re-solve (WARM_RESOLVE: barrier 1e-8 and fallbacks),
         # whose path can end at another local optimum
         separate = [jb.optimize(jb.from_masses(m), SPEC, init=base,
                                 continuation=NO_CONTINUATION) for m in NEAR]
