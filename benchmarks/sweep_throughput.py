@@ -11,9 +11,10 @@
 
 Every point is warm-started (primal and dual) from each solver's own set-5
 optimum and solves the final stage (COT, eps^2 = 0.01), as a sweep around a
-solved design does (jaxbiped: barrier 1e-6, bound push 1e-8, falling back
+solved design does (jaxbiped: barrier 1e-8, bound push 1e-8, falling back
 to 1e-4 then 1e-2, `WARM_RESOLVE`; IPOPT: its warm-start options, mu_init
-1e-5, pushes 1e-8); with `--cold` every point starts from the default guess
+1e-8 (`RESOLVE_MU_INIT`), pushes 1e-8; `--warm-mu` sets the first barrier
+of both); with `--cold` every point starts from the default guess
 with the full continuation instead. Masses: femur and tibia each scaled by
 a factor in [0.8, 1.2] (a deterministic grid), the torso takes the rest of
 70 kg. Compile/setup time is reported separately from solve time; solves
@@ -22,7 +23,7 @@ compilation; each point's iteration count is kept for (a), (a') and (b).
 Writes `benchmarks/results/sweep_throughput.json` and prints a
 table.
 
-    python benchmarks/sweep_throughput.py [--knots 60] [--points 32] [--cold]
+    python benchmarks/sweep_throughput.py [--knots 60] [--points 32] [--cold] [--warm-mu 1e-8]
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ import jax  # noqa: E402
 import jaxbiped as jb  # noqa: E402
 from jaxbiped import io  # noqa: E402
 from jaxbiped.gait import transcription as tr  # noqa: E402
-from jaxbiped.gait.optimize import WARM_RESOLVE, solver_options  # noqa: E402
+from jaxbiped.gait.optimize import WARM_RESOLVE, Continuation, solver_options  # noqa: E402
 from jaxbiped.model.params import PAPER_MASS_SETS  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
@@ -71,11 +72,20 @@ def _summary(name, statuses, cots, solve_s, compile_s, wall_s, iterations=None):
                 solves_per_second_with_compile=len(statuses) / wall_s if wall_s > 0 else None)
 
 
-def run_batched(masses, spec, anchor, cold, chunk=None, options=None):
+def resolve_continuation(warm_mu=None):
+    """`WARM_RESOLVE`, with its first barrier replaced by `warm_mu` if given."""
+    if warm_mu is None:
+        return WARM_RESOLVE
+    return Continuation(eps2=(), start_with_u2=False, warm_mu=warm_mu, warm_push=WARM_RESOLVE.warm_push,
+                        fallback_warm_mu=WARM_RESOLVE.fallback_warm_mu)
+
+
+def run_batched(masses, spec, anchor, cold, chunk=None, options=None, warm_mu=None):
     t0 = time.perf_counter()
     # warm: the same start settings as the loop's `optimize(init=anchor)` (WARM_RESOLVE)
     sw = jb.sweep_gaits(masses, spec, init=None if cold else anchor, progress=False,
-                        continuation=None if cold else WARM_RESOLVE, chunk=chunk, options=options)
+                        continuation=None if cold else resolve_continuation(warm_mu), chunk=chunk,
+                        options=options)
     wall = time.perf_counter() - t0
     name = ("jaxbiped sweep_gaits (vmap)" if chunk is None else
             f"jaxbiped sweep_gaits, chunk={chunk} (one point per device, unbatched)")
@@ -83,13 +93,14 @@ def run_batched(masses, spec, anchor, cold, chunk=None, options=None):
                     wall, sw.iterations), sw
 
 
-def run_loop(masses, spec, anchor, cold, options=None):
+def run_loop(masses, spec, anchor, cold, options=None, warm_mu=None):
     t0 = time.perf_counter()
     statuses, cots, iters, solve = [], [], [], 0.0
     compile_s = 0.0
     for m in masses:
         # warm: one stage from the anchor's primal and dual (optimize's default for a GaitSolution init)
-        sol = jb.optimize(jb.from_masses(m), spec, init=None if cold else anchor, options=options)
+        sol = jb.optimize(jb.from_masses(m), spec, init=None if cold else anchor, options=options,
+                          continuation=None if cold else resolve_continuation(warm_mu))
         statuses.append(sol.status)
         cots.append(sol.cot)
         iters.append(sol.iterations)
@@ -99,7 +110,7 @@ def run_loop(masses, spec, anchor, cold, options=None):
     return _summary("jaxbiped optimize, Python loop", statuses, cots, solve, compile_s, wall, iters)
 
 
-def run_ipopt(masses, spec, cold):
+def run_ipopt(masses, spec, cold, warm_mu=None):
     from benchmarks.casadi_biped import gait as cg
 
     n = spec.knots
@@ -118,7 +129,8 @@ def run_ipopt(masses, spec, cold):
             sol = solver.solve(m, w0=w)
         else:
             sol = solver.solve(m, stages=(cg.DEFAULT_STAGES[-1],), x0=anchor.x, lam_x0=anchor.lam_x,
-                               lam_g0=anchor.lam_g)
+                               lam_g0=anchor.lam_g,
+                               mu_init=cg.RESOLVE_MU_INIT if warm_mu is None else warm_mu)
         statuses.append("converged" if sol.success else sol.stages[-1].status)
         cots.append(sol.cot_reg)
         solve += sol.solve_time
@@ -139,9 +151,14 @@ def main(argv=None):
                          "solver's, 20; 0: plain iterative refinement)")
     ap.add_argument("--skip", nargs="*", default=(), choices=("batched", "chunked", "loop", "ipopt"))
     ap.add_argument("--out", type=Path, default=RESULTS / "sweep_throughput.json")
+    ap.add_argument("--warm-mu", type=float, default=None, metavar="MU",
+                    help="first barrier of every warm re-solve, jaxbiped's and IPOPT's (default: "
+                         "WARM_RESOLVE's and RESOLVE_MU_INIT's, 1e-8)")
     args = ap.parse_args(argv)
     if args.points < 1:
         raise SystemExit("--points must be >= 1")
+    if args.warm_mu is not None and not 0 < args.warm_mu < 1:
+        raise SystemExit("--warm-mu must lie in (0, 1)")
     spec = jb.GaitSpec(knots=args.knots, exempt=5)  # the CasADi baseline exempts 5 knots at each end
     masses = mass_grid(args.points)
 
@@ -158,21 +175,23 @@ def main(argv=None):
         print(f"jaxbiped set-5 anchor: {anchor.message()} ({results['jaxbiped_anchor']['seconds']:.0f} s "
               f"incl. compile)", flush=True)
     if "batched" not in args.skip:
-        results["batched"], _ = run_batched(masses, spec, anchor, args.cold, options=opts)
+        results["batched"], _ = run_batched(masses, spec, anchor, args.cold, options=opts,
+                                            warm_mu=args.warm_mu)
         print("batched done", flush=True)
     if "chunked" not in args.skip:
         # one point per device at a time: no lockstep with the slowest point
         results["chunked"], _ = run_batched(masses, spec, anchor, args.cold,
-                                            chunk=len(jax.devices()), options=opts)
+                                            chunk=len(jax.devices()), options=opts, warm_mu=args.warm_mu)
         print("chunked done", flush=True)
     if "loop" not in args.skip:
-        results["loop"] = run_loop(masses, spec, anchor, args.cold, options=opts)
+        results["loop"] = run_loop(masses, spec, anchor, args.cold, options=opts, warm_mu=args.warm_mu)
         print("loop done", flush=True)
     if "ipopt" not in args.skip:
-        results["ipopt"] = run_ipopt(masses, spec, args.cold)
+        results["ipopt"] = run_ipopt(masses, spec, args.cold, warm_mu=args.warm_mu)
         print("ipopt done", flush=True)
 
     report = dict(knots=args.knots, points=args.points, kkt_solver=repr(opts.kkt_solver),
+                  warm_mu=resolve_continuation(args.warm_mu).warm_mu,
                   start="cold" if args.cold else "warm from set-5 optimum",
                   masses=masses.tolist(), results=results,
                   machine=io.machine_info(),
