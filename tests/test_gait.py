@@ -43,7 +43,7 @@ def test_warm_start_from_the_optimum_is_cheap(set5_n20):
     assert warm.converged, warm.message()
     assert warm.iterations < 0.25 * set5_n20.iterations
     # +0.5 kg of torso moves the optimum a little: the default warm re-solve
-    # (barrier 1e-6, push 1e-8) must stay on the base optimum's branch, not
+    # (barrier 1e-8, push 1e-8) must stay on the base optimum's branch, not
     # wander to another local optimum. Which start wanders is a matter of
     # round-off: with one build of this code a barrier-1e-4 warm start moved
     # the joint angles by 0.29 rad and COT by 7 %; with the current one it
