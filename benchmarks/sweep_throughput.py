@@ -29,6 +29,7 @@ table.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -43,7 +44,7 @@ import jax  # noqa: E402
 import jaxbiped as jb  # noqa: E402
 from jaxbiped import io  # noqa: E402
 from jaxbiped.gait import transcription as tr  # noqa: E402
-from jaxbiped.gait.optimize import WARM_RESOLVE, Continuation, solver_options  # noqa: E402
+from jaxbiped.gait.optimize import WARM_RESOLVE, solver_options  # noqa: E402
 from jaxbiped.model.params import PAPER_MASS_SETS  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
@@ -74,10 +75,7 @@ def _summary(name, statuses, cots, solve_s, compile_s, wall_s, iterations=None):
 
 def resolve_continuation(warm_mu=None):
     """`WARM_RESOLVE`, with its first barrier replaced by `warm_mu` if given."""
-    if warm_mu is None:
-        return WARM_RESOLVE
-    return Continuation(eps2=(), start_with_u2=False, warm_mu=warm_mu, warm_push=WARM_RESOLVE.warm_push,
-                        fallback_warm_mu=WARM_RESOLVE.fallback_warm_mu)
+    return WARM_RESOLVE if warm_mu is None else dataclasses.replace(WARM_RESOLVE, warm_mu=warm_mu)
 
 
 def run_batched(masses, spec, anchor, cold, chunk=None, options=None, warm_mu=None):

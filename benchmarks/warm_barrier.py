@@ -29,6 +29,7 @@ Writes `benchmarks/results/warm_barrier.json` and prints a table.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import sys
 import time
@@ -43,31 +44,25 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import jaxbiped as jb  # noqa: E402
 from jaxbiped import io  # noqa: E402
 from jaxbiped.gait import transcription as tr  # noqa: E402
-from jaxbiped.gait.optimize import WARM_RESOLVE, Continuation  # noqa: E402
+from jaxbiped.gait.optimize import WARM_RESOLVE  # noqa: E402
 from sweep_throughput import mass_grid  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
 TORSO = np.array([0, 0, 0, 0, 0.5])
 
 
-def _continuation(mu0, fallbacks=()):
-    return Continuation(eps2=(), start_with_u2=False, warm_mu=mu0, warm_push=1e-8,
-                        fallback_warm_mu=tuple(fallbacks))
-
-
 def jaxbiped_torso(anchor, spec, mu0, repeat):
     heavier = jb.from_masses(np.asarray(anchor.params.masses) + TORSO)
-    runs = [jb.optimize(heavier, spec, init=anchor, continuation=_continuation(mu0))
-            for _ in range(repeat)]
+    cont = dataclasses.replace(WARM_RESOLVE, warm_mu=mu0, fallback_warm_mu=())
+    runs = [jb.optimize(heavier, spec, init=anchor, continuation=cont) for _ in range(repeat)]
     return dict(status=runs[0].status, iterations=runs[0].iterations, cot=runs[0].cot,
                 solve_seconds_median=statistics.median(r.solve_seconds for r in runs),
                 solve_seconds=[r.solve_seconds for r in runs])
 
 
-def ipopt_torso(cg, anchor_masses, w0, mu0, repeat):
-    solver = cg.GaitSolver("strong")
-    sol = solver.solve(anchor_masses, w0=w0)
-    runs = [solver.solve(anchor_masses + TORSO, stages=cg.DEFAULT_STAGES[-1:], x0=sol.x,
+def ipopt_torso(cg, solver, sol, mu0, repeat):
+    """`sol`: IPOPT's set-5 optimum (`mu0` changes only the re-solve, not it)."""
+    runs = [solver.solve(sol.masses + TORSO, stages=cg.DEFAULT_STAGES[-1:], x0=sol.x,
                          lam_x0=sol.lam_x, lam_g0=sol.lam_g, refine=0, mu_init=mu0)
             for _ in range(repeat)]
     return dict(status="converged" if runs[0].success else "failed", iterations=int(runs[0].iters),
@@ -77,7 +72,7 @@ def ipopt_torso(cg, anchor_masses, w0, mu0, repeat):
 
 
 def jaxbiped_sweep(anchor, spec, masses, mu0):
-    cont = _continuation(mu0, WARM_RESOLVE.fallback_warm_mu)
+    cont = dataclasses.replace(WARM_RESOLVE, warm_mu=mu0)
     sols = [jb.optimize(jb.from_masses(m), spec, init=anchor, continuation=cont) for m in masses]
     it = [s.iterations for s in sols]
     return dict(statuses=[s.status for s in sols], converged=sum(s.converged for s in sols),
@@ -86,9 +81,7 @@ def jaxbiped_sweep(anchor, spec, masses, mu0):
                 cot=[s.cot for s in sols], solve_seconds=float(sum(s.solve_seconds for s in sols)))
 
 
-def ipopt_sweep(cg, spec, masses, w0, mu0):
-    solver = cg.GaitSolver("strong", N=spec.knots)
-    anchor = solver.solve(np.asarray(jb.paper_params(5).masses), w0=w0)
+def ipopt_sweep(cg, solver, anchor, masses, mu0):
     sols = [solver.solve(m, stages=(cg.DEFAULT_STAGES[-1],), x0=anchor.x, lam_x0=anchor.lam_x,
                          lam_g0=anchor.lam_g, mu_init=mu0) for m in masses]
     it = [int(s.iters) for s in sols]
@@ -120,15 +113,17 @@ def main(argv=None):
     w0 = np.asarray(tr.flatten(jb.default_guess(p5, spec)))
     anchor = jb.optimize(p5, spec)
     print(f"jaxbiped set-5 anchor: {anchor.message()}", flush=True)
+    solver = cg.GaitSolver("strong", N=spec.knots)
+    ipopt_anchor = solver.solve(np.asarray(p5.masses), w0=w0)
     masses = mass_grid(args.points)
     rows = []
     for mu0 in mus:
         row = dict(mu0=mu0,
                    torso=dict(jaxbiped=jaxbiped_torso(anchor, spec, mu0, args.repeat),
-                              ipopt=ipopt_torso(cg, np.asarray(p5.masses), w0, mu0, args.repeat)),
+                              ipopt=ipopt_torso(cg, solver, ipopt_anchor, mu0, args.repeat)),
                    sweep=dict(jaxbiped=jaxbiped_sweep(anchor, spec, masses, mu0)))
         if args.ipopt_sweep:
-            row["sweep"]["ipopt"] = ipopt_sweep(cg, spec, masses, w0, mu0)
+            row["sweep"]["ipopt"] = ipopt_sweep(cg, solver, ipopt_anchor, masses, mu0)
         rows.append(row)
         t, s = row["torso"], row["sweep"]["jaxbiped"]
         print(f"mu0 {mu0:.0e}: torso ours {t['jaxbiped']['iterations']} it "
