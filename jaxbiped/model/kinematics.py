@@ -56,28 +56,34 @@ def _normal(th):
     return jnp.stack([-jnp.cos(th), -jnp.sin(th)], axis=-1)
 
 
-def _coeffs(**entries):
-    a = [0.0] * 5
-    for index, value in entries.items():
-        a[int(index[1:])] = value
-    return jnp.stack([jnp.asarray(v, dtype=float) for v in a])
+#: `joint_coefficients` = _JOINT_SIGNS * lengths: each joint of `JOINT_NAMES`
+#: is reached from the stance foot by adding or subtracting whole links.
+_JOINT_SIGNS = np.array(
+    [
+        [0, 0, 0, 0, 0],  # stance foot
+        [0, 0, -1, 0, 0],  # stance knee
+        [-1, 0, -1, 0, 0],  # hip
+        [-1, 1, -1, 0, 0],  # swing knee
+        [-1, 1, -1, 1, 0],  # swing foot
+        [-1, 0, -1, 0, 1],  # head
+    ],
+    dtype=float,
+)
+
+#: Row of `_JOINT_SIGNS` of each link's proximal joint: hip (femurs, torso), knees (tibias).
+_PROXIMAL = np.array([2, 2, 1, 3, 2])
 
 
 def joint_coefficients(params: BipedParams):
     """Coefficient vectors (6, 5) of the points named in `JOINT_NAMES`."""
-    L = params.lengths
-    zero = jnp.zeros(5)
-    knee_st = _coeffs(j2=-L[2])
-    hip = _coeffs(j2=-L[2], j0=-L[0])
-    knee_sw = hip + _coeffs(j1=L[1])
-    foot_sw = knee_sw + _coeffs(j3=L[3])
-    head = hip + _coeffs(j4=L[4])
-    return jnp.stack([zero, knee_st, hip, knee_sw, foot_sw, head])
+    # one product rather than a stack per entry: these terms sit inside every
+    # model call of the NLP's derivatives, so their op count is compile time
+    return _JOINT_SIGNS * params.lengths
 
 
 def com_coefficients(params: BipedParams):
     """Coefficient vectors (5, 5) of the link centres of mass (row = link)."""
-    return point_coefficients(params, jnp.arange(5), params.com)
+    return _JOINT_SIGNS[_PROXIMAL] * params.lengths + jnp.diag(params.com)
 
 
 def point_coefficients(params: BipedParams, link, s):
@@ -90,9 +96,7 @@ def point_coefficients(params: BipedParams, link, s):
         if link not in LINK_NAMES:
             raise ValueError(f"link must be one of {LINK_NAMES} or 0..4, got {link!r}")
         link = LINK_NAMES.index(link)
-    joints = joint_coefficients(params)
-    # proximal joint of each link: hip, hip, stance knee, swing knee, hip
-    proximal = joints[jnp.array([2, 2, 1, 3, 2])]
+    proximal = joint_coefficients(params)[_PROXIMAL]
     link = jnp.asarray(link)
     s = jnp.asarray(s, dtype=float)
     return proximal[link] + s[..., None] * jnp.eye(5)[link]
