@@ -98,6 +98,28 @@ def test_any_cond_runs_the_branch_only_when_a_member_needs_it():
     jax.effects_barrier()
     np.testing.assert_allclose(out, -x)
     assert calls == []  # a plain lax.cond under vmap would have run it
+
+    # A pure branch, like the solver's: XLA may move pure code, and before
+    # any_cond's optimization barrier it hoisted such a branch out of the
+    # loop under vmap, so it ran on every call (the debug callback above is
+    # a side effect, which XLA never moves, so it could not show that)
+    pure_calls = []
+
+    def host_sin(a):
+        pure_calls.append(1)
+        return np.sin(a)
+
+    def pure_expensive(x, y):
+        spec = jax.ShapeDtypeStruct(x.shape, x.dtype)
+        return jax.pure_callback(host_sin, spec, x, vmap_method="broadcast_all") * y
+
+    pure = jax.jit(jax.vmap(lambda p, x, y: any_cond(p, pure_expensive, lambda x, y: -x, x, y),
+                            in_axes=(0, 0, None)))
+    np.testing.assert_allclose(pure(jnp.array([False, False, False]), x, 2.0), -x)
+    assert pure_calls == []
+    np.testing.assert_allclose(pure(jnp.array([False, True, False]), x, 2.0),
+                               np.where([False, True, False], np.sin(x) * 2.0, -x), atol=1e-15)
+    assert pure_calls == [1]
     # an unbatched predicate with batched operands, and vmap of vmap
     np.testing.assert_allclose(jax.vmap(f, in_axes=(None, 0, None))(True, x, 2.0),
                                np.sin(x) * 2.0, atol=1e-15)

@@ -31,6 +31,12 @@ def any_cond(pred, true_fn, false_fn, *operands):
     other = false_fn(*operands)
 
     def body(carry):
-        return jnp.asarray(False), true_fn(*operands)
+        # The barrier ties the operands to the loop's state. Without it, in
+        # a batched program XLA saw true_fn(*operands) as loop-invariant and
+        # hoisted it out of the loop, so that it ran whether a member needed
+        # it or not: every line-search backtracking trial of a batched solve
+        # paid for a KKT solve (a batch of 8 warm re-solves ran 6.5x slower).
+        _, ops = lax.optimization_barrier((carry[0], operands))
+        return jnp.asarray(False), true_fn(*ops)
 
     return lax.while_loop(lambda c: c[0], body, (jnp.asarray(pred), other))[1]
