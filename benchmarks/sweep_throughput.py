@@ -87,8 +87,9 @@ def run_batched(masses, spec, anchor, cold, chunk=None, options=None, warm_mu=No
     wall = time.perf_counter() - t0
     name = ("jaxbiped sweep_gaits (vmap)" if chunk is None else
             f"jaxbiped sweep_gaits, chunk={chunk} (one point per device, unbatched)")
-    return _summary(name, sw.status, sw.cot, sw.wall_seconds, sw.compile_seconds,
-                    wall, sw.iterations), sw
+    out = _summary(name, sw.status, sw.cot, sw.wall_seconds, sw.compile_seconds, wall, sw.iterations)
+    out["attempts"] = sw.attempts.tolist()  # runs of the schedule per point (1: no fallback)
+    return out, sw
 
 
 def run_loop(masses, spec, anchor, cold, options=None, warm_mu=None):

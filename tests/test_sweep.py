@@ -87,6 +87,20 @@ def test_failed_point_is_reported_not_dropped(batched):
     assert far["max_violation"] > 1e-6  # its own, honest infeasibility
 
 
+def test_fallback_reruns_only_the_failed_points(batched):
+    """A fallback run of a one-stage schedule parks the converged points at
+    their own optimum: set 5, converged in the first run, keeps its result
+    and its count of one run, while the far point, capped at 3 iterations,
+    is reported failed after both runs, with the iterations of both."""
+    (near1, far1), (near2, far2) = batched["parked"]
+    assert near1["converged"] and near1["attempts"] == 1
+    assert near2 == near1
+    assert batched["parked_q"][0][0] == batched["parked_q"][1][0]
+    assert not far1["converged"] and far1["attempts"] == 1 and far1["iterations"] == 3
+    assert not far2["converged"] and far2["status"] == "max_iterations"
+    assert far2["attempts"] == 2 and far2["iterations"] == 6
+
+
 def test_killed_sweep_resumes_without_losing_points(tmp_path):
     out = tmp_path / "sweep"
     first = out / "points" / "00000.npz"
@@ -161,7 +175,7 @@ def test_per_device_path_solves_unbatched(monkeypatch):
     one = lambda t: jax.tree_util.tree_map(lambda a: jnp.asarray(a)[None], t)  # noqa: E731
     args = (one(p), one(tr.flatten(jb.default_guess(p, spec))),
             jnp.array([1.0, 0.0, 0.01]), one(neutral_multipliers(p, spec)),
-            jnp.asarray(1e-4), jnp.asarray(1e-2))
+            jnp.array([1e-4]), jnp.array([1e-2]))  # barrier and push: one per point
     seen, real = [], sw.solve_stage
 
     def spy(*a, **k):

@@ -47,7 +47,10 @@ class GaitSweep:
     """Results of `sweep_gaits`, one row per point (P points).
 
     `masses (P, 5)` kg; `status` (P,) names; `converged (P,)`;
-    `iterations (P,)` (all stages); `cot`, `cot_unregularised`,
+    `iterations (P,)` (all stages, of every attempt the point took);
+    `attempts (P,)`: runs of the schedule the point took (1: its first run
+    converged; 1 + k: the k-th fallback barrier's run gave its result);
+    `cot`, `cot_unregularised`,
     `max_violation (P,)`; trajectories `q, dq (P, N+1, 5)`, `u (P, N, 4)`
     (NaN rows where a point failed before producing a finite iterate).
     """
@@ -56,6 +59,7 @@ class GaitSweep:
     status: tuple
     converged: np.ndarray
     iterations: np.ndarray
+    attempts: np.ndarray
     cot: np.ndarray
     cot_unregularised: np.ndarray
     max_violation: np.ndarray
@@ -74,7 +78,7 @@ class GaitSweep:
         """One dict per point (for tables and JSON)."""
         return [dict(masses=self.masses[i].tolist(), status=self.status[i],
                      converged=bool(self.converged[i]), iterations=int(self.iterations[i]),
-                     cot=float(self.cot[i]), cot_unregularised=float(self.cot_unregularised[i]),
+                     attempts=int(self.attempts[i]), cot=float(self.cot[i]), cot_unregularised=float(self.cot_unregularised[i]),
                      max_violation=float(self.max_violation[i]))
                 for i in range(len(self.status))]
 
@@ -138,17 +142,19 @@ def _batched_solve(spec: GaitSpec, options, mesh=None):
     def one(params, z, w, mult, mu, push):
         return solve_stage(params, spec, z, w, options, mult, mu, push)
 
+    # the barrier and bound push are per point: a fallback run parks the
+    # points already converged at their own optimum
     if mesh is None:
-        return jax.jit(jax.vmap(one, in_axes=(0, 0, None, 0, None, None)))
+        return jax.jit(jax.vmap(one, in_axes=(0, 0, None, 0, 0, 0)))
     pts, rep = PartitionSpec("points"), PartitionSpec()
 
     def per_device(params, z, w, mult, mu, push):
         # this device's block holds one point: drop its axis, and restore it
-        params, z, mult = jax.tree_util.tree_map(lambda a: a[0], (params, z, mult))
+        params, z, mult, mu, push = jax.tree_util.tree_map(lambda a: a[0], (params, z, mult, mu, push))
         return jax.tree_util.tree_map(lambda a: a[None], one(params, z, w, mult, mu, push))
 
     # check_vma=False: the solver's loops start from unsharded constants
-    return jax.jit(jax.shard_map(per_device, mesh=mesh, in_specs=(pts, pts, rep, pts, rep, rep),
+    return jax.jit(jax.shard_map(per_device, mesh=mesh, in_specs=(pts, pts, rep, pts, pts, pts),
                                  out_specs=pts, check_vma=False))
 
 
@@ -239,7 +245,7 @@ def sweep_gaits(
 
     n1, ni = spec.knots + 1, spec.n_inputs
     out = dict(status=[None] * P, converged=np.zeros(P, bool), iterations=np.zeros(P, int),
-               cot=np.full(P, np.nan), cot_unregularised=np.full(P, np.nan),
+               attempts=np.zeros(P, int), cot=np.full(P, np.nan), cot_unregularised=np.full(P, np.nan),
                max_violation=np.full(P, np.nan), q=np.full((P, n1, 5), np.nan),
                dq=np.full((P, n1, 5), np.nan), u=np.full((P, ni, 4), np.nan))
 
@@ -252,6 +258,8 @@ def sweep_gaits(
             with np.load(path(i)) as f:
                 if str(f["key"]) == _sweep_key(m[i], spec, warm):
                     for k in out:
+                        if k not in f:  # a point file of an older version
+                            continue
                         out[k][i] = f[k].item() if f[k].ndim == 0 and k != "status" else f[k]
                     out["status"][i] = str(f["status"])
                     continue
@@ -283,21 +291,37 @@ def sweep_gaits(
         pb = jax.device_put(_stack(params), shard)
         z0 = jax.device_put(jnp.stack(z), shard)
         mult0 = jax.device_put(_stack(mult), shard)
-        iters = np.zeros(chunk, int)
+        iters, tries = np.zeros(chunk, int), np.zeros(chunk, int)
         res = None
-        # `optimize`'s fallback: points whose final stage failed take the
-        # result of the schedule rerun with the next warm_mu (the whole batch
-        # is rerun; converged points keep their first result)
-        for warm_mu, warm_push in continuation.attempts(options):
+        attempts = continuation.attempts(options)
+        # `optimize`'s fallback: the points whose final stage failed take the
+        # result of the schedule rerun with the next warm_mu. A one-stage
+        # schedule parks the converged points at their own optimum (with the
+        # first attempt's barrier and push, so they stop at once) and the
+        # batch runs only as long as its failed points; a longer schedule's
+        # stages differ from its last, so there the whole batch reruns from
+        # the start and the converged points keep their first result.
+        for attempt, (warm_mu, warm_push) in enumerate(attempts):
             failed = None if res is None else ~np.asarray(res.converged)
             if failed is not None and not failed.any():
                 break
             z, mult, n_it = z0, mult0, np.zeros(chunk, int)
+            park = failed is not None and len(stages) == 1
+            if park:
+                sel = jnp.asarray(failed)
+                z, mult = jax.tree_util.tree_map(
+                    lambda start, done: jnp.where(sel.reshape((-1,) + (1,) * (start.ndim - 1)),
+                                                  start, done), (z0, mult0), (res.x, res.multipliers))
+                z, mult = jax.device_put((z, mult), shard)
             for s, (a, b, e2) in enumerate(stages):
                 cold = s == 0 and not warm
                 w = jax.device_put(jnp.array([a, b, e2], float), rep)
-                mu = jnp.asarray(options.mu_init if cold else warm_mu, float)
-                push = jnp.asarray(options.bound_push if cold else warm_push, float)
+                mu = np.full(chunk, options.mu_init if cold else warm_mu, float)
+                push = np.full(chunk, options.bound_push if cold else warm_push, float)
+                if park:
+                    mu = np.where(failed, mu, attempts[0][0])
+                    push = np.where(failed, push, attempts[0][1])
+                mu, push = jax.device_put((jnp.asarray(mu), jnp.asarray(push)), shard)
                 if ckey not in _COMPILED:
                     t0 = time.perf_counter()
                     _COMPILED[ckey] = fn.lower(pb, z, w, mult, mu, push).compile()
@@ -308,13 +332,14 @@ def sweep_gaits(
                 n_it += np.asarray(r.iterations)
                 z, mult = r.x, r.multipliers
             if failed is None:
-                res, iters = r, n_it
+                res, iters, tries = r, n_it, np.ones(chunk, int)
             else:
                 sel = jnp.asarray(failed)
                 res = jax.tree_util.tree_map(
                     lambda new, old: jnp.where(sel.reshape((-1,) + (1,) * (new.ndim - 1)),
                                                new, old), r, res)
                 iters = iters + np.where(failed, n_it, 0)
+                tries = np.where(failed, attempt + 1, tries)
         status = nlp.status_name(res.status)
         conv = np.asarray(res.converged)
         viol = np.asarray(res.max_violation)
@@ -324,7 +349,8 @@ def sweep_gaits(
             p = params[j]
             traj, c, cu = _point_summary(spec, p, jnp.asarray(xs[j]))
             row = dict(status=status[j], converged=bool(conv[j]), iterations=int(iters[j]),
-                       cot=float(c), cot_unregularised=float(cu), max_violation=float(viol[j]),
+                       attempts=int(tries[j]), cot=float(c), cot_unregularised=float(cu),
+                       max_violation=float(viol[j]),
                        q=np.asarray(traj.q), dq=np.asarray(traj.dq), u=np.asarray(traj.u))
             for k, v in row.items():
                 out[k][i] = v
@@ -335,7 +361,7 @@ def sweep_gaits(
         bar.update(len(idx), n_fail)
 
     return GaitSweep(masses=m, status=tuple(out["status"]), converged=out["converged"],
-                     iterations=out["iterations"], cot=out["cot"],
+                     iterations=out["iterations"], attempts=out["attempts"], cot=out["cot"],
                      cot_unregularised=out["cot_unregularised"],
                      max_violation=out["max_violation"], q=out["q"], dq=out["dq"], u=out["u"],
                      wall_seconds=wall, compile_seconds=compile_s)

@@ -12,7 +12,7 @@ import numpy as np
 
 import jaxbiped as jb
 from jaxbiped.model import PAPER_MASS_SETS
-from jaxbiped.gait.optimize import NO_CONTINUATION
+from jaxbiped.gait.optimize import NO_CONTINUATION, Continuation
 from jaxbiped.studies.sweep import sweep_gaits
 
 SPEC = jb.GaitSpec(knots=12, exempt=2)
@@ -40,6 +40,13 @@ if __name__ == "__main__":
         opts = dataclasses.replace(jb.gait.solver_options(SPEC), max_iter=3)
         capped = sweep_gaits(np.array([SET5, PAPER_MASS_SETS[1]]), SPEC, init=base,
                              options=opts, progress=False)
+        # the same with a fallback barrier: the far point fails both runs,
+        # while set 5, converged in the first, is parked for the second
+        two_runs = Continuation(eps2=(), start_with_u2=False, warm_mu=1e-8, warm_push=1e-8,
+                                fallback_warm_mu=(1e-4,))
+        one_run = dataclasses.replace(two_runs, fallback_warm_mu=())
+        parked = [sweep_gaits(np.array([SET5, PAPER_MASS_SETS[1]]), SPEC, init=base, options=opts,
+                              continuation=c, progress=False) for c in (one_run, two_runs)]
         # each batched trajectory's largest constraint violation under its own
         # masses and under the other point's: a batch that mixed up its
         # points' parameters would be infeasible for its own
@@ -58,7 +65,8 @@ if __name__ == "__main__":
                        per_device=per_device.rows(),
                        separate=[dict(status=s.status, iterations=s.iterations, cot=s.cot,
                                       q=s.q.tolist()) for s in separate],
-                       sharded_q=sharded.q.tolist(), capped=capped.rows()),
+                       sharded_q=sharded.q.tolist(), capped=capped.rows(),
+                       parked=[p.rows() for p in parked], parked_q=[p.q.tolist() for p in parked]),
                   open(out, "w"))
     elif mode == "resumable":
         sweep_gaits(RESUME, SPEC, chunk=1, out_dir=out, progress=True)
