@@ -261,7 +261,6 @@ def _eval_fn(N):
         nlp = build_strong(N, redundant=True)
         w, p = nlp["x"], nlp["p"]
         n1 = 5 * (N + 1)
-        Q = ca.reshape(w[:n1], 5, N + 1)
         DQ = ca.reshape(w[n1 : 2 * n1], 5, N + 1)
         U = ca.reshape(w[2 * n1 :], 4, N)
         m = p[0:5]

@@ -11,6 +11,11 @@ one or two trials need, and runs the whole step on broadcast tables.
 while loop runs its body while any member's predicate holds and keeps each
 member's carry where its own predicate is false, which is exactly a branch
 taken by the members that need it, with unbatched constants left alone.
+
+The body's operands pass through `lax.optimization_barrier` with the loop's
+flag. The body computes only from values defined outside the loop, and XLA's
+loop-invariant code motion moved such a body out of the batched loop, where
+it ran on every call; the barrier makes the operands loop values.
 """
 
 from __future__ import annotations
