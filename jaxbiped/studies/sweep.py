@@ -78,7 +78,8 @@ class GaitSweep:
         """One dict per point (for tables and JSON)."""
         return [dict(masses=self.masses[i].tolist(), status=self.status[i],
                      converged=bool(self.converged[i]), iterations=int(self.iterations[i]),
-                     attempts=int(self.attempts[i]), cot=float(self.cot[i]), cot_unregularised=float(self.cot_unregularised[i]),
+                     attempts=int(self.attempts[i]), cot=float(self.cot[i]),
+                     cot_unregularised=float(self.cot_unregularised[i]),
                      max_violation=float(self.max_violation[i]))
                 for i in range(len(self.status))]
 
@@ -96,6 +97,13 @@ def _check_masses(masses) -> np.ndarray:
 
 def _stack(trees):
     return jax.tree_util.tree_map(lambda *a: jnp.stack(a), *trees)
+
+
+def _where_points(mask, new, old):
+    """Per point (leading axis), `new` where `mask` (P,) holds, else `old` (pytrees)."""
+    sel = jnp.asarray(mask)
+    return jax.tree_util.tree_map(
+        lambda a, b: jnp.where(sel.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), new, old)
 
 
 def _sweep_key(masses_row, spec: GaitSpec, warm: bool) -> str:
@@ -150,7 +158,8 @@ def _batched_solve(spec: GaitSpec, options, mesh=None):
 
     def per_device(params, z, w, mult, mu, push):
         # this device's block holds one point: drop its axis, and restore it
-        params, z, mult, mu, push = jax.tree_util.tree_map(lambda a: a[0], (params, z, mult, mu, push))
+        params, z, mult, mu, push = jax.tree_util.tree_map(lambda a: a[0],
+                                                           (params, z, mult, mu, push))
         return jax.tree_util.tree_map(lambda a: a[None], one(params, z, w, mult, mu, push))
 
     # check_vma=False: the solver's loops start from unsharded constants
@@ -245,7 +254,8 @@ def sweep_gaits(
 
     n1, ni = spec.knots + 1, spec.n_inputs
     out = dict(status=[None] * P, converged=np.zeros(P, bool), iterations=np.zeros(P, int),
-               attempts=np.zeros(P, int), cot=np.full(P, np.nan), cot_unregularised=np.full(P, np.nan),
+               attempts=np.zeros(P, int), cot=np.full(P, np.nan),
+               cot_unregularised=np.full(P, np.nan),
                max_violation=np.full(P, np.nan), q=np.full((P, n1, 5), np.nan),
                dq=np.full((P, n1, 5), np.nan), u=np.full((P, ni, 4), np.nan))
 
@@ -308,11 +318,8 @@ def sweep_gaits(
             z, mult, n_it = z0, mult0, np.zeros(chunk, int)
             park = failed is not None and len(stages) == 1
             if park:
-                sel = jnp.asarray(failed)
-                z, mult = jax.tree_util.tree_map(
-                    lambda start, done: jnp.where(sel.reshape((-1,) + (1,) * (start.ndim - 1)),
-                                                  start, done), (z0, mult0), (res.x, res.multipliers))
-                z, mult = jax.device_put((z, mult), shard)
+                z, mult = jax.device_put(
+                    _where_points(failed, (z0, mult0), (res.x, res.multipliers)), shard)
             for s, (a, b, e2) in enumerate(stages):
                 cold = s == 0 and not warm
                 w = jax.device_put(jnp.array([a, b, e2], float), rep)
@@ -334,10 +341,7 @@ def sweep_gaits(
             if failed is None:
                 res, iters, tries = r, n_it, np.ones(chunk, int)
             else:
-                sel = jnp.asarray(failed)
-                res = jax.tree_util.tree_map(
-                    lambda new, old: jnp.where(sel.reshape((-1,) + (1,) * (new.ndim - 1)),
-                                               new, old), r, res)
+                res = _where_points(failed, r, res)
                 iters = iters + np.where(failed, n_it, 0)
                 tries = np.where(failed, attempt + 1, tries)
         status = nlp.status_name(res.status)
