@@ -87,11 +87,12 @@ def test_failed_point_is_reported_not_dropped(batched):
     assert far["max_violation"] > 1e-6  # its own, honest infeasibility
 
 
-def test_fallback_reruns_only_the_failed_points(batched):
-    """A fallback run of a one-stage schedule parks the converged points at
-    their own optimum: set 5, converged in the first run, keeps its result
-    and its count of one run, while the far point, capped at 3 iterations,
-    is reported failed after both runs, with the iterations of both."""
+def test_fallback_keeps_converged_results_and_counts_attempts(batched):
+    """With a fallback barrier, set 5, converged in the first run, keeps its
+    result and its count of one run, while the far point, capped at 3
+    iterations, is reported failed after both runs, with the iterations of
+    both. (That the converged point is parked rather than rerun changes only
+    the time, which this does not see.)"""
     (near1, far1), (near2, far2) = batched["parked"]
     assert near1["converged"] and near1["attempts"] == 1
     assert near2 == near1
