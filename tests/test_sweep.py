@@ -102,6 +102,23 @@ def test_fallback_keeps_converged_results_and_counts_attempts(batched):
     assert far2["attempts"] == 2 and far2["iterations"] == 6
 
 
+def test_fallback_parks_converged_points_at_their_optimum(batched):
+    """In the fallback run of a one-stage schedule, the point that converged
+    in the first run starts at its own optimum with the first run's barrier
+    and stops at once, while the failed point restarts from the warm start
+    with the fallback barrier. (Rerunning it instead would give the same
+    result, only later: this checks the mechanism, from the recorded calls.)
+    The converged point is set 5, warm-started from its own optimum, so it
+    starts from the same point either way; its barrier tells the two apart
+    (a rerun would take the fallback's 1e-4)."""
+    first, fallback = batched["parked_runs"]
+    assert first["converged"] == [True, False] and first["starts_at_init"] == [True, True]
+    assert first["mu"] == [1e-8, 1e-8]
+    assert fallback["mu"] == [1e-8, 1e-4]
+    assert fallback["starts_at_previous_x"][0] and fallback["starts_at_init"][1]
+    assert fallback["converged"][0] and fallback["iterations"][0] <= 1
+
+
 def test_killed_sweep_resumes_without_losing_points(tmp_path):
     out = tmp_path / "sweep"
     first = out / "points" / "00000.npz"

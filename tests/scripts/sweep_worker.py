@@ -13,6 +13,7 @@ import numpy as np
 import jaxbiped as jb
 from jaxbiped.model import PAPER_MASS_SETS
 from jaxbiped.gait.optimize import NO_CONTINUATION, Continuation
+from jaxbiped.studies import sweep as sweep_module
 from jaxbiped.studies.sweep import sweep_gaits
 
 SPEC = jb.GaitSpec(knots=12, exempt=2)
@@ -47,6 +48,36 @@ if __name__ == "__main__":
         one_run = dataclasses.replace(two_runs, fallback_warm_mu=())
         parked = [sweep_gaits(np.array([SET5, PAPER_MASS_SETS[1]]), SPEC, init=base, options=opts,
                               continuation=c, progress=False) for c in (one_run, two_runs)]
+        # the same two-run sweep again, with every call of the compiled solve
+        # recorded: where each point starts each run, and what it takes
+        calls = []
+
+        class Recording(dict):
+            def __getitem__(self, key):
+                fn = dict.__getitem__(self, key)
+
+                def record(pb, z, w, mult, mu, push):
+                    r = fn(pb, z, w, mult, mu, push)
+                    calls.append(dict(z=np.asarray(z), mu=np.asarray(mu), x=np.asarray(r.x),
+                                      iterations=np.asarray(r.iterations),
+                                      converged=np.asarray(r.converged)))
+                    return r
+                return record
+
+        compiled = sweep_module._COMPILED
+        sweep_module._COMPILED = Recording(compiled)
+        try:
+            sweep_gaits(np.array([SET5, PAPER_MASS_SETS[1]]), SPEC, init=base, options=opts,
+                        continuation=two_runs, progress=False)
+        finally:
+            sweep_module._COMPILED = compiled
+        z_init = np.asarray(jb.gait.transcription.flatten(base.trajectory))
+        runs = [dict(mu=c["mu"].tolist(), iterations=c["iterations"].tolist(),
+                     converged=c["converged"].tolist(),
+                     starts_at_init=[bool(np.array_equal(zi, z_init)) for zi in c["z"]],
+                     starts_at_previous_x=[bool(i and np.array_equal(c["z"][j], calls[i - 1]["x"][j]))
+                                           for j in range(len(c["z"]))])
+                for i, c in enumerate(calls)]
         # each batched trajectory's largest constraint violation under its own
         # masses and under the other point's: a batch that mixed up its
         # points' parameters would be infeasible for its own
@@ -66,7 +97,8 @@ if __name__ == "__main__":
                        separate=[dict(status=s.status, iterations=s.iterations, cot=s.cot,
                                       q=s.q.tolist()) for s in separate],
                        sharded_q=sharded.q.tolist(), capped=capped.rows(),
-                       parked=[p.rows() for p in parked], parked_q=[p.q.tolist() for p in parked]),
+                       parked=[p.rows() for p in parked], parked_q=[p.q.tolist() for p in parked],
+                       parked_runs=runs),
                   open(out, "w"))
     elif mode == "resumable":
         sweep_gaits(RESUME, SPEC, chunk=1, out_dir=out, progress=True)
