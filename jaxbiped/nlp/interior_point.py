@@ -293,8 +293,15 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         def hessian():
             return D.hessian(lambda z: df * f_raw(z) + jnp.dot(y, Dc * c_raw(z)), x)
 
-        H = any_cond(~(conv | st.reinit_y), hessian, lambda: jax.tree_util.tree_map(
-            lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(hessian)))
+        def no_hessian():
+            # zeros of the Hessian's type, which depends on the evaluator and
+            # x only: traced from a linear Lagrangian, not from a second
+            # trace of the model's second derivatives (about 1 s of tracing)
+            return jax.tree_util.tree_map(
+                lambda a: jnp.zeros(a.shape, a.dtype),
+                jax.eval_shape(lambda: D.hessian(lambda z: jnp.sum(0.0 * z), x)))
+
+        H = any_cond(~(conv | st.reinit_y), hessian, no_hessian)
         finite = (jnp.isfinite(st.f) & jnp.all(jnp.isfinite(st.c)) & jnp.all(jnp.isfinite(g))
                   & jnp.all(jnp.array([jnp.all(jnp.isfinite(a)) for a in
                                        jax.tree_util.tree_leaves((J, H))] + [True])))
