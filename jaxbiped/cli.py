@@ -4,18 +4,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
 
 def _enable_compilation_cache():
     """Persistent XLA cache so a second process skips most compilation."""
-    import jax
+    from .cache import enable_compilation_cache
 
-    cache = os.environ.get("JAXBIPED_CACHE_DIR", str(Path.home() / ".cache" / "jaxbiped" / "xla"))
-    jax.config.update("jax_compilation_cache_dir", cache)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    enable_compilation_cache()
 
 
 def _params_from_args(args):
