@@ -30,6 +30,8 @@ CONFIGS = {
     "llvm_O0": {"xla_backend_optimization_level": 0},
     "llvm_O1": {"xla_backend_optimization_level": 1},
     "no_fusion_emitters": {"xla_cpu_use_fusion_emitters": False},
+    "no_fusion_emitters_O1": {"xla_cpu_use_fusion_emitters": False,
+                              "xla_backend_optimization_level": 1},
 }
 
 
