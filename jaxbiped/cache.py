@@ -2,7 +2,8 @@
 
 The gait stage solve takes tens of seconds to compile on a small CPU
 (docs/design.md, "What an iteration and a compilation cost"); with the cache
-on, a later process loads the compiled program from disk in about a second.
+on, a later process loads the compiled program from disk instead (the
+set-5 solve: 4.5 s, tracing and lowering included, against 30 s).
 The CLI turns it on for every command; Python users call
 `enable_compilation_cache` once, e.g. at the top of a notebook. It is not
 done at import, since it changes a process-wide JAX setting.
