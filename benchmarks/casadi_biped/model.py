@@ -264,7 +264,6 @@ def energy(q, dq, m):
 
 def angular_momentum(q, dq, m, about):
     """Angular momentum (z) about the point `about` (2,), stance foot pinned at the origin."""
-    th = abs_angles(q)
     dth = abs_angles(dq)
     A = _COM_COEFFS
     _, _, inertia, _ = mass_terms(m)
