@@ -121,16 +121,15 @@ def child(variant: str) -> dict:
     opts = om.solver_options(spec)
     if variant != "full":
         opts = _stand_in_options(variant, opts)
+    mult = om.neutral_multipliers(p, spec)
     if variant in ("no_model", "solver_logic"):
-        neutral = om.neutral_multipliers(p, spec)
-        m_eq, m_in = neutral.eq.shape[0], neutral.ineq.shape[0]
+        m_eq, m_in = mult.eq.shape[0], mult.ineq.shape[0]
 
         def cheap(z, data, w):
             return jnp.sin(z[:m_eq]) * data.params.g, jnp.cos(z[:m_in])
 
         om._constraints = lambda key: cheap
     z = tr.flatten(jb.default_guess(p, spec))
-    mult = om.neutral_multipliers(p, spec)
     args = (p, spec, z, jnp.array([0.0, 1.0, 0.01]), opts, mult, jnp.asarray(0.1),
             jnp.asarray(0.01))
     t0 = time.perf_counter()

@@ -7,12 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-
-def _enable_compilation_cache():
-    """Persistent XLA cache so a second process skips most compilation."""
-    from .cache import enable_compilation_cache
-
-    enable_compilation_cache()
+from .cache import enable_compilation_cache
 
 
 def _params_from_args(args):
@@ -127,7 +122,7 @@ def _cmd_optimize(args):
     from .gait import optimize
     from .io import load_trajectory
 
-    _enable_compilation_cache()
+    enable_compilation_cache()
     params, label = _params_from_args(args)
     spec = _spec_from_args(args)
     init = None
@@ -202,7 +197,7 @@ def _cmd_simulate(args):
     from . import simulate as sim
     from .control import PFL, TVLQR
 
-    _enable_compilation_cache()
+    enable_compilation_cache()
     if args.wn <= 0:
         raise ValueError(f"--wn must be positive, got {args.wn}")
     if args.steps < 1:
@@ -284,7 +279,7 @@ def _cmd_stability(args):
     from . import stability
     from .control import PFL
 
-    _enable_compilation_cache()
+    enable_compilation_cache()
     gains = _parse_range(args.wn)
     params, label, t, traj, cot_opt = _load_or_optimize_gait(args)
     ref = _reference(args, t, traj)

@@ -31,10 +31,9 @@ def test_compilation_cache_stores_and_reloads_programs(tmp_path):
     """A program compiled with the cache on lands in the directory, and a
     second process finds it there instead of compiling it again."""
     code = (
-        "import sys, jax, jax.numpy as jnp, jaxbiped\n"
-        "from jax._src import monitoring\n"
+        "import sys, jax, jax.monitoring, jax.numpy as jnp, jaxbiped\n"
         "hits = []\n"
-        "monitoring.register_event_listener("
+        "jax.monitoring.register_event_listener("
         "lambda e, **k: hits.append(e) if e == '/jax/compilation_cache/cache_hits' else None)\n"
         "jaxbiped.enable_compilation_cache(sys.argv[1], min_compile_seconds=0)\n"
         "jax.jit(lambda x: jnp.sin(x) * 3.0 + x ** 2)(jnp.arange(7.0)).block_until_ready()\n"

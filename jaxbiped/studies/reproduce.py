@@ -144,9 +144,9 @@ def add_parser(sub):
 
 
 def _cmd_reproduce(args):
-    from ..cli import _enable_compilation_cache
+    from ..cache import enable_compilation_cache
 
-    _enable_compilation_cache()
+    enable_compilation_cache()
     res = reproduce(args.out, quick=args.quick)
     print(f"report: {res['report']}")
     for c in res["claims"]:

@@ -47,9 +47,9 @@ if __name__ == "__main__":
                                 fallback_warm_mu=(1e-4,))
         one_run = dataclasses.replace(two_runs, fallback_warm_mu=())
         parked = [sweep_gaits(np.array([SET5, PAPER_MASS_SETS[1]]), SPEC, init=base, options=opts,
-                              continuation=c, progress=False) for c in (one_run, two_runs)]
-        # the same two-run sweep again, with every call of the compiled solve
-        # recorded: where each point starts each run, and what it takes
+                              continuation=one_run, progress=False)]
+        # the two-run sweep with every call of the compiled solve recorded:
+        # where each point starts each run, and what it takes
         calls = []
 
         class Recording(dict):
@@ -67,8 +67,8 @@ if __name__ == "__main__":
         compiled = sweep_module._COMPILED
         sweep_module._COMPILED = Recording(compiled)
         try:
-            sweep_gaits(np.array([SET5, PAPER_MASS_SETS[1]]), SPEC, init=base, options=opts,
-                        continuation=two_runs, progress=False)
+            parked.append(sweep_gaits(np.array([SET5, PAPER_MASS_SETS[1]]), SPEC, init=base,
+                                      options=opts, continuation=two_runs, progress=False))
         finally:
             sweep_module._COMPILED = compiled
         z_init = np.asarray(jb.gait.transcription.flatten(base.trajectory))
