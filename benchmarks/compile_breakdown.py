@@ -23,11 +23,16 @@ cache): the counterpart of our compile.
 
 Each variant runs in a fresh process (no compilation cache), the variants
 in turn, `--repeat` times, so that the VM's drift hits all of them alike.
+XLA compiles the kernels of one program on several threads: `--cores 1 2`
+runs every variant pinned to the first 1 and then 2 CPU cores (Linux
+`sched_setaffinity`, before JAX starts), to show how the compile time
+scales with the cores a machine has.
 Reported per run: tracing, lowering and XLA compilation (s) and the number
 of instructions of the optimised HLO. Writes
 `benchmarks/results/compile_breakdown.json`.
 
     python benchmarks/compile_breakdown.py [--repeat 2] [--variants full no_model ...]
+        [--cores 1 2]
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -107,8 +113,11 @@ def _ipopt_build() -> dict:
     return dict(build_seconds=round(wall, 2), codegen_and_gcc_seconds=round(seconds, 2))
 
 
-def child(variant: str) -> dict:
-    """Run in the subprocess: trace, lower and compile one variant."""
+def child(variant: str, cores: int | None = None) -> dict:
+    """Run in the subprocess: trace, lower and compile one variant (on the
+    first `cores` CPU cores, if given)."""
+    if cores is not None:
+        os.sched_setaffinity(0, set(sorted(os.sched_getaffinity(0))[:cores]))
     if variant == "ipopt_build":
         return _ipopt_build()
     import jax.numpy as jnp
@@ -150,31 +159,45 @@ def main(argv=None):
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--variants", nargs="+", default=VARIANTS, choices=VARIANTS)
+    ap.add_argument("--cores", type=int, nargs="+", default=None,
+                    help="pin each run to this many CPU cores (several: one round each)")
     ap.add_argument("--child", help=argparse.SUPPRESS)
+    ap.add_argument("--child-cores", type=int, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--out", type=Path,
                     default=ROOT / "benchmarks" / "results" / "compile_breakdown.json")
     args = ap.parse_args(argv)
     if args.child:
-        print(json.dumps(child(args.child)))
+        print(json.dumps(child(args.child, args.child_cores)))
         return
+    available = len(os.sched_getaffinity(0))
+    for c in args.cores or []:
+        if not 1 <= c <= available:
+            raise SystemExit(f"--cores: {c} is not between 1 and the {available} cores available")
     from jaxbiped import io
 
-    runs = {name: [] for name in args.variants}
+    # (label, variant, cores): the label is the variant's name, with the
+    # cores it was pinned to when --cores is given
+    jobs = [(name if c is None else f"{name}@{c}cores", name, c)
+            for c in (args.cores or [None]) for name in args.variants]
+    runs = {label: [] for label, _, _ in jobs}
     for r in range(args.repeat):
-        for name in args.variants:
-            proc = subprocess.run([sys.executable, __file__, "--child", name],
-                                  capture_output=True, text=True, cwd=ROOT)
+        for label, name, c in jobs:
+            cmd = [sys.executable, __file__, "--child", name]
+            if c is not None:
+                cmd += ["--child-cores", str(c)]
+            proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
             if proc.returncode:
-                raise SystemExit(f"{name} failed:\n{proc.stderr[-3000:]}")
+                raise SystemExit(f"{label} failed:\n{proc.stderr[-3000:]}")
             res = json.loads(proc.stdout.strip().splitlines()[-1])
-            runs[name].append(res)
-            print(f"run {r + 1} {name:15s} " + ", ".join(f"{k} {v}" for k, v in res.items()),
+            runs[label].append(res)
+            print(f"run {r + 1} {label:15s} " + ", ".join(f"{k} {v}" for k, v in res.items()),
                   flush=True)
-    key = {name: ("build_seconds" if name == "ipopt_build" else "total_seconds")
-           for name in runs}
+    key = {label: ("build_seconds" if name == "ipopt_build" else "total_seconds")
+           for label, name, _ in jobs}
     median = {name: statistics.median(x[key[name]] for x in rs) for name, rs in runs.items()}
     report = dict(benchmark="compile_breakdown", problem="paper set 5 stage solve, N = 60",
-                  variants=args.variants, runs=runs, median_seconds=median,
+                  variants=args.variants, cores=args.cores, cores_available=available,
+                  runs=runs, median_seconds=median,
                   machine=io.machine_info(), versions=io.package_versions(),
                   date=time.strftime("%Y-%m-%d"))
     io.atomic_write_json(args.out, report)

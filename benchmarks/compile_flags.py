@@ -32,6 +32,12 @@ CONFIGS = {
     "no_fusion_emitters": {"xla_cpu_use_fusion_emitters": False},
     "no_fusion_emitters_O1": {"xla_cpu_use_fusion_emitters": False,
                               "xla_backend_optimization_level": 1},
+    # an empty list of fusion types: no dot goes to YNNPACK (XLA's CPU
+    # library kernels, 73 "ynn_fusion" kernels in the stage solve); XLA
+    # emits the dots itself
+    "no_ynn": {"xla_cpu_experimental_ynn_fusion_type": ""},
+    "no_fusion_emitters_no_ynn": {"xla_cpu_use_fusion_emitters": False,
+                                  "xla_cpu_experimental_ynn_fusion_type": ""},
 }
 
 
