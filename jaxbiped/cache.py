@@ -1,4 +1,5 @@
-"""JAX's persistent compilation cache, switched on explicitly.
+"""JAX's persistent compilation cache, switched on explicitly, and the
+gait problem's sparsity patterns kept beside it.
 
 The gait stage solve takes tens of seconds to compile on a small CPU
 (docs/design.md, "What an iteration and a compilation cost"); with the cache
@@ -7,10 +8,19 @@ set-5 solve: 4.5 s, tracing and lowering included, against 30 s).
 The CLI turns it on for every command; Python users call
 `enable_compilation_cache` once, e.g. at the top of a notebook. It is not
 done at import, since it changes a process-wide JAX setting.
+
+Before its first solve a process also detects the sparsity of the gait
+problem's derivatives (dense probes of the Jacobian and the Hessian, about
+20 s on a 2-core CPU). Whenever JAX's cache directory is set, by
+`enable_compilation_cache` or otherwise, `cached_sparsity` keeps the
+patterns found in its subfolder ``jaxbiped-sparsity``, keyed by jaxbiped's
+own source code and the JAX version, so a later process reads them instead.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import os
 from pathlib import Path
 
@@ -40,3 +50,61 @@ def enable_compilation_cache(path=None, *, min_compile_seconds: float = 0.5) -> 
     jax.config.update("jax_compilation_cache_dir", str(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", float(min_compile_seconds))
     return path
+
+
+@functools.lru_cache(maxsize=1)
+def _source_fingerprint() -> str:
+    """sha256 of jaxbiped's source files and the JAX version: a pattern on
+    disk is only reused by the code that found it."""
+    import jax
+
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256(jax.__version__.encode())
+    for f in sorted(root.rglob("*.py")):
+        h.update(f.relative_to(root).as_posix().encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def sparsity_cache_dir() -> Path | None:
+    """``<JAX's cache directory>/jaxbiped-sparsity``, or None when JAX has no
+    local cache directory (then patterns are not kept)."""
+    import jax
+
+    d = jax.config.jax_compilation_cache_dir
+    if not d or "://" in str(d):
+        return None
+    return Path(d) / "jaxbiped-sparsity"
+
+
+def cached_sparsity(name: str, detect, *, n: int):
+    """The :class:`~jaxbiped.nlp.SparsityPattern` of problem `name` (a string
+    that determines the problem together with jaxbiped's code), from disk if
+    an earlier process found it, else ``detect()``, which is then stored
+    (atomically). `n`: the number of variables, checked on reading. A file
+    that cannot be read or does not fit is detected again and replaced."""
+    import numpy as np
+
+    from .io import atomic_savez
+    from .nlp.structured import SparsityPattern
+
+    d = sparsity_cache_dir()
+    if d is None:
+        return detect()
+    path = d / (hashlib.sha256((_source_fingerprint() + name).encode()).hexdigest()[:32] + ".npz")
+    try:
+        with np.load(path) as z:
+            jac, hess = z["jac"], z["hess"]
+            m_eq, m_in = int(z["m_eq"]), int(z["m_in"])
+        if (jac.dtype == bool and hess.dtype == bool and hess.shape == (n, n)
+                and jac.shape == (m_eq + m_in, n)):
+            return SparsityPattern(jac=jac, hess=hess, m_eq=m_eq, m_in=m_in)
+    except (OSError, ValueError, KeyError, EOFError):  # absent or unreadable
+        pass
+    pattern = detect()
+    try:
+        atomic_savez(path, jac=np.asarray(pattern.jac, bool), hess=np.asarray(pattern.hess, bool),
+                     m_eq=pattern.m_eq, m_in=pattern.m_in, name=name)
+    except OSError:  # a read-only cache: detect again next time
+        pass
+    return pattern

@@ -3,7 +3,9 @@
 import os
 import subprocess
 import sys
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 import jaxbiped
@@ -52,3 +54,88 @@ def test_compilation_cache_rejects_bad_input(tmp_path):
         jaxbiped.enable_compilation_cache(f)
     with pytest.raises(ValueError, match="min_compile_seconds"):
         jaxbiped.enable_compilation_cache(tmp_path, min_compile_seconds=-1)
+
+
+class _CountingDetect:
+    """A stand-in for `detect_sparsity`: a fixed random pattern, counting calls."""
+
+    def __init__(self, n=7, m_eq=3, m_in=2, seed=0):
+        from jaxbiped.nlp.structured import SparsityPattern
+
+        rng = np.random.default_rng(seed)
+        hess = rng.random((n, n)) < 0.3
+        self.pattern = SparsityPattern(jac=rng.random((m_eq + m_in, n)) < 0.4,
+                                       hess=hess | hess.T, m_eq=m_eq, m_in=m_in)
+        self.calls = 0
+
+    def __call__(self):
+        self.calls += 1
+        return self.pattern
+
+
+@pytest.fixture
+def sparsity_dir(tmp_path, monkeypatch):
+    from jaxbiped import cache
+
+    d = tmp_path / "jaxbiped-sparsity"
+    monkeypatch.setattr(cache, "sparsity_cache_dir", lambda: d)
+    return d
+
+
+def _same_pattern(a, b):
+    return (np.array_equal(a.jac, b.jac) and np.array_equal(a.hess, b.hess)
+            and (a.m_eq, a.m_in) == (b.m_eq, b.m_in))
+
+
+def test_sparsity_cache_detects_once_then_reads_the_file(sparsity_dir):
+    from jaxbiped.cache import cached_sparsity
+
+    detect = _CountingDetect()
+    first = cached_sparsity("problem A", detect, n=7)
+    assert detect.calls == 1 and len(list(sparsity_dir.iterdir())) == 1
+    again = cached_sparsity("problem A", detect, n=7)
+    assert detect.calls == 1 and _same_pattern(again, first) and _same_pattern(again, detect.pattern)
+    assert again.jac.dtype == bool and isinstance(again.m_eq, int)
+    other = cached_sparsity("problem B", detect, n=7)  # another problem: its own file
+    assert detect.calls == 2 and _same_pattern(other, detect.pattern)
+    assert len(list(sparsity_dir.iterdir())) == 2
+
+
+def test_sparsity_cache_is_keyed_by_the_code(sparsity_dir, monkeypatch):
+    from jaxbiped import cache
+
+    detect = _CountingDetect()
+    cache.cached_sparsity("problem A", detect, n=7)
+    monkeypatch.setattr(cache, "_source_fingerprint", lambda: "edited source")
+    cache.cached_sparsity("problem A", detect, n=7)
+    assert detect.calls == 2
+
+
+def test_sparsity_cache_replaces_unreadable_or_misfit_files(sparsity_dir):
+    from jaxbiped.cache import cached_sparsity
+
+    detect = _CountingDetect()
+    cached_sparsity("problem A", detect, n=7)
+    (path,) = sparsity_dir.iterdir()
+    path.write_bytes(b"not an npz file")
+    assert _same_pattern(cached_sparsity("problem A", detect, n=7), detect.pattern)
+    assert detect.calls == 2
+    cached_sparsity("problem A", detect, n=7)  # the file was rewritten and reads again
+    assert detect.calls == 2
+    # a pattern of another size under the same name is not used
+    assert _same_pattern(cached_sparsity("problem A", detect, n=8), detect.pattern)
+    assert detect.calls == 3
+
+
+def test_sparsity_cache_lives_beside_jax_cache_or_nowhere(monkeypatch):
+    import jax
+
+    from jaxbiped import cache
+
+    d = jax.config.jax_compilation_cache_dir  # set by conftest
+    assert cache.sparsity_cache_dir() == Path(d) / "jaxbiped-sparsity"
+    monkeypatch.setattr(cache, "sparsity_cache_dir", lambda: None)
+    detect = _CountingDetect()
+    cache.cached_sparsity("problem A", detect, n=7)
+    cache.cached_sparsity("problem A", detect, n=7)
+    assert detect.calls == 2  # no directory: detected every time

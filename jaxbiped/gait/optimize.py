@@ -128,8 +128,9 @@ def _structure(key):
     Found once per static spec from the sparsity of the derivatives at the
     default guess for paper set 5 (the pattern does not depend on the values).
     """
+    from ..cache import cached_sparsity
     from ..model import paper_params
-    from ..nlp.structured import block_structure, stacked_var_block
+    from ..nlp.structured import BlockStructure, detect_sparsity, stacked_var_block
     from .guess import default_guess
 
     spec, fun, eq, ineq = _problem(key)
@@ -138,9 +139,14 @@ def _structure(key):
     data = tr.GaitData.make(params, spec)
     var_block = stacked_var_block((spec.knots + 1, 5), (spec.knots + 1, 5), (spec.n_inputs, 4))
     # the exact Hessian pattern (14 star colours at N = 60) rather than the
-    # Jacobian-derived superset (39): 3x the setup time, a third of the HVPs
-    return block_structure(fun, eq, ineq, z0, var_block, (data, jnp.array([0.5, 0.5, 0.1])),
-                           hessian="detect")
+    # Jacobian-derived superset (39): 3x the setup time, a third of the HVPs.
+    # Kept on disk beside JAX's cache, when it is on (`cached_sparsity`).
+    pattern = cached_sparsity(
+        f"gait {key!r}",
+        lambda: detect_sparsity(fun, eq, ineq, z0, (data, jnp.array([0.5, 0.5, 0.1])),
+                                hessian="detect"),
+        n=z0.shape[0])
+    return BlockStructure.from_patterns(pattern, var_block)
 
 
 def solver_options(spec: GaitSpec, *, structured: bool = True, krylov_steps: int | None = None,
