@@ -103,6 +103,20 @@ def torques(sol, path=None):
     return _finish(fig, path)
 
 
+def _gif_palette(rgb):
+    """A 256-colour palette image for frames like `rgb` (a PIL RGB image).
+    Its near-white entries are made pure white: Pillow maps colours onto a
+    palette at reduced precision, and would paint the white background in
+    whichever near-white entry it meets first."""
+    from PIL import Image
+
+    pal = rgb.quantize(colors=256, dither=Image.Dither.NONE)
+    colours = np.asarray(pal.getpalette()[:768], dtype=np.int64).reshape(-1, 3)
+    colours[colours.min(axis=1) >= 248] = 255
+    pal.putpalette(colours.ravel().tolist())
+    return pal
+
+
 def walk_animation(frames, params, path, fps: int = 30, step_offsets=None):
     """Animated GIF of stick figures.
 
@@ -110,7 +124,7 @@ def walk_animation(frames, params, path, fps: int = 30, step_offsets=None):
     foot of each frame in the world (zeros by default).
     """
     plt = _plt()
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    from PIL import Image
 
     frames = np.asarray(frames)
     offsets = np.zeros((len(frames), 2)) if step_offsets is None else np.asarray(step_offsets)
@@ -120,18 +134,30 @@ def walk_animation(frames, params, path, fps: int = 30, step_offsets=None):
     ax.set_ylim(-0.05, all_pts[..., 1].max() + 0.1)
     ax.set_aspect("equal")
     ax.axhline(0.0, color="0.5", lw=0.8)
-    (legs,) = ax.plot([], [], "-o", color="tab:blue", lw=2, ms=3)
-    (torso,) = ax.plot([], [], "-", color="tab:red", lw=3)
-
-    def draw(i):
-        pts = all_pts[i]
+    (legs,) = ax.plot([], [], "-o", color="tab:blue", lw=2, ms=3, animated=True)
+    (torso,) = ax.plot([], [], "-", color="tab:red", lw=3, animated=True)
+    # The axes, ticks and ground are drawn once; each frame restores them and
+    # draws the two moving lines only (redrawing the whole figure per frame,
+    # as matplotlib's animation writers do, took most of the main job's time).
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    images, palette = [], None
+    for pts in all_pts:
+        canvas.restore_region(background)
         legs.set_data(pts[[0, 1, 2, 3, 4], 0], pts[[0, 1, 2, 3, 4], 1])
         torso.set_data(pts[[2, 5], 0], pts[[2, 5], 1])
-        return legs, torso
-
-    anim = FuncAnimation(fig, draw, frames=len(frames), blit=True)
-    anim.save(path, writer=PillowWriter(fps=fps))
+        ax.draw_artist(legs)
+        ax.draw_artist(torso)
+        rgb = Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+        # every frame has the first frame's colours: map onto its palette
+        # instead of building one per frame
+        if palette is None:
+            palette = _gif_palette(rgb)
+        images.append(rgb.quantize(palette=palette, dither=Image.Dither.NONE))
     plt.close(fig)
+    images[0].save(path, save_all=True, append_images=images[1:],
+                   duration=int(round(1000 / fps)), loop=0)
     return path
 
 
