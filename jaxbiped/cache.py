@@ -22,6 +22,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import zipfile
 from pathlib import Path
 
 
@@ -99,7 +100,7 @@ def cached_sparsity(name: str, detect, *, n: int):
         if (jac.dtype == bool and hess.dtype == bool and hess.shape == (n, n)
                 and jac.shape == (m_eq + m_in, n)):
             return SparsityPattern(jac=jac, hess=hess, m_eq=m_eq, m_in=m_in)
-    except (OSError, ValueError, KeyError, EOFError):  # absent or unreadable
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):  # absent or unreadable
         pass
     pattern = detect()
     try:

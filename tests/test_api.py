@@ -122,9 +122,12 @@ def test_sparsity_cache_replaces_unreadable_or_misfit_files(sparsity_dir):
     assert detect.calls == 2
     cached_sparsity("problem A", detect, n=7)  # the file was rewritten and reads again
     assert detect.calls == 2
+    path.write_bytes(path.read_bytes()[:60])  # a truncated zip archive
+    assert _same_pattern(cached_sparsity("problem A", detect, n=7), detect.pattern)
+    assert detect.calls == 3
     # a pattern of another size under the same name is not used
     assert _same_pattern(cached_sparsity("problem A", detect, n=8), detect.pattern)
-    assert detect.calls == 3
+    assert detect.calls == 4
 
 
 def test_sparsity_cache_lives_beside_jax_cache_or_nowhere(monkeypatch):
