@@ -94,7 +94,8 @@ def cached_sparsity(name: str, detect, *, n: int):
         return detect()
     path = d / (hashlib.sha256((_source_fingerprint() + name).encode()).hexdigest()[:32] + ".npz")
     try:
-        with np.load(path) as z:
+        # our own handle: np.load leaves its file open when the archive is corrupt
+        with open(path, "rb") as fh, np.load(fh) as z:
             jac, hess = z["jac"], z["hess"]
             m_eq, m_in = int(z["m_eq"]), int(z["m_in"])
         if (jac.dtype == bool and hess.dtype == bool and hess.shape == (n, n)
