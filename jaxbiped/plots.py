@@ -127,7 +127,11 @@ def walk_animation(frames, params, path, fps: int = 30, step_offsets=None):
     from PIL import Image
 
     frames = np.asarray(frames)
+    if frames.ndim != 2 or frames.shape[0] == 0 or frames.shape[1] != 5:
+        raise ValueError(f"frames must have shape (K, 5) with K >= 1, got {frames.shape}")
     offsets = np.zeros((len(frames), 2)) if step_offsets is None else np.asarray(step_offsets)
+    if offsets.shape != (len(frames), 2):
+        raise ValueError(f"step_offsets must have shape ({len(frames)}, 2), got {offsets.shape}")
     all_pts = np.stack([np.asarray(model.joint_positions(q, params)) for q in frames]) + offsets[:, None]
     fig, ax = plt.subplots(figsize=(8, 3.5))
     ax.set_xlim(all_pts[..., 0].min() - 0.3, all_pts[..., 0].max() + 0.3)

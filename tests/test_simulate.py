@@ -241,3 +241,27 @@ def test_pfl_tracks_a_trajectory_of_the_model_at_solver_tolerance():
     print(f"tracking error: exact reference {exact:.1e}, feed-forward off by 1 N m {perturbed:.1e}")
     assert exact < 1e-8
     assert perturbed > 1e-4
+
+
+def test_walk_animation_frames_and_bad_input(tmp_path):
+    from PIL import Image
+
+    from jaxbiped import plots
+
+    p = m.paper_params(5)
+    q = np.array([0.2, -0.3, 0.1, 0.2, 0.05])
+    frames = np.stack([q, q + 0.1, q - 0.1])
+    path = plots.walk_animation(frames, p, str(tmp_path / "a.gif"), fps=10)
+    with Image.open(path) as im:
+        assert im.n_frames == 3 and im.info["duration"] == 100
+        firsts = []
+        for k in range(3):
+            im.seek(k)
+            rgb = im.convert("RGB")
+            assert rgb.getpixel((2, 2)) == (255, 255, 255)  # the background stays white
+            firsts.append(np.asarray(rgb))
+    assert not np.array_equal(firsts[0], firsts[1])  # the figure moves
+    with pytest.raises(ValueError, match="frames"):
+        plots.walk_animation(np.zeros((0, 5)), p, str(tmp_path / "b.gif"))
+    with pytest.raises(ValueError, match="step_offsets"):
+        plots.walk_animation(frames, p, str(tmp_path / "b.gif"), step_offsets=np.zeros((2, 2)))
