@@ -132,7 +132,11 @@ def _cmd_optimize(args):
         print(f"optimizing one step for {label}: N={spec.knots}, scheme={spec.scheme}, "
               f"cost={spec.cost}, friction={spec.friction}, knee limit={spec.knee_limit}, "
               f"torque bound={spec.torque_bound}", flush=True)
-    sol = optimize(params, spec, init, verbose=args.verbose)
+    # progress on stdout, or on stderr to keep --json's stdout one object
+    def progress(line):
+        print(f"  {line}", file=sys.stderr if args.json else sys.stdout, flush=True)
+
+    sol = optimize(params, spec, init, verbose=args.verbose, progress=progress)
     summary = _summary(sol)
     if args.out is not None:
         summary["files"] = _write_gait_outputs(sol, Path(args.out), not args.no_figures,
@@ -141,9 +145,6 @@ def _cmd_optimize(args):
         print(json.dumps(summary))
     else:
         print(sol.message())
-        for s in sol.stages:
-            print(f"  stage {s.cost:>3} eps2={s.eps2:<6g} {s.status:<20} {s.iterations:4d} it  "
-                  f"objective {s.objective:.6g}")
         print(f"  COT {sol.cot:.5f} (unregularised {sol.cot_unregularised:.5f}); "
               f"max violation {sol.report.max_violation:.2e}; min clearance "
               f"{sol.report.min_clearance:+.4f} m; min normal force {sol.report.min_normal_force:.1f} N")

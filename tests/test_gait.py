@@ -1,5 +1,6 @@
 """Gait optimization end to end, on a coarse grid (N = 20) to keep the suite fast."""
 
+import importlib
 import json
 
 import numpy as np
@@ -8,7 +9,6 @@ import pytest
 from jaxbiped import cli, model
 from jaxbiped.gait import GaitSpec, optimize
 from jaxbiped.gait.optimize import NO_CONTINUATION
-from jaxbiped.gait import transcription as tr
 
 pytestmark = pytest.mark.slow
 
@@ -54,6 +54,35 @@ def test_warm_start_from_the_optimum_is_cheap(set5_n20):
     assert warm.cot == pytest.approx(set5_n20.cot, rel=0.01)
 
 
+def test_progress_lines(set5_n20, monkeypatch):
+    """`progress` announces each one-off preparation before it starts (the
+    first-use silence it replaces was tens of seconds) and reports every stage."""
+    om = importlib.import_module("jaxbiped.gait.optimize")  # the module, not the function
+
+    # a process that has neither the structure nor the program yet (both come
+    # from the test suite's on-disk caches here, so this stays cheap)
+    monkeypatch.setattr(om, "_STRUCTURES", {})
+    monkeypatch.setattr(om, "_COMPILED", {})
+    lines = []
+    masses = np.array(model.PAPER_MASS_SETS[5]) + np.array([0, 0, 0, 0, 0.5])
+    warm = optimize(model.from_masses(masses), SPEC20, init=set5_n20, progress=lines.append)
+    assert warm.converged, warm.message()
+    assert lines[0].startswith("finding the sparsity pattern")
+    assert lines[1].startswith("sparsity pattern ready in")
+    assert lines[2].startswith("compiling the stage solve, N=20")
+    assert lines[3] == f"compiled in {warm.compile_seconds:.1f} s"
+    (stage,) = warm.stages
+    assert lines[4].startswith(f"stage 1/1 (cot, eps2=0.01): converged, {stage.iterations} "
+                               f"iterations, objective {stage.objective:.6g}, ")
+    assert len(lines) == 5
+    # once prepared, only the stages are reported
+    lines.clear()
+    optimize(model.from_masses(masses), SPEC20, init=warm, progress=lines.append)
+    assert len(lines) == 1 and lines[0].startswith("stage 1/1 ")
+    with pytest.raises(ValueError, match="progress"):
+        optimize(model.from_masses(masses), SPEC20, init=warm, progress="yes")
+
+
 def test_impossible_stride_is_reported_infeasible():
     sol = optimize(model.paper_params(5), GaitSpec(knots=20, exempt=2, stride=3.0))
     assert not sol.converged
@@ -63,7 +92,9 @@ def test_impossible_stride_is_reported_infeasible():
 
 def test_cli_json(tmp_path, capsys):
     rc = cli.main(["optimize", "--set", "5", "--knots", "20", "--json", "--out", str(tmp_path)])
-    out = json.loads(capsys.readouterr().out)
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)  # progress goes to stderr, stdout stays one object
+    assert "stage 1/6 (u2" in captured.err
     assert rc == 0
     for key in ("status", "converged", "iterations", "cot", "cot_unregularised", "max_violation",
                 "solve_seconds", "compile_seconds"):

@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import sys
 import time
+from collections.abc import Callable
 
 import equinox as eqx
 import jax
@@ -121,13 +123,24 @@ def _constraints(key):
     return constraints
 
 
-@functools.lru_cache(maxsize=16)
 def _structure(key):
     """Block-tridiagonal-plus-border structure of the gait NLP (knot blocks).
 
     Found once per static spec from the sparsity of the derivatives at the
-    default guess for paper set 5 (the pattern does not depend on the values).
+    default guess for paper set 5 (the pattern does not depend on the values),
+    and kept for the process in `_STRUCTURES`.
     """
+    if key not in _STRUCTURES:
+        _STRUCTURES[key] = _find_structure(key)
+    return _STRUCTURES[key]
+
+
+# block structures of this process, by static spec (a dict rather than an
+# lru_cache so that `optimize` can tell whether finding one is still to come)
+_STRUCTURES: dict = {}
+
+
+def _find_structure(key):
     from ..cache import cached_sparsity
     from ..model import paper_params
     from ..nlp.structured import BlockStructure, detect_sparsity, stacked_var_block
@@ -182,6 +195,17 @@ def solver_options(spec: GaitSpec, *, structured: bool = True, krylov_steps: int
                  "kkt_solver": StructuredKKTSolver(
                      krylov_steps=20 if krylov_steps is None else krylov_steps, krylov_tol=1e-12)}
     return nlp.SolverOptions(**(opts | overrides))
+
+
+def _reporter(progress) -> Callable[[str], None]:
+    """`optimize`'s `progress` argument as a function of one line."""
+    if progress is True:
+        return lambda line: print(line, file=sys.stderr, flush=True)
+    if progress is False or progress is None:
+        return lambda line: None
+    if not callable(progress):
+        raise ValueError(f"progress must be a bool or a callable, got {type(progress).__name__}")
+    return progress
 
 
 def _check_init(init, spec: GaitSpec) -> Trajectory:
@@ -242,6 +266,7 @@ def optimize(
     continuation: Continuation | None = None,
     options: nlp.SolverOptions | None = None,
     verbose: bool = False,
+    progress: bool | Callable[[str], None] = False,
 ) -> GaitSolution:
     """Optimize one periodic walking step.
 
@@ -257,6 +282,12 @@ def optimize(
       stage; warm-started stages use `continuation.warm_mu` and
       `options.warm_start_bound_push`).
     - `verbose`: print the solver's iteration table.
+    - `progress`: report the work as it goes, one line before each one-off
+      preparation (finding the sparsity pattern, compiling the stage solve:
+      tens of seconds on a small CPU the first time), one after it with its
+      duration, and one after each stage with its status, iterations,
+      objective and time. True prints the lines on stderr; a callable is
+      called with each line (a `str`, no newline); False (default): silent.
 
     **Returns:** a `GaitSolution` (check `.converged` / `.status`).
 
@@ -273,9 +304,18 @@ def optimize(
         multipliers = init.result.multipliers
         if continuation is None:
             continuation = WARM_RESOLVE
+    say = _reporter(progress)
     traj0 = default_guess(params, spec) if init is None else _check_init(init, spec)
     continuation = Continuation() if continuation is None else continuation
-    options = solver_options(spec) if options is None else options
+    if options is None:
+        if _static_key(spec) not in _STRUCTURES:
+            say("finding the sparsity pattern (read from disk when an earlier run "
+                "kept it: see jaxbiped.cache)")
+            t0 = time.perf_counter()
+            options = solver_options(spec)
+            say(f"sparsity pattern ready in {time.perf_counter() - t0:.1f} s")
+        else:
+            options = solver_options(spec)
     options = dataclasses.replace(options, verbose=verbose or options.verbose)
     stages = continuation.stages(spec)
 
@@ -304,16 +344,24 @@ def optimize(
             key = (_static_key(spec), options, jax.tree_util.tree_structure(params))
             compiled = _COMPILED.get(key)
             if compiled is None:
+                say(f"compiling the stage solve, N={spec.knots} (once per process; JAX's "
+                    "compilation cache, when on, keeps it for later ones)")
                 t0 = time.perf_counter()
                 compiled = _solve_stage_jit.lower(params, spec, z, w, options, mult, mu,
                                                   push).compile()
                 compile_seconds += time.perf_counter() - t0
                 _COMPILED[key] = compiled
+                say(f"compiled in {compile_seconds:.1f} s")
         t0 = time.perf_counter()
         res = jax.block_until_ready(compiled(params, spec, z, w, mult, mu, push))
-        wall += time.perf_counter() - t0
+        seconds = time.perf_counter() - t0
+        wall += seconds
         results.append(res)
         done.append(stages[i])
+        rerun = "" if len(done) <= len(stages) else f", fallback run from barrier {warm_mu:g}"
+        say(f"stage {i + 1}/{len(stages)} ({'u2' if a > 0 else 'cot'}, eps2={e2:g}{rerun}): "
+            f"{nlp.status_name(res.status)}, {int(res.iterations)} iterations, "
+            f"objective {float(res.fun):.6g}, {seconds:.2f} s")
     return build_solution(params, spec, results, done, wall_seconds=wall,
                           compile_seconds=compile_seconds)
 
