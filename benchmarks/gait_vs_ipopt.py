@@ -12,10 +12,11 @@ with the same continuation stages (u^2, then COT with eps^2 = 1, 0.3, 0.1,
 - IPOPT naive: plain MX with `casadi.solve` inside f, no code generation
   (`--naive`, slow; time-limited).
 
-Also, for jaxbiped, a warm re-solve of each set with the torso 0.5 kg
-heavier from that set's optimum, primal and dual (IPOPT's figure for set 5,
-6 iterations / 0.11 s, is in benchmarks/casadi_biped/README.md). Writes JSON
-and prints a line per set.
+Also, for both, a warm re-solve of each set with the torso 0.5 kg heavier
+from that solver's optimum, primal and dual: its solve time as the solver
+reports it, and the wall time of the whole call (`optimize(...)` against
+`GaitSolver.solve(...)`, `call_seconds_median`), which adds what each API
+does around the solve. Writes JSON and prints a line per set.
 
     python benchmarks/gait_vs_ipopt.py [--sets 1 2 3 4 5] [--naive] [--repeat 3] [--krylov K]
 """
@@ -41,6 +42,18 @@ from jaxbiped.gait import transcription as tr  # noqa: E402
 from jaxbiped.io import atomic_write_bytes, machine_info, package_versions  # noqa: E402
 
 
+def _timed_calls(call, repeat):
+    """`repeat` results of `call()` and the wall time of each whole call (s):
+    the solver's own time plus whatever its API adds around it (argument
+    checks, building the result), which is what a loop of re-solves pays."""
+    out, seconds = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out.append(call())
+        seconds.append(time.perf_counter() - t0)
+    return out, seconds
+
+
 def _jaxbiped(k, repeat, krylov=None):
     p = model.paper_params(k)
     spec = GaitSpec()
@@ -50,12 +63,13 @@ def _jaxbiped(k, repeat, krylov=None):
     for _ in range(repeat - 1):
         times.append(optimize(p, spec, options=opts).solve_seconds)
     heavier = model.from_masses(np.asarray(p.masses) + np.array([0, 0, 0, 0, 0.5]))
-    warm = [optimize(heavier, spec, init=sol, options=opts) for _ in range(repeat)]
+    warm, calls = _timed_calls(lambda: optimize(heavier, spec, init=sol, options=opts), repeat)
     return sol, {"status": sol.status, "converged": sol.converged, "iterations": sol.iterations,
                  "warm_torso_plus_0.5kg": {
                      "status": warm[0].status, "iterations": warm[0].iterations,
                      "cot": warm[0].cot, "stages": [s.__dict__ for s in warm[0].stages],
-                     "solve_seconds_median": statistics.median(w.solve_seconds for w in warm)},
+                     "solve_seconds_median": statistics.median(w.solve_seconds for w in warm),
+                     "call_seconds_median": statistics.median(calls)},
                  "cot": sol.cot, "cot_unregularised": sol.cot_unregularised,
                  "max_violation": sol.report.max_violation,
                  "solve_seconds_median": statistics.median(times),
@@ -75,14 +89,15 @@ def _ipopt(solver, k, repeat):
     # optimum (primal and dual), final stage only, IPOPT's warm-start options
     # and the same start barrier as jaxbiped's (1e-8)
     heavier = masses + np.array([0, 0, 0, 0, 0.5])
-    warm = [solver.solve(heavier, stages=cg.DEFAULT_STAGES[-1:], x0=sol.x, lam_x0=sol.lam_x,
-                         lam_g0=sol.lam_g, refine=0, mu_init=cg.RESOLVE_MU_INIT)
-            for _ in range(repeat)]
+    warm, calls = _timed_calls(
+        lambda: solver.solve(heavier, stages=cg.DEFAULT_STAGES[-1:], x0=sol.x, lam_x0=sol.lam_x,
+                             lam_g0=sol.lam_g, refine=0, mu_init=cg.RESOLVE_MU_INIT), repeat)
     return sol, {"status": "converged" if sol.success else "failed", "converged": bool(sol.success),
                  "warm_torso_plus_0.5kg": {
                      "status": "converged" if warm[0].success else "failed",
                      "iterations": int(warm[0].iters), "cot": float(warm[0].cot_reg),
-                     "solve_seconds_median": statistics.median(w.solve_time for w in warm)},
+                     "solve_seconds_median": statistics.median(w.solve_time for w in warm),
+                     "call_seconds_median": statistics.median(calls)},
                  "iterations": int(sol.iters), "cot": float(sol.cot_reg),
                  "cot_unregularised": float(sol.cot_abs), "max_violation": float(sol.violation["max"]),
                  "solve_seconds_median": statistics.median(r.solve_time for r in runs),
@@ -113,13 +128,15 @@ def main(argv=None):
         row["cot_relative_difference"] = abs(jrow["cot"] - irow["cot"]) / irow["cot"]
         row["speed_ratio_ipopt_over_jaxbiped"] = irow["solve_seconds_median"] / jrow["solve_seconds_median"]
         rows.append(row)
+        jw, iw = jrow["warm_torso_plus_0.5kg"], irow["warm_torso_plus_0.5kg"]
         print(f"set {k}: jaxbiped {jrow['status']} {jrow['iterations']} it COT {jrow['cot']:.5f} "
               f"{jrow['solve_seconds_median']:.2f} s (compile {jrow['compile_seconds_first_call']:.1f} s; "
-              f"warm {jrow['warm_torso_plus_0.5kg']['iterations']} it "
-              f"{jrow['warm_torso_plus_0.5kg']['solve_seconds_median']:.2f} s) | "
+              f"warm {jw['iterations']} it {jw['solve_seconds_median']:.3f} s, "
+              f"call {jw['call_seconds_median']:.3f} s) | "
               f"IPOPT {irow['status']} {irow['iterations']} it COT {irow['cot']:.5f} "
-              f"{irow['solve_seconds_median']:.2f} s (warm {irow['warm_torso_plus_0.5kg']['iterations']} it "
-              f"{irow['warm_torso_plus_0.5kg']['solve_seconds_median']:.2f} s) | paper {model.PAPER_COT[k]}", flush=True)
+              f"{irow['solve_seconds_median']:.2f} s (warm {iw['iterations']} it "
+              f"{iw['solve_seconds_median']:.3f} s, call {iw['call_seconds_median']:.3f} s) "
+              f"| paper {model.PAPER_COT[k]}", flush=True)
 
     res = {"benchmark": "gait_vs_ipopt", "date": time.strftime("%Y-%m-%d"),
            "machine": machine_info(),

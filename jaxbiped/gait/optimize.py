@@ -25,7 +25,7 @@ import numpy as np
 from .. import nlp
 from ..model import BipedParams
 from . import transcription as tr
-from .solution import GaitSolution, StageInfo, constraint_report
+from .solution import GaitSolution, StageInfo, report_from_numbers, solution_numbers
 from .spec import GaitSpec, Trajectory
 
 
@@ -325,7 +325,8 @@ def optimize(
     # program, or compiling cold and warm starts apart, multiplies compile time).
     compile_seconds, wall = 0.0, 0.0
     compiled, results, done = None, [], []
-    neutral = neutral_multipliers(params, spec)
+    # (a warm start never needs them: 12 ms, a third of a warm re-solve)
+    neutral = neutral_multipliers(params, spec) if multipliers is None else None
     attempts = [(s, mu, push) for mu, push in continuation.attempts(options)
                 for s in range(len(stages))]
     for i, warm_mu, warm_push in attempts:
@@ -370,8 +371,7 @@ def build_solution(params, spec, results, stages, wall_seconds=float("nan"),
                    compile_seconds=float("nan")) -> GaitSolution:
     """Assemble a `GaitSolution` from the stage results (concrete values)."""
     final = results[-1]
-    traj = tr.unflatten(final.x, spec)
-    data = tr.GaitData.make(params, spec)
+    r = solution_numbers(final.x, tr.GaitData.make(params, spec), spec)
     info = tuple(
         StageInfo(cost="u2" if a > 0 else "cot", eps2=e2, status=nlp.status_name(r.status),
                   iterations=int(r.iterations), objective=float(r.fun))
@@ -380,16 +380,16 @@ def build_solution(params, spec, results, stages, wall_seconds=float("nan"),
     return GaitSolution(
         params=params,
         spec=spec,
-        t=np.asarray(traj.times(data.duration)),
-        q=np.asarray(traj.q),
-        dq=np.asarray(traj.dq),
-        u=np.asarray(traj.u),
-        cot=float(tr.cot(traj, data, spec)),
-        cot_unregularised=float(tr.cot_unregularised(traj, data, spec)),
+        t=np.asarray(r["t"]),
+        q=np.asarray(r["q"]),
+        dq=np.asarray(r["dq"]),
+        u=np.asarray(r["u"]),
+        cot=float(r["cot"]),
+        cot_unregularised=float(r["cot_unregularised"]),
         result=final,
         iterations=int(sum(s.iterations for s in info)),
         stages=info,
-        report=constraint_report(traj, data, spec, final),
+        report=report_from_numbers(r, spec),
         solve_seconds=wall_seconds,
         compile_seconds=compile_seconds,
     )

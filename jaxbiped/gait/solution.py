@@ -62,11 +62,11 @@ def _labels(spec: GaitSpec) -> tuple:
     return tuple(eq_labels + in_labels + bound_labels)
 
 
-@eqx.filter_jit
-def _report_numbers(traj: Trajectory, data, spec: GaitSpec):
+def _numbers(traj: Trajectory, data, spec: GaitSpec):
     """Every violation (all constraints, redundant ones included, then the
     bounds), foot heights, required heights, normal forces, the impact.
-    One compiled call: evaluated op by op, this took ~0.23 s per solution."""
+    Compiled (`_report_numbers`, `solution_numbers`): evaluated op by op, this
+    took ~0.23 s per solution."""
     from .. import model
 
     full = dataclasses.replace(spec, redundant_constraints=True)
@@ -83,8 +83,29 @@ def _report_numbers(traj: Trajectory, data, spec: GaitSpec):
                 impulse=imp.impulse[1], liftoff=imp.liftoff_velocity[1])
 
 
+_report_numbers = eqx.filter_jit(_numbers)
+
+
+@eqx.filter_jit
+def solution_numbers(z, data, spec: GaitSpec) -> dict:
+    """Everything a `GaitSolution` reports about the flat decision vector `z`,
+    in one compiled call: `_numbers`, the trajectory (`q`, `dq`, `u`), knot
+    times `t` and both COTs. (Op by op, the trajectory and the COTs alone took
+    about 4 ms, as much as a tenth of a warm re-solve.)"""
+    traj = tr.unflatten(z, spec)
+    return dict(_numbers(traj, data, spec), q=traj.q, dq=traj.dq, u=traj.u,
+                t=traj.times(data.duration), cot=tr.cot(traj, data, spec),
+                cot_unregularised=tr.cot_unregularised(traj, data, spec))
+
+
 def constraint_report(traj: Trajectory, data, spec: GaitSpec, result=None) -> ConstraintReport:
-    r = {k: np.asarray(v) for k, v in _report_numbers(traj, data, spec).items()}
+    """The `ConstraintReport` of `traj` (`result` is not used)."""
+    return report_from_numbers(_report_numbers(traj, data, spec), spec)
+
+
+def report_from_numbers(numbers: dict, spec: GaitSpec) -> ConstraintReport:
+    """The `ConstraintReport` of `_numbers`' (or `solution_numbers`') output."""
+    r = {k: np.asarray(v) for k, v in numbers.items()}
     labels, viol = _labels(spec), r["viol"]
     order = np.argsort(-viol)[:5]
     return ConstraintReport(
