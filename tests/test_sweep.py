@@ -9,10 +9,12 @@ different local optimum (docs/results.md), which would test luck, not batching.
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
 import time
+import types
 from pathlib import Path
 
 import jax
@@ -206,3 +208,20 @@ def test_per_device_path_solves_unbatched(monkeypatch):
         seen.clear()
         jax.eval_shape(sw._batched_solve(spec, solver_options(spec), m), *args)
         assert seen == [batched]
+
+
+def test_progress_bar_leaves_compile_time_out_of_time_left(monkeypatch, capsys):
+    """The first chunk's compile (tens of seconds) is shown as such and does
+    not inflate the estimate of the time left. A fake clock, no solve."""
+    from jaxbiped.studies import sweep as sw
+
+    clock = iter([0.0, 0.0, 0.0, 0.0, 10.0, 10.0, 12.0])
+    monkeypatch.setattr(sw, "time", types.SimpleNamespace(perf_counter=lambda: next(clock)))
+    bar = sw._Progress(4)  # t = 0
+    with bar.compiling():  # shows at t = 0, compiles from 0 to 10, shows at 10
+        assert "compiling" in capsys.readouterr().err
+    bar.update(2, 0)  # two points solved in the next 2 s
+    line = capsys.readouterr().err.split("\r")[-1]
+    assert "2/4 points" in line and "12 s" in line
+    left = re.search(r"(\d+) s left", line)
+    assert left and int(left.group(1)) == 2, line  # 1 s per point, not 6

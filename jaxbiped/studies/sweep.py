@@ -19,6 +19,7 @@ failed, never dropped or averaged in.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import sys
@@ -115,11 +116,15 @@ def _sweep_key(masses_row, spec: GaitSpec, warm: bool) -> str:
 
 
 class _Progress:
-    """A one-line progress bar on stderr: points done, failures, time left."""
+    """A one-line progress bar on stderr: points done, failures, time left.
+
+    The time left is estimated from the solving time alone: time spent
+    compiling (`compiling`) is shown as such and left out of the rate."""
 
     def __init__(self, total, done=0, enabled=True):
         self.total, self.done, self.failed = total, done, 0
         self.t0, self.start_done, self.enabled = time.perf_counter(), done, enabled
+        self.compile_seconds, self.width = 0.0, 0
         self.show()
 
     def update(self, n_done, n_failed):
@@ -127,17 +132,33 @@ class _Progress:
         self.failed += n_failed
         self.show()
 
-    def show(self):
+    @contextlib.contextmanager
+    def compiling(self):
+        """Shows "compiling" while the block runs; its time is not solving time."""
+        self.show("compiling the batched solve (once per process)")
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.compile_seconds += time.perf_counter() - t0
+            self.show()
+
+    def show(self, note=None):
         if not self.enabled:
             return
         el = time.perf_counter() - self.t0
         new = self.done - self.start_done
-        left = el / new * (self.total - self.done) if new else float("nan")
+        solving = el - self.compile_seconds
+        left = solving / new * (self.total - self.done) if new else float("nan")
         w = 30
         fill = int(w * self.done / max(self.total, 1))
-        eta = f"{left:6.0f} s left" if np.isfinite(left) else "  ...   "
-        sys.stderr.write(f"\r[{'#' * fill}{'.' * (w - fill)}] {self.done}/{self.total} points, "
-                         f"{self.failed} failed, {el:6.0f} s, {eta}")
+        if note is None:
+            note = f"{left:6.0f} s left" if np.isfinite(left) else "  ...   "
+        line = (f"[{'#' * fill}{'.' * (w - fill)}] {self.done}/{self.total} points, "
+                f"{self.failed} failed, {el:6.0f} s, {note}")
+        # pad over the rest of a longer previous line
+        sys.stderr.write("\r" + line.ljust(self.width))
+        self.width = len(line)
         if self.done >= self.total:
             sys.stderr.write("\n")
         sys.stderr.flush()
@@ -331,7 +352,8 @@ def sweep_gaits(
                 mu, push = jax.device_put((jnp.asarray(mu), jnp.asarray(push)), shard)
                 if ckey not in _COMPILED:
                     t0 = time.perf_counter()
-                    _COMPILED[ckey] = fn.lower(pb, z, w, mult, mu, push).compile()
+                    with bar.compiling():
+                        _COMPILED[ckey] = fn.lower(pb, z, w, mult, mu, push).compile()
                     compile_s += time.perf_counter() - t0
                 t0 = time.perf_counter()
                 r = jax.block_until_ready(_COMPILED[ckey](pb, z, w, mult, mu, push))
