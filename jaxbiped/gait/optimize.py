@@ -371,7 +371,7 @@ def build_solution(params, spec, results, stages, wall_seconds=float("nan"),
                    compile_seconds=float("nan")) -> GaitSolution:
     """Assemble a `GaitSolution` from the stage results (concrete values)."""
     final = results[-1]
-    r = solution_numbers(final.x, tr.GaitData.make(params, spec), spec)
+    nums = solution_numbers(final.x, tr.GaitData.make(params, spec), spec)
     info = tuple(
         StageInfo(cost="u2" if a > 0 else "cot", eps2=e2, status=nlp.status_name(r.status),
                   iterations=int(r.iterations), objective=float(r.fun))
@@ -380,16 +380,16 @@ def build_solution(params, spec, results, stages, wall_seconds=float("nan"),
     return GaitSolution(
         params=params,
         spec=spec,
-        t=np.asarray(r["t"]),
-        q=np.asarray(r["q"]),
-        dq=np.asarray(r["dq"]),
-        u=np.asarray(r["u"]),
-        cot=float(r["cot"]),
-        cot_unregularised=float(r["cot_unregularised"]),
+        t=np.asarray(nums["t"]),
+        q=np.asarray(nums["q"]),
+        dq=np.asarray(nums["dq"]),
+        u=np.asarray(nums["u"]),
+        cot=float(nums["cot"]),
+        cot_unregularised=float(nums["cot_unregularised"]),
         result=final,
         iterations=int(sum(s.iterations for s in info)),
         stages=info,
-        report=report_from_numbers(r, spec),
+        report=report_from_numbers(nums, spec),
         solve_seconds=wall_seconds,
         compile_seconds=compile_seconds,
     )
