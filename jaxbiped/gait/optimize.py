@@ -345,8 +345,8 @@ def optimize(
             key = (_static_key(spec), options, jax.tree_util.tree_structure(params))
             compiled = _COMPILED.get(key)
             if compiled is None:
-                say(f"compiling the stage solve, N={spec.knots} (once per process; JAX's "
-                    "compilation cache, when on, keeps it for later ones)")
+                say(f"compiling the stage solve, N={spec.knots} (or loading it from JAX's "
+                    "compilation cache, when that is on and holds it)")
                 t0 = time.perf_counter()
                 compiled = _solve_stage_jit.lower(params, spec, z, w, options, mult, mu,
                                                   push).compile()
