@@ -147,6 +147,34 @@ def test_fixed_variable():
     np.testing.assert_allclose(res.x, [1.0, 3.0], atol=1e-7)
 
 
+def _maratos_f(x):
+    return 2.0 * (x[0] ** 2 + x[1] ** 2 - 1.0) - x[0]
+
+
+def _maratos_eq(x):
+    return jnp.array([x[0] ** 2 + x[1] ** 2 - 1.0])
+
+
+def test_second_order_corrections_on_the_maratos_example():
+    """min 2(x1^2 + x2^2 - 1) - x1 on the unit circle, optimum (1, 0), f = -1
+    (Maratos's example, Nocedal & Wright, Numerical Optimization, 2nd ed.,
+    example 15.4): full Newton steps raise the infeasibility, so without
+    corrections the filter cuts them. From far round the circle the
+    corrections save iterations: 20 without, 16 with one, 15 with up to four
+    (this code, 2026-12-20)."""
+    x0 = jnp.array([np.cos(3.0), np.sin(3.0)])
+    its = {}
+    for soc in (0, 1, 4):
+        r = minimize(_maratos_f, x0, eq=_maratos_eq, options=SolverOptions(max_soc=soc))
+        assert r.converged, (soc, status_name(r.status))
+        np.testing.assert_allclose(r.x, [1.0, 0.0], atol=1e-7)
+        its[soc] = int(r.iterations)
+    assert its[1] < its[0] and its[4] < its[0], its
+    for bad in (-1, 1.5):
+        with pytest.raises(ValueError, match="max_soc"):
+            SolverOptions(max_soc=bad)
+
+
 # ------------------------------------------------------------- warm start
 # Module-level functions: the compiled solver is cached per function object,
 # so repeated solves (finite differences, warm starts) do not recompile.

@@ -34,6 +34,9 @@ class SolverOptions:
       warm_start_mult_floor: bound/inequality multipliers of a warm start are
         raised to at least ``warm_start_mult_floor * mu_init``.
       max_resto_iter: iterations allowed in one restoration phase.
+      max_soc: second-order corrections allowed per line search (IPOPT
+        ``max_soc``, whose default is 4; ours is 1, which the gait results
+        were computed with).
       obj_scaling: apply IPOPT's gradient-based scaling (max gradient 100).
       verbose: print an IPOPT-like iteration table from inside the jit.
       kkt_solver: strategy that factors/solves the regularised KKT system.
@@ -54,6 +57,7 @@ class SolverOptions:
     warm_start_bound_push: float = 1e-6
     warm_start_mult_floor: float = 1e-2
     max_resto_iter: int = 200
+    max_soc: int = 1
     obj_scaling: bool = True
     verbose: bool = False
     # Algorithmic constants (IPOPT names in comments).
@@ -83,3 +87,5 @@ class SolverOptions:
                              f"got {self.implicit_diff!r}")
         if int(self.max_iter) < 0:
             raise ValueError("SolverOptions.max_iter must be >= 0")
+        if not (isinstance(self.max_soc, int) and self.max_soc >= 0):
+            raise ValueError(f"SolverOptions.max_soc must be an int >= 0, got {self.max_soc!r}")

@@ -8,7 +8,7 @@ with ``z = (x, s)``, ``s >= 0``.  Objective and constraint rows are scaled by
 IPOPT's gradient-based factors (max gradient 100 at the start point).  Each
 iteration: exact Hessian of the Lagrangian, inertia-corrected Newton step on
 the barrier problem (``delta_c > 0`` always, see :mod:`.linalg`), fraction to
-the boundary, filter line search with one second-order correction, monotone
+the boundary, filter line search with second-order corrections, monotone
 Fiacco-McCormick barrier update.  If the line search fails, a restoration
 phase minimises ``0.5 ||c||^2`` (Levenberg-Marquardt steps with a vanishing
 barrier on the bounds) until the filter accepts the point again; if it
@@ -29,8 +29,8 @@ Design notes (deviations from IPOPT, and why):
   point; multipliers are then reset (``z = mu / slack``, least-squares ``y``).
   It declares ``infeasible`` when ``theta`` stalls (5 iterations with
   relative decrease < 1e-6) after ``mu_r`` reached its floor.
-* One second-order correction per iteration; no watchdog; no "acceptable"
-  termination level.
+* At most ``max_soc`` second-order corrections per iteration (default 1;
+  IPOPT's default is 4); no watchdog; no "acceptable" termination level.
 * Non-finite trial points are rejected by the line search (backtracking);
   non-finite values at an accepted iterate end the solve as ``nonfinite``.
 * Under ``vmap`` the expensive branches (Hessian, step, KKT solve of a
@@ -57,6 +57,7 @@ _EPS = jnp.finfo(jnp.float64).eps
 # Filter line-search constants (Waechter & Biegler 2006, section 2 and 3).
 _GAMMA_TH, _GAMMA_PH, _DELTA, _S_TH, _S_PH = 1e-5, 1e-8, 1.0, 1.1, 2.3
 _ETA_PHI, _GAMMA_ALPHA, _KAPPA_RESTO = 1e-8, 0.05, 0.9
+_KAPPA_SOC = 0.99  # a further correction only while theta falls this much (IPOPT kappa_soc)
 
 
 def _amax(v):
@@ -123,6 +124,9 @@ class _LineSearch(NamedTuple):
     dxs: jax.Array
     dys: jax.Array
     a_s: jax.Array
+    csoc: jax.Array  # the next correction's constraint right-hand side, accumulated
+    th_soc: jax.Array  # theta of the latest full or corrected trial
+    nsoc: jax.Array  # corrections tried
 
 
 def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None):
@@ -464,10 +468,12 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         def ls_body(c):
             ph = c.phase
             full, soc, bt = ph == 0, ph == 1, ph == 2
-            # phase 1's right-hand side uses the full step's amax (c.geo).
+            # phase 1's right-hand side accumulates, from the full step's
+            # amax * c + c(full trial), a_s * (previous one) + c(corrected
+            # trial) per further correction (IPOPT's c_soc).
             # `any_cond`: under vmap, backtracking trials skip the solve (an
             # idle member never gets past the first trial)
-            r_c = jnp.where(full, lin["r_c"], -(c.geo["amax"] * st.c + c.cb))
+            r_c = jnp.where(full, lin["r_c"], -c.csoc)
             dx_n, dy_n = any_cond(ph <= 1, lambda f_, rx, rc, *_: K.solve(f_, rx, rc),
                                   lambda *o: (o[3], o[4]), fac, r_x, r_c, c.dxs, c.dys)
             dx, dy = jnp.where(full, dx_n, c.dx), jnp.where(full, dy_n, c.dy)
@@ -481,9 +487,12 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
             acc_t, fty_t = accept(L, tht, pht, pst, fint, jnp.where(bt, a_t, amax))
             # the corrected trial leaves the backtracking state alone
             acc1 = jnp.where(full, acc_t | (L["tiny"] & fint) | est | idle, c.acc1)
-            need_soc = (~acc1) & fint & (tht >= theta) & (m > 0) & ~rs
+            need_soc = (~acc1) & fint & (tht >= theta) & (m > 0) & ~rs & (opt.max_soc > 0)
+            # another correction while they keep reducing theta (IPOPT's rule)
+            more_soc = (soc & ~acc_t & fint & (c.nsoc + 1 < opt.max_soc)
+                        & (tht <= _KAPPA_SOC * c.th_soc))
             return _LineSearch(
-                phase=jnp.where(full & need_soc, 1, 2).astype(i32), dx=dx, dy=dy,
+                phase=jnp.where((full & need_soc) | more_soc, 1, 2).astype(i32), dx=dx, dy=dy,
                 geo=L, a=jnp.where(full, amax, jnp.where(bt, a_t, c.a)), acc1=acc1,
                 ok_s=jnp.where(soc, acc_t, c.ok_s), acc=jnp.where(bt, acc_t, c.acc),
                 fty=jnp.where(soc, c.fty, fty_t),
@@ -492,7 +501,10 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
                 kbt=c.kbt + jnp.where(bt, 1, 0),
                 fts=jnp.where(soc, fty_t, c.fts), zs=jnp.where(soc, zt, c.zs),
                 fs=jnp.where(soc, ft, c.fs), cs=jnp.where(soc, ct, c.cs),
-                dxs=dxs, dys=dys, a_s=a_s)
+                dxs=dxs, dys=dys, a_s=a_s,
+                csoc=jnp.where(full, amax * st.c + ct, jnp.where(soc, a_s * c.csoc + ct, c.csoc)),
+                th_soc=jnp.where(full | soc, tht, c.th_soc),
+                nsoc=c.nsoc + jnp.where(soc, 1, 0))
 
         false = jnp.asarray(False)
         zero_x, zero_c = jnp.zeros(N, dt), jnp.zeros(m, dt)
@@ -501,7 +513,8 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
             a=jnp.asarray(0.0, dt), acc1=false, ok_s=false, acc=false,
             fty=false, zb=x, fb=st.f, cb=st.c, finb=jnp.asarray(True),
             kbt=jnp.asarray(0, i32), fts=false, zs=x, fs=st.f, cs=st.c,
-            dxs=zero_x, dys=zero_c, a_s=jnp.asarray(0.0, dt)))
+            dxs=zero_x, dys=zero_c, a_s=jnp.asarray(0.0, dt), csoc=zero_c,
+            th_soc=jnp.asarray(0.0, dt), nsoc=jnp.asarray(0, i32)))
         dx, dy, tiny = ls.dx, ls.dy, ls.geo["tiny"]
 
         def normal_post():
