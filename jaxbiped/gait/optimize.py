@@ -308,14 +308,14 @@ def optimize(
     traj0 = default_guess(params, spec) if init is None else _check_init(init, spec)
     continuation = Continuation() if continuation is None else continuation
     if options is None:
-        if _static_key(spec) not in _STRUCTURES:
+        finding = _static_key(spec) not in _STRUCTURES
+        if finding:
             say("finding the sparsity pattern (read from disk when an earlier run "
                 "kept it: see jaxbiped.cache)")
-            t0 = time.perf_counter()
-            options = solver_options(spec)
+        t0 = time.perf_counter()
+        options = solver_options(spec)
+        if finding:
             say(f"sparsity pattern ready in {time.perf_counter() - t0:.1f} s")
-        else:
-            options = solver_options(spec)
     options = dataclasses.replace(options, verbose=verbose or options.verbose)
     stages = continuation.stages(spec)
 

@@ -306,7 +306,7 @@ def sweep_gaits(
     fn = _BATCHED.get(key)
     if fn is None:
         fn = _BATCHED[key] = _batched_solve(spec, options, None if vectorize else mesh)
-    compile_s, wall = 0.0, 0.0
+    wall = 0.0
     ckey = (key, chunk, tuple(devices), warm)
 
     for c0 in range(0, len(todo), chunk):
@@ -351,10 +351,8 @@ def sweep_gaits(
                     push = np.where(failed, push, attempts[0][1])
                 mu, push = jax.device_put((jnp.asarray(mu), jnp.asarray(push)), shard)
                 if ckey not in _COMPILED:
-                    t0 = time.perf_counter()
-                    with bar.compiling():
+                    with bar.compiling():  # which also times it, shown or not
                         _COMPILED[ckey] = fn.lower(pb, z, w, mult, mu, push).compile()
-                    compile_s += time.perf_counter() - t0
                 t0 = time.perf_counter()
                 r = jax.block_until_ready(_COMPILED[ckey](pb, z, w, mult, mu, push))
                 wall += time.perf_counter() - t0
@@ -390,4 +388,4 @@ def sweep_gaits(
                      iterations=out["iterations"], attempts=out["attempts"], cot=out["cot"],
                      cot_unregularised=out["cot_unregularised"],
                      max_violation=out["max_violation"], q=out["q"], dq=out["dq"], u=out["u"],
-                     wall_seconds=wall, compile_seconds=compile_s)
+                     wall_seconds=wall, compile_seconds=bar.compile_seconds)
