@@ -10,6 +10,7 @@ import jax as _jax
 _jax.config.update("jax_enable_x64", True)
 
 from . import control as control  # noqa: E402
+from .cache import clear_caches as clear_caches  # noqa: E402
 from .cache import enable_compilation_cache as enable_compilation_cache  # noqa: E402
 from . import codesign as codesign  # noqa: E402  (the module; codesign.codesign is the optimizer)
 from . import gait as gait  # noqa: E402

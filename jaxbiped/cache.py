@@ -15,15 +15,78 @@ problem's derivatives (dense probes of the Jacobian and the Hessian, about
 `enable_compilation_cache` or otherwise, `cached_sparsity` keeps the
 patterns found in its subfolder ``jaxbiped-sparsity``, keyed by jaxbiped's
 own source code and the JAX version, so a later process reads them instead.
+
+Compiled programs are also kept in memory, by `ProgramCache`: a bounded
+least-recently-used store, since each program holds its machine code in the
+process (see `ProgramCache`). `clear_caches` drops them all.
 """
 
 from __future__ import annotations
 
+import collections
 import functools
 import hashlib
 import os
+import weakref
 import zipfile
 from pathlib import Path
+
+# every live ProgramCache, so that clear_caches reaches them all
+_PROGRAM_CACHES: weakref.WeakSet = weakref.WeakSet()
+
+
+class ProgramCache:
+    """Compiled programs of this process by key, at most `maxsize` of them;
+    the least recently used is dropped first.
+
+    Bounded because a compiled XLA:CPU program keeps its machine code in
+    memory mappings of the process, about three per kernel (the gait stage
+    solve has ~900 kernels, ~2,700 mappings), and Linux aborts a process that
+    reaches ``vm.max_map_count`` mappings (65,530 by default): a test worker
+    that kept every program it had compiled or loaded died that way
+    ("Fatal Python error: Aborted").
+    """
+
+    def __init__(self, maxsize: int):
+        if not (isinstance(maxsize, int) and maxsize >= 1):
+            raise ValueError(f"maxsize must be an int >= 1, got {maxsize!r}")
+        self.maxsize = maxsize
+        self._items: collections.OrderedDict = collections.OrderedDict()
+        _PROGRAM_CACHES.add(self)
+
+    def get(self, key):
+        """The program stored under `key` (now the most recently used), or None."""
+        if key not in self._items:
+            return None
+        self._items.move_to_end(key)
+        return self._items[key]
+
+    def put(self, key, program):
+        self._items[key] = program
+        self._items.move_to_end(key)
+        while len(self._items) > self.maxsize:
+            self._items.popitem(last=False)
+
+    def __contains__(self, key):
+        return key in self._items
+
+    def __len__(self):
+        return len(self._items)
+
+    def clear(self):
+        self._items.clear()
+
+
+def clear_caches() -> None:
+    """Drop every compiled program this process holds, jaxbiped's (stage
+    solves, batched solves) and JAX's own (`jax.clear_caches`), and with
+    them their machine code. Later calls compile again, or load from the
+    persistent cache when it is on. Sparsity patterns are kept."""
+    import jax
+
+    for c in _PROGRAM_CACHES:
+        c.clear()
+    jax.clear_caches()
 
 
 def default_cache_dir() -> Path:

@@ -27,6 +27,39 @@ def _x64():
     assert jax.config.jax_enable_x64, "jaxbiped must switch on float64 at import"
 
 
+def _mappings() -> int | None:
+    """Memory mappings of this process (Linux), else None."""
+    try:
+        with open("/proc/self/maps") as f:
+            return sum(1 for _ in f)
+    except OSError:
+        return None
+
+
+def _mapping_budget() -> int:
+    try:
+        return int(Path("/proc/sys/vm/max_map_count").read_text()) // 3
+    except (OSError, ValueError):
+        return 20000
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _bounded_machine_code(request):
+    """Between test files, drop the compiled programs once they hold a third
+    of the kernel's mapping limit: each keeps its machine code mapped (about
+    three mappings per XLA kernel), and a worker that had loaded every
+    program of the files it ran, from a warm persistent cache, aborted at
+    vm.max_map_count (65,530) mappings. Later files load them again from the
+    persistent cache."""
+    yield
+    n = _mappings()
+    if os.environ.get("JAXBIPED_TEST_MAPS_LOG"):
+        with open(os.environ["JAXBIPED_TEST_MAPS_LOG"], "a") as f:
+            f.write(f"{os.getpid()} {request.module.__name__} {n}\n")
+    if n is not None and n > _mapping_budget():
+        jaxbiped.clear_caches()
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261213)

@@ -18,7 +18,7 @@ MODEL_API = ["BipedParams", "paper_params", "from_masses", "mass_matrix", "corio
 TOP_API = ["optimize", "GaitSpec", "GaitSolution", "Trajectory", "default_guess", "minimize",
            "SolverOptions", "simulate_step", "walk", "PFL", "TVLQR", "Reference", "fixed_point",
            "PoincareResult", "SimOptions", "StepResult", "BipedParams", "paper_params", "from_masses",
-           "enable_compilation_cache"]
+           "enable_compilation_cache", "clear_caches"]
 
 
 def test_public_names():
@@ -54,6 +54,46 @@ def test_compilation_cache_rejects_bad_input(tmp_path):
         jaxbiped.enable_compilation_cache(f)
     with pytest.raises(ValueError, match="min_compile_seconds"):
         jaxbiped.enable_compilation_cache(tmp_path, min_compile_seconds=-1)
+
+
+def test_program_cache_drops_the_least_recently_used():
+    from jaxbiped.cache import ProgramCache
+
+    c = ProgramCache(maxsize=2)
+    c.put("a", 1)
+    c.put("b", 2)
+    assert c.get("a") == 1  # now "b" is the least recently used
+    c.put("c", 3)
+    assert "b" not in c and c.get("a") == 1 and c.get("c") == 3 and len(c) == 2
+    assert c.get("b") is None
+    with pytest.raises(ValueError, match="maxsize"):
+        ProgramCache(maxsize=0)
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="counts Linux memory mappings")
+def test_clear_caches_releases_the_machine_code():
+    """Compiled programs held in a ProgramCache keep their machine code mapped
+    (the cause of a worker's abort at vm.max_map_count); clear_caches empties
+    every ProgramCache and unmaps it. In a subprocess: it drops JAX's caches."""
+    code = (
+        "import jax, jax.numpy as jnp, jaxbiped\n"
+        "from jaxbiped.cache import ProgramCache\n"
+        "def maps():\n"
+        "    with open('/proc/self/maps') as f: return sum(1 for _ in f)\n"
+        "x = jnp.linspace(0.0, 1.0, 9)\n"
+        "c = ProgramCache(maxsize=100)\n"
+        "before = maps()\n"
+        "for i in range(60):\n"
+        "    c.put(i, jax.jit(lambda x, i=i: jnp.sin(x * i) + jnp.cumsum(x) ** i).lower(x).compile())\n"
+        "held = maps()\n"
+        "jaxbiped.clear_caches()\n"
+        "print(before, held, maps(), len(c))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                       env=dict(os.environ))
+    before, held, after, left = map(int, r.stdout.split())
+    assert left == 0
+    assert held - before > 60  # each program holds mappings of its own
+    assert after - before < (held - before) / 4, (before, held, after)
 
 
 class _CountingDetect:

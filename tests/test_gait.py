@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from jaxbiped import cli, model
+from jaxbiped.cache import ProgramCache
 from jaxbiped.gait import GaitSpec, optimize
 from jaxbiped.gait.optimize import NO_CONTINUATION
 
@@ -62,7 +63,7 @@ def test_progress_lines(set5_n20, monkeypatch):
     # a process that has neither the structure nor the program yet (both come
     # from the test suite's on-disk caches here, so this stays cheap)
     monkeypatch.setattr(om, "_STRUCTURES", {})
-    monkeypatch.setattr(om, "_COMPILED", {})
+    monkeypatch.setattr(om, "_COMPILED", ProgramCache(maxsize=8))
     lines = []
     masses = np.array(model.PAPER_MASS_SETS[5]) + np.array([0, 0, 0, 0, 0.5])
     warm = optimize(model.from_masses(masses), SPEC20, init=set5_n20, progress=lines.append)

@@ -23,6 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import nlp
+from ..cache import ProgramCache
 from ..model import BipedParams
 from . import transcription as tr
 from .solution import GaitSolution, StageInfo, report_from_numbers, solution_numbers
@@ -255,7 +256,7 @@ def solve_stage(params: BipedParams, spec: GaitSpec, z0, weights, options, multi
 
 _solve_stage_jit = jax.jit(solve_stage, static_argnames=("options",))
 # compiled stage solves of this process, by (static spec, options, params tree)
-_COMPILED: dict = {}
+_COMPILED = ProgramCache(maxsize=8)
 
 
 def optimize(
@@ -351,7 +352,7 @@ def optimize(
                 compiled = _solve_stage_jit.lower(params, spec, z, w, options, mult, mu,
                                                   push).compile()
                 compile_seconds += time.perf_counter() - t0
-                _COMPILED[key] = compiled
+                _COMPILED.put(key, compiled)
                 say(f"compiled in {compile_seconds:.1f} s")
         t0 = time.perf_counter()
         res = jax.block_until_ready(compiled(params, spec, z, w, mult, mu, push))

@@ -32,6 +32,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .. import io, nlp
+from ..cache import ProgramCache
 from ..gait import transcription as tr
 from ..gait.guess import default_guess
 from ..gait.optimize import (Continuation, NO_CONTINUATION, _static_key, neutral_multipliers,
@@ -189,7 +190,7 @@ def _batched_solve(spec: GaitSpec, options, mesh=None):
 
 
 _BATCHED: dict = {}
-_COMPILED: dict = {}  # compiled batched solves by (problem, options, chunk, devices)
+_COMPILED = ProgramCache(maxsize=4)  # compiled batched solves by (problem, options, chunk, devices)
 
 
 def _point_summary(spec, params, x):
@@ -350,11 +351,13 @@ def sweep_gaits(
                     mu = np.where(failed, mu, attempts[0][0])
                     push = np.where(failed, push, attempts[0][1])
                 mu, push = jax.device_put((jnp.asarray(mu), jnp.asarray(push)), shard)
-                if ckey not in _COMPILED:
+                program = _COMPILED.get(ckey)
+                if program is None:
                     with bar.compiling():  # which also times it, shown or not
-                        _COMPILED[ckey] = fn.lower(pb, z, w, mult, mu, push).compile()
+                        program = fn.lower(pb, z, w, mult, mu, push).compile()
+                    _COMPILED.put(ckey, program)
                 t0 = time.perf_counter()
-                r = jax.block_until_ready(_COMPILED[ckey](pb, z, w, mult, mu, push))
+                r = jax.block_until_ready(program(pb, z, w, mult, mu, push))
                 wall += time.perf_counter() - t0
                 n_it += np.asarray(r.iterations)
                 z, mult = r.x, r.multipliers

@@ -52,9 +52,17 @@ if __name__ == "__main__":
         # where each point starts each run, and what it takes
         calls = []
 
-        class Recording(dict):
-            def __getitem__(self, key):
-                fn = dict.__getitem__(self, key)
+        class Recording:
+            def __init__(self, programs):
+                self.programs = programs
+
+            def put(self, key, program):
+                self.programs.put(key, program)
+
+            def get(self, key):
+                fn = self.programs.get(key)
+                if fn is None:
+                    return None
 
                 def record(pb, z, w, mult, mu, push):
                     r = fn(pb, z, w, mult, mu, push)
