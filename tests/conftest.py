@@ -44,7 +44,7 @@ def _mapping_budget() -> int:
 
 
 @pytest.fixture(autouse=True, scope="module")
-def _bounded_machine_code(request):
+def _bounded_machine_code():
     """Between test files, drop the compiled programs once they hold a third
     of the kernel's mapping limit: each keeps its machine code mapped (about
     three mappings per XLA kernel), and a worker that had loaded every
@@ -53,9 +53,6 @@ def _bounded_machine_code(request):
     persistent cache."""
     yield
     n = _mappings()
-    if os.environ.get("JAXBIPED_TEST_MAPS_LOG"):
-        with open(os.environ["JAXBIPED_TEST_MAPS_LOG"], "a") as f:
-            f.write(f"{os.getpid()} {request.module.__name__} {n}\n")
     if n is not None and n > _mapping_budget():
         jaxbiped.clear_caches()
 
