@@ -21,9 +21,13 @@ walking mu back down to the final barrier (1e-9 for both solvers at tol
   local optimum. `--ipopt-sweep` runs the same sweep with IPOPT (slow:
   about 10 minutes per barrier on a 2-core VM).
 
+`--max-soc K` gives jaxbiped's re-solves `SolverOptions.max_soc = K`
+(second-order corrections per line search; the anchor keeps the default).
+
 Writes `benchmarks/results/warm_barrier.json` and prints a table.
 
     python benchmarks/warm_barrier.py [--mu 1e-5 1e-6 1e-7 1e-8 1e-9] [--repeat 5] [--ipopt-sweep]
+                                      [--max-soc K] [--points P] [--out FILE]
 """
 
 from __future__ import annotations
@@ -44,17 +48,18 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import jaxbiped as jb  # noqa: E402
 from jaxbiped import io  # noqa: E402
 from jaxbiped.gait import transcription as tr  # noqa: E402
-from jaxbiped.gait.optimize import WARM_RESOLVE  # noqa: E402
+from jaxbiped.gait.optimize import WARM_RESOLVE, solver_options  # noqa: E402
 from sweep_throughput import mass_grid  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
 TORSO = np.array([0, 0, 0, 0, 0.5])
 
 
-def jaxbiped_torso(anchor, spec, mu0, repeat):
+def jaxbiped_torso(anchor, spec, mu0, repeat, options=None):
     heavier = jb.from_masses(np.asarray(anchor.params.masses) + TORSO)
     cont = dataclasses.replace(WARM_RESOLVE, warm_mu=mu0, fallback_warm_mu=())
-    runs = [jb.optimize(heavier, spec, init=anchor, continuation=cont) for _ in range(repeat)]
+    runs = [jb.optimize(heavier, spec, init=anchor, continuation=cont, options=options)
+            for _ in range(repeat)]
     return dict(status=runs[0].status, iterations=runs[0].iterations, cot=runs[0].cot,
                 solve_seconds_median=statistics.median(r.solve_seconds for r in runs),
                 solve_seconds=[r.solve_seconds for r in runs])
@@ -71,9 +76,10 @@ def ipopt_torso(cg, solver, sol, mu0, repeat):
                 solve_seconds=[r.solve_time for r in runs])
 
 
-def jaxbiped_sweep(anchor, spec, masses, mu0):
+def jaxbiped_sweep(anchor, spec, masses, mu0, options=None):
     cont = dataclasses.replace(WARM_RESOLVE, warm_mu=mu0)
-    sols = [jb.optimize(jb.from_masses(m), spec, init=anchor, continuation=cont) for m in masses]
+    sols = [jb.optimize(jb.from_masses(m), spec, init=anchor, continuation=cont, options=options)
+            for m in masses]
     it = [s.iterations for s in sols]
     return dict(statuses=[s.status for s in sols], converged=sum(s.converged for s in sols),
                 iterations=it, iterations_sum=int(sum(it)), iterations_median=float(np.median(it)),
@@ -98,6 +104,8 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--points", type=int, default=32)
     ap.add_argument("--ipopt-sweep", action="store_true", help="also run the sweep with IPOPT (slow)")
+    ap.add_argument("--max-soc", type=int, default=None,
+                    help="SolverOptions.max_soc of jaxbiped's re-solves (default: the solver's)")
     ap.add_argument("--out", type=Path, default=RESULTS / "warm_barrier.json")
     args = ap.parse_args(argv)
     for name in ("repeat", "points"):
@@ -105,6 +113,8 @@ def main(argv=None):
             raise SystemExit(f"--{name} must be >= 1")
     if any(not (0 < m < 1) for m in args.mu):
         raise SystemExit("--mu values must lie in (0, 1)")
+    if args.max_soc is not None and args.max_soc < 0:
+        raise SystemExit("--max-soc must be >= 0")
     mus = sorted(set(args.mu) | {args.reference}, reverse=True)
     from casadi_biped import gait as cg
 
@@ -112,6 +122,7 @@ def main(argv=None):
     p5 = jb.paper_params(5)
     w0 = np.asarray(tr.flatten(jb.default_guess(p5, spec)))
     anchor = jb.optimize(p5, spec)
+    options = None if args.max_soc is None else solver_options(spec, max_soc=args.max_soc)
     print(f"jaxbiped set-5 anchor: {anchor.message()}", flush=True)
     solver = cg.GaitSolver("strong", N=spec.knots)
     ipopt_anchor = solver.solve(np.asarray(p5.masses), w0=w0)
@@ -119,9 +130,9 @@ def main(argv=None):
     rows = []
     for mu0 in mus:
         row = dict(mu0=mu0,
-                   torso=dict(jaxbiped=jaxbiped_torso(anchor, spec, mu0, args.repeat),
+                   torso=dict(jaxbiped=jaxbiped_torso(anchor, spec, mu0, args.repeat, options),
                               ipopt=ipopt_torso(cg, solver, ipopt_anchor, mu0, args.repeat)),
-                   sweep=dict(jaxbiped=jaxbiped_sweep(anchor, spec, masses, mu0)))
+                   sweep=dict(jaxbiped=jaxbiped_sweep(anchor, spec, masses, mu0, options)))
         if args.ipopt_sweep:
             row["sweep"]["ipopt"] = ipopt_sweep(cg, solver, ipopt_anchor, masses, mu0)
         rows.append(row)
@@ -139,6 +150,7 @@ def main(argv=None):
                                  lower=int((d < -1e-8).sum()), higher=int((d > 1e-8).sum()),
                                  max_abs_difference=float(np.abs(d).max()))
     report = dict(spec=spec.options_summary(), points=len(masses),
+                  max_soc=jb.SolverOptions().max_soc if args.max_soc is None else args.max_soc,
                   rows=rows, machine=io.machine_info(), versions=io.package_versions(),
                   date=time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()))
     args.out.parent.mkdir(parents=True, exist_ok=True)
