@@ -1,20 +1,17 @@
-"""Experiment: solve the gait NLP in scaled torques, z = D y with D = s on the
-torques and 1 on the angles and velocities. Not a feature (yet).
+"""Cold and warm gait solves in scaled torques: `GaitSpec(torque_scale=s)`,
+with which the solver works in u / s (`nlp.minimize(x_scale=)`); the
+problem is the same.
 
 The gait optimum's torques reach several hundred N m where the angles are of
-order 1 rad, and the variables are unscaled (as in IPOPT's default). This
-script replaces the stage solve of `optimize` by one that hands the solver
-y = z / D (bounds, start and bound multipliers transformed to match, the
-result transformed back), for each scale `s` in `--scales`, and runs with
-the same defaults otherwise:
+order 1 rad, and by default the variables are unscaled (as in IPOPT's
+default). For each scale `s` in `--scales`, with every other default:
 
 - the cold solves of paper sets 1-5 (N = 60): status, iterations, COT;
 - set 5's warm re-solve with the torso 0.5 kg heavier, from that scale's
   own set-5 optimum, one stage from barrier 1e-5, 1e-6 and 1e-8, no
   fallback (as `warm_barrier.py`).
 
-Scale 1 runs the unmodified solve. Each other scale compiles its own
-program (about 25 s on a 2-core CPU). Writes
+Each scale compiles its own program (about 25 s on a 2-core CPU). Writes
 `benchmarks/results/torque_scaling.json` and prints a table.
 
     python benchmarks/torque_scaling.py [--scales 1 3 10] [--out FILE]
@@ -24,82 +21,42 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib
 import sys
 import time
 from pathlib import Path
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import jaxbiped as jb  # noqa: E402
-from jaxbiped import io, nlp  # noqa: E402
-from jaxbiped.gait import transcription as tr  # noqa: E402
+from jaxbiped import io  # noqa: E402
 from jaxbiped.gait.optimize import WARM_RESOLVE  # noqa: E402
 
-om = importlib.import_module("jaxbiped.gait.optimize")  # the module, not the function
 RESULTS = ROOT / "benchmarks" / "results"
 TORSO = np.array([0, 0, 0, 0, 0.5])
 
 
-def scaled_stage_solve(spec, s):
-    """A drop-in for `optimize`'s compiled stage solve, working in y = z / D."""
-    zero = tr.zero_trajectory(spec)
-    D = tr.flatten(jb.Trajectory(q=jnp.ones_like(zero.q), dq=jnp.ones_like(zero.dq),
-                                 u=jnp.full_like(zero.u, s)))
-
-    def solve_stage(params, spec, z0, weights, options, multipliers, mu_init, bound_push):
-        key = om._static_key(spec)
-        _, fun, _, _ = om._problem(key)
-        cons = om._constraints(key)
-        lower, upper = tr.bounds(spec)
-        data = tr.GaitData.make(params, spec)
-        # d/dy = D d/dz: bound multipliers scale with D, the others do not
-        m0 = dataclasses.replace(multipliers, lower=multipliers.lower * D,
-                                 upper=multipliers.upper * D)
-        r = nlp.minimize(lambda y, d, w: fun(D * y, d, w), z0 / D,
-                         constraints=lambda y, d, w: cons(D * y, d, w),
-                         lower=lower / D, upper=upper / D, args=(data, weights),
-                         options=options, init_multipliers=m0, mu_init=mu_init,
-                         bound_push=bound_push)
-        m = r.multipliers
-        return dataclasses.replace(
-            r, x=D * r.x,
-            multipliers=dataclasses.replace(m, lower=m.lower / D, upper=m.upper / D))
-
-    return jax.jit(solve_stage, static_argnames=("options",))
-
-
 def run_scale(s, spec):
-    unscaled = om._solve_stage_jit
-    if s != 1.0:
-        om._solve_stage_jit = scaled_stage_solve(spec, s)
-        om._COMPILED.clear()
-    try:
-        cold = {}
-        for k in (1, 2, 3, 4, 5):
-            t0 = time.perf_counter()
-            sol = jb.optimize(jb.paper_params(k), spec)
-            cold[k] = sol
-            print(f"  scale {s:g}, set {k}: {sol.message()} ({time.perf_counter() - t0:.1f} s)",
-                  flush=True)
-        anchor = cold[5]
-        heavier = jb.from_masses(np.asarray(anchor.params.masses) + TORSO)
-        torso = []
-        for mu0 in (1e-5, 1e-6, 1e-8):
-            cont = dataclasses.replace(WARM_RESOLVE, warm_mu=mu0, fallback_warm_mu=())
-            r = jb.optimize(heavier, spec, init=anchor, continuation=cont)
-            torso.append(dict(mu0=mu0, status=r.status, iterations=r.iterations, cot=r.cot,
-                              solve_seconds=r.solve_seconds))
-            print(f"  scale {s:g}, torso +0.5 kg from {mu0:g}: {r.status}, {r.iterations} it, "
-                  f"COT {r.cot:.5f}", flush=True)
-    finally:
-        om._solve_stage_jit = unscaled
-        om._COMPILED.clear()
+    spec = dataclasses.replace(spec, torque_scale=s)
+    cold = {}
+    for k in (1, 2, 3, 4, 5):
+        t0 = time.perf_counter()
+        sol = jb.optimize(jb.paper_params(k), spec)
+        cold[k] = sol
+        print(f"  scale {s:g}, set {k}: {sol.message()} ({time.perf_counter() - t0:.1f} s)",
+              flush=True)
+    anchor = cold[5]
+    heavier = jb.from_masses(np.asarray(anchor.params.masses) + TORSO)
+    torso = []
+    for mu0 in (1e-5, 1e-6, 1e-8):
+        cont = dataclasses.replace(WARM_RESOLVE, warm_mu=mu0, fallback_warm_mu=())
+        r = jb.optimize(heavier, spec, init=anchor, continuation=cont)
+        torso.append(dict(mu0=mu0, status=r.status, iterations=r.iterations, cot=r.cot,
+                          solve_seconds=r.solve_seconds))
+        print(f"  scale {s:g}, torso +0.5 kg from {mu0:g}: {r.status}, {r.iterations} it, "
+              f"COT {r.cot:.5f}", flush=True)
     return dict(scale=s,
                 cold={str(k): dict(status=v.status, iterations=v.iterations, cot=v.cot,
                                    compile_seconds=v.compile_seconds, solve_seconds=v.solve_seconds)

@@ -32,7 +32,8 @@ def _spec_from_args(args):
     exempt = 5 if args.knots >= 60 else max(1, round(5 * args.knots / 60))
     return GaitSpec(duration=args.duration, stride=args.stride, knots=args.knots, exempt=exempt,
                     scheme=scheme, cost=args.cost, friction=args.friction,
-                    knee_limit=args.knee_limit, torque_bound=args.torque_bound)
+                    knee_limit=args.knee_limit, torque_bound=args.torque_bound,
+                    torque_scale=args.torque_scale)
 
 
 def _cmd_model(args):
@@ -337,6 +338,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--friction", type=float, default=None, help="friction coefficient (off)")
     p.add_argument("--knee-limit", action="store_true", help="forbid knee hyperextension")
     p.add_argument("--torque-bound", type=float, default=None, help="|u| bound in N m (off)")
+    p.add_argument("--torque-scale", type=float, default=1.0,
+                   help="the solver works in u / SCALE (default 1: unscaled); see GaitSpec")
     p.add_argument("--init", type=Path, default=None, help=".npz with t, q, dq, u to start from")
     p.add_argument("--out", type=Path, default=None, help="directory for trajectory, metadata, figures")
     p.add_argument("--no-figures", action="store_true", help="skip PNG figures and the GIF")

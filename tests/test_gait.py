@@ -55,6 +55,27 @@ def test_warm_start_from_the_optimum_is_cheap(set5_n20):
     assert warm.cot == pytest.approx(set5_n20.cot, rel=0.01)
 
 
+def test_torque_scale_changes_the_coordinates_not_the_problem(set5_n20):
+    """A solve in scaled torques meets every constraint, and its optimum,
+    multipliers included, is already an optimum of the unscaled solver: a warm
+    start there converges at once, where it is."""
+    import dataclasses
+
+    scaled_spec = dataclasses.replace(SPEC20, torque_scale=3.0)
+    scaled = optimize(model.paper_params(5), scaled_spec)
+    assert scaled.converged, scaled.message()
+    assert scaled.report.max_violation < 1e-8, scaled.report.describe()
+    assert scaled.spec.options_summary()["torque_scale"] == 3.0
+    check = optimize(model.paper_params(5), SPEC20, init=scaled)  # unscaled, warm
+    assert check.converged, check.message()
+    assert check.iterations <= 3, check.iterations
+    assert check.cot == pytest.approx(scaled.cot, rel=1e-7)
+    du = np.max(np.abs(np.asarray(check.trajectory.u) - np.asarray(scaled.trajectory.u)))
+    assert du < 1e-3, du  # N m
+    with pytest.raises(ValueError, match="torque_scale"):
+        GaitSpec(torque_scale=0.0)
+
+
 def test_progress_lines(set5_n20, monkeypatch):
     """`progress` announces each one-off preparation before it starts (the
     first-use silence it replaces was tens of seconds) and reports every stage."""
@@ -113,7 +134,8 @@ def test_cli_json(tmp_path, capsys):
 @pytest.mark.parametrize(
     "argv, needle",
     [(["optimize", "--set", "9"], "mass_set"), (["optimize", "--knots", "5"], "knots"),
-     (["optimize", "--duration", "-1"], "duration")],
+     (["optimize", "--duration", "-1"], "duration"),
+     (["optimize", "--torque-scale", "-1"], "torque_scale")],
 )
 def test_cli_bad_input(argv, needle, capsys):
     assert cli.main(argv) == 2

@@ -292,6 +292,43 @@ def test_multiplier_sensitivity_hs71(method):
     _fd_check(lambda p: sol(p[0]).x, jnp.array([40.0]), h=1e-5, tol=1e-4)
 
 
+# ------------------------------------------------------- variable scaling
+def test_variable_scaling_keeps_the_solution_and_its_derivatives():
+    """x_scale changes the solver's coordinates, not the problem: HS071 ends
+    at the same point with the same multipliers (returned for x), a warm
+    start from them stays warm, and the implicit gradient is unchanged."""
+    f, kw = _hs71_param()
+    x0 = jnp.array([1.0, 5.0, 5.0, 1.0])
+    xs = jnp.array([2.0, 10.0, 0.1, 3.0])  # x[0] = 1 sits on its lower bound
+    plain = minimize(f, x0, args=(40.0,), **kw)
+    scaled = minimize(f, x0, args=(40.0,), x_scale=xs, **kw)
+    assert plain.status_name == scaled.status_name == "converged"
+    np.testing.assert_allclose(scaled.x, plain.x, atol=1e-7)
+    for name in ("eq", "ineq", "lower", "upper"):
+        np.testing.assert_allclose(getattr(scaled.multipliers, name),
+                                   getattr(plain.multipliers, name), atol=1e-6)
+    # and on the way in: from the solution and its multipliers, the start is
+    # dual feasible (1.09 when the bound multipliers are passed untransformed)
+    start = minimize(f, scaled.x, args=(40.0,), x_scale=xs, init_multipliers=scaled.multipliers,
+                     options=SolverOptions(mu_init=1e-9, max_iter=0), **kw)
+    assert float(start.dual_infeasibility) < 1e-3, float(start.dual_infeasibility)
+    # a warm re-solve at a neighbouring parameter converges in a few iterations
+    warm = minimize(f, scaled.x, args=(40.5,), x_scale=xs, init_multipliers=scaled.multipliers,
+                    options=SolverOptions(mu_init=1e-6), **kw)
+    assert warm.status_name == "converged" and int(warm.iterations) <= 6, int(warm.iterations)
+    g = jax.grad(lambda p: minimize(f, x0, args=(p,), x_scale=xs, **kw).fun)(40.0)
+    assert float(g) == pytest.approx(-float(plain.multipliers.eq[0]), rel=1e-6)
+    _fd_check(lambda p: minimize(f, x0, args=(p[0],), x_scale=xs, **kw).x,
+              jnp.array([40.0]), h=1e-5, tol=1e-4)
+
+
+@pytest.mark.parametrize("x_scale", [jnp.array([1.0, 0.0]), -1.0, jnp.array([1.0, jnp.nan]),
+                                     jnp.ones(3), jnp.array([1.0, jnp.inf])])
+def test_bad_variable_scaling_raises(x_scale):
+    with pytest.raises(ValueError, match="x_scale"):
+        minimize(lambda x: jnp.sum(x ** 2), jnp.ones(2), x_scale=x_scale)
+
+
 # --------------------------------------------------------- input checking
 @pytest.mark.parametrize("kwargs, word", [
     (dict(x0=jnp.ones((2, 2))), "x0"),

@@ -124,6 +124,12 @@ def _constraints(key):
     return constraints
 
 
+def _pattern_key(spec: GaitSpec):
+    """`_static_key` of the problem itself: the torque scale does not change
+    the sparsity pattern, so scaled and unscaled solves share one structure."""
+    return _static_key(dataclasses.replace(spec, torque_scale=1.0))
+
+
 def _structure(key):
     """Block-tridiagonal-plus-border structure of the gait NLP (knot blocks).
 
@@ -178,7 +184,7 @@ def solver_options(spec: GaitSpec, *, structured: bool = True, krylov_steps: int
     if structured:
         from ..nlp.structured import StructuredDerivatives, StructuredKKTSolver
 
-        S = _structure(_static_key(spec))
+        S = _structure(_pattern_key(spec))
         # The model's derivatives batch badly under vmap on CPU. Set 5, N = 60,
         # timed alone (benchmarks/iteration_cost.py, two runs, session 7): the
         # Hessian with its 14 seeds one at a time 2.9-3.1 ms against 3.3-3.5 ms
@@ -251,7 +257,17 @@ def solve_stage(params: BipedParams, spec: GaitSpec, z0, weights, options, multi
     # the rows share the dynamics: one pair function, so they are formed once
     return nlp.minimize(fun, z0, constraints=_constraints(key), lower=lower, upper=upper,
                         args=(data, weights), options=options, init_multipliers=multipliers,
-                        mu_init=mu_init, bound_push=bound_push)
+                        mu_init=mu_init, bound_push=bound_push, x_scale=_x_scale(spec))
+
+
+def _x_scale(spec: GaitSpec):
+    """`spec.torque_scale` on the torques, 1 elsewhere; None when unscaled
+    (the default program stays as it was)."""
+    if spec.torque_scale == 1.0:
+        return None
+    zero = tr.zero_trajectory(spec)
+    return tr.flatten(Trajectory(q=jnp.ones_like(zero.q), dq=jnp.ones_like(zero.dq),
+                                 u=jnp.full_like(zero.u, spec.torque_scale)))
 
 
 _solve_stage_jit = jax.jit(solve_stage, static_argnames=("options",))
@@ -309,7 +325,7 @@ def optimize(
     traj0 = default_guess(params, spec) if init is None else _check_init(init, spec)
     continuation = Continuation() if continuation is None else continuation
     if options is None:
-        finding = _static_key(spec) not in _STRUCTURES
+        finding = _pattern_key(spec) not in _STRUCTURES
         if finding:
             say("finding the sparsity pattern (read from disk when an earlier run "
                 "kept it: see jaxbiped.cache)")

@@ -34,6 +34,10 @@ class GaitSpec(eqx.Module):
     - `redundant_constraints`: if True, also impose the two constraints that are implied
       by the others (swing foot at (-d, 0) at knot 0, height bounds at knots 0 and N).
       They change no feasible point but make the constraint Jacobian rank deficient.
+    - `torque_scale`: the solver works in u / `torque_scale` (N m), the problem is
+      unchanged (`nlp.minimize(x_scale=)`); default 1 (unscaled). It changes which
+      local optimum a solve reaches: docs/design.md, "Scaled torques". Static: each
+      value compiles its own program.
 
     Shapes and the integration scheme are static (they change the compiled program);
     `duration`, `stride` and `eps2` are passed to the solver as traced data.
@@ -52,6 +56,7 @@ class GaitSpec(eqx.Module):
     knee_limit: bool = eqx.field(default=False, static=True)
     torque_bound: float | None = eqx.field(default=None, static=True)
     redundant_constraints: bool = eqx.field(default=False, static=True)
+    torque_scale: float = eqx.field(default=1.0, static=True)
 
     def __check_init__(self):
         def positive(name, value):
@@ -63,6 +68,7 @@ class GaitSpec(eqx.Module):
                 raise ValueError(f"GaitSpec.{name} must be finite and positive, got {value!r}")
 
         positive("duration", self.duration)
+        positive("torque_scale", self.torque_scale)
         positive("stride", self.stride)
         positive("eps2", self.eps2)
         if not isinstance(self.knots, int) or self.knots < 10:
@@ -108,6 +114,7 @@ class GaitSpec(eqx.Module):
             "friction": self.friction, "knee_limit": self.knee_limit,
             "torque_bound": self.torque_bound,
             "redundant_constraints": self.redundant_constraints,
+            "torque_scale": float(self.torque_scale),
         }
 
 

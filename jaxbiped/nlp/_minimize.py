@@ -88,7 +88,7 @@ def _pair_sizes(f, x0, args):
 
 def minimize(fun, x0, *, eq=None, ineq=None, lower=None, upper=None, args=(),
              options=None, init_multipliers=None, mu_init=None, bound_push=None,
-             constraints=None) -> Result:
+             constraints=None, x_scale=None) -> Result:
     """Minimise ``fun(x, *args)`` s.t. ``eq(x, *args) == 0``,
     ``ineq(x, *args) >= 0`` and ``lower <= x <= upper``.
 
@@ -112,6 +112,13 @@ def minimize(fun, x0, *, eq=None, ineq=None, lower=None, upper=None, args=(),
         ``options.mu_init`` and ``options.bound_push`` /
         ``options.warm_start_bound_push``: unlike options they do not
         recompile, so a continuation can run every stage in one program.
+      x_scale: positive scales of the variables, shape ``(n,)`` or scalar
+        (traced: a new value does not recompile). The solver then works in
+        ``y = x / x_scale`` (IPOPT's user variable scaling): steps, bound
+        pushes and the Hessian's regularisation act on ``y``. ``x``, ``fun``
+        and the multipliers are returned for ``x`` as always;
+        ``kkt_residual``, ``dual_infeasibility`` and the bound part of
+        ``max_violation`` refer to ``y``.
 
     Returns:
       :class:`Result`.  Works under ``jit``/``vmap``/``grad``.  Derivatives
@@ -171,8 +178,32 @@ def minimize(fun, x0, *, eq=None, ineq=None, lower=None, upper=None, args=(),
         spec = _Spec(fun, None, None, n, me, mi, both=constraints)
     else:
         spec = _Spec(fun, eq if me else None, ineq if mi else None, n, me, mi)
-    return _minimize_jit(spec, options, x0a, lo, up, init_multipliers, args, mu_init,
-                         bound_push)
+    if x_scale is None:
+        return _minimize_jit(spec, options, x0a, lo, up, init_multipliers, args, mu_init,
+                             bound_push)
+    xs = _check_vector("x_scale", x_scale, n)
+    if _concrete(xs) and not np.all(np.isfinite(np.asarray(xs)) & (np.asarray(xs) > 0)):
+        raise ValueError("x_scale must be finite and > 0")
+    # the solver sees y = x / xs; d/dy = xs d/dx, so bound multipliers scale with xs
+    init_y = None if init_multipliers is None else dataclasses.replace(
+        init_multipliers, lower=init_multipliers.lower * xs, upper=init_multipliers.upper * xs)
+    res = _minimize_jit(_scaled_spec(spec), options, x0a / xs, lo / xs, up / xs, init_y,
+                        (xs,) + args, mu_init, bound_push)
+    m = res.multipliers
+    return dataclasses.replace(
+        res, x=xs * res.x,
+        multipliers=dataclasses.replace(m, lower=m.lower / xs, upper=m.upper / xs))
+
+
+@functools.lru_cache(maxsize=64)
+def _scaled_spec(spec: _Spec) -> _Spec:
+    """`spec` in y = x / xs, with xs passed as the first of the args; cached, so
+    that the compiled solver is reused (its functions compare by identity)."""
+    def in_y(f):
+        return None if f is None else (lambda y, xs, *a: f(xs * y, *a))
+
+    return _Spec(in_y(spec.fun), in_y(spec.eq), in_y(spec.ineq), spec.n, spec.m_eq, spec.m_in,
+                 both=in_y(spec.both))
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1))
