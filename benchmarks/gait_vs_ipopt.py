@@ -18,7 +18,11 @@ reports it, and the wall time of the whole call (`optimize(...)` against
 `GaitSolver.solve(...)`, `call_seconds_median`), which adds what each API
 does around the solve. Writes JSON and prints a line per set.
 
+`--torque-scale S` gives jaxbiped `GaitSpec(torque_scale=S)` (its solver
+works in u / S; the problem is the same, IPOPT's run is unchanged).
+
     python benchmarks/gait_vs_ipopt.py [--sets 1 2 3 4 5] [--naive] [--repeat 3] [--krylov K]
+                                       [--torque-scale S]
 """
 
 from __future__ import annotations
@@ -54,9 +58,9 @@ def _timed_calls(call, repeat):
     return out, seconds
 
 
-def _jaxbiped(k, repeat, krylov=None):
+def _jaxbiped(k, repeat, krylov=None, torque_scale=1.0):
     p = model.paper_params(k)
-    spec = GaitSpec()
+    spec = GaitSpec(torque_scale=torque_scale)
     opts = solver_options(spec, krylov_steps=krylov)
     sol = optimize(p, spec, options=opts)
     times = [sol.solve_seconds]
@@ -112,15 +116,19 @@ def main(argv=None):
     ap.add_argument("--krylov", type=int, default=None, metavar="K",
                     help="GMRES steps of jaxbiped's KKT solve (default: the gait solver's, 20; "
                          "0: plain iterative refinement)")
+    ap.add_argument("--torque-scale", type=float, default=1.0, metavar="S",
+                    help="jaxbiped's GaitSpec.torque_scale (default 1: unscaled)")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/gait_vs_ipopt.json"))
     args = ap.parse_args(argv)
+    if not args.torque_scale > 0:
+        raise SystemExit("--torque-scale must be > 0")
     from casadi_biped import gait as cg
 
     strong = cg.GaitSolver("strong")
     naive = cg.GaitSolver("naive", max_wall_time=120.0) if args.naive else None
     rows = []
     for k in args.sets:
-        jsol, jrow = _jaxbiped(k, args.repeat, args.krylov)
+        jsol, jrow = _jaxbiped(k, args.repeat, args.krylov, args.torque_scale)
         isol, irow = _ipopt(strong, k, args.repeat)
         row = {"set": k, "paper_cot": model.PAPER_COT[k], "jaxbiped": jrow, "ipopt_strong": irow}
         if naive is not None:
@@ -143,7 +151,7 @@ def main(argv=None):
            "versions": package_versions(),
            "initial_guess": "jaxbiped.gait.default_guess (lift=1, lean=0)",
            "jaxbiped_kkt": repr(solver_options(GaitSpec(), krylov_steps=args.krylov).kkt_solver),
-           "options": GaitSpec().options_summary(), "sets": rows}
+           "options": GaitSpec(torque_scale=args.torque_scale).options_summary(), "sets": rows}
     atomic_write_bytes(args.out, (json.dumps(res, indent=2, default=float) + "\n").encode())
     print(f"wrote {args.out}")
 

@@ -9,12 +9,15 @@ default). For each scale `s` in `--scales`, with every other default:
 - the cold solves of paper sets 1-5 (N = 60): status, iterations, COT;
 - set 5's warm re-solve with the torso 0.5 kg heavier, from that scale's
   own set-5 optimum, one stage from barrier 1e-5, 1e-6 and 1e-8, no
-  fallback (as `warm_barrier.py`).
+  fallback (as `warm_barrier.py`);
+- with `--grid P`, cold solves at the P masses of `sweep_throughput.py`'s
+  grid (femurs and tibias scaled in [0.8, 1.2] around set 5): points that
+  were not used to look at scales, to check what the paper sets suggest.
 
 Each scale compiles its own program (about 25 s on a 2-core CPU). Writes
 `benchmarks/results/torque_scaling.json` and prints a table.
 
-    python benchmarks/torque_scaling.py [--scales 1 3 10] [--out FILE]
+    python benchmarks/torque_scaling.py [--scales 1 3 10] [--grid P] [--out FILE]
 """
 
 from __future__ import annotations
@@ -29,16 +32,18 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import jaxbiped as jb  # noqa: E402
 from jaxbiped import io  # noqa: E402
 from jaxbiped.gait.optimize import WARM_RESOLVE  # noqa: E402
+from sweep_throughput import mass_grid  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
 TORSO = np.array([0, 0, 0, 0, 0.5])
 
 
-def run_scale(s, spec):
+def run_scale(s, spec, grid):
     spec = dataclasses.replace(spec, torque_scale=s)
     cold = {}
     for k in (1, 2, 3, 4, 5):
@@ -57,25 +62,37 @@ def run_scale(s, spec):
                           solve_seconds=r.solve_seconds))
         print(f"  scale {s:g}, torso +0.5 kg from {mu0:g}: {r.status}, {r.iterations} it, "
               f"COT {r.cot:.5f}", flush=True)
+    points = [jb.optimize(jb.from_masses(m), spec) for m in grid]
+    if len(grid):
+        print(f"  scale {s:g}, grid of {len(grid)}: "
+              f"{sum(p.converged for p in points)} converged, mean COT "
+              f"{np.mean([p.cot for p in points]):.5f}", flush=True)
     return dict(scale=s,
                 cold={str(k): dict(status=v.status, iterations=v.iterations, cot=v.cot,
                                    compile_seconds=v.compile_seconds, solve_seconds=v.solve_seconds)
                       for k, v in cold.items()},
-                torso=torso)
+                torso=torso,
+                grid=[dict(status=p.status, iterations=p.iterations, cot=p.cot) for p in points])
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scales", type=float, nargs="+", default=[1.0, 3.0, 10.0])
+    ap.add_argument("--grid", type=int, default=0, metavar="P",
+                    help="also cold-solve the P points of sweep_throughput's mass grid")
     ap.add_argument("--out", type=Path, default=RESULTS / "torque_scaling.json")
     args = ap.parse_args(argv)
     if any(not s > 0 for s in args.scales):
         raise SystemExit("--scales must be > 0")
+    if args.grid < 0:
+        raise SystemExit("--grid must be >= 0")
+    grid = mass_grid(args.grid) if args.grid else np.zeros((0, 5))
     jb.enable_compilation_cache()
     spec = jb.GaitSpec()
-    rows = [run_scale(s, spec) for s in args.scales]
+    rows = [run_scale(s, spec, grid) for s in args.scales]
     report = dict(benchmark="torque_scaling", spec=spec.options_summary(), rows=rows,
+                  grid_masses=grid.tolist(),
                   machine=io.machine_info(), versions=io.package_versions(),
                   date=time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()))
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -88,6 +105,18 @@ def main(argv=None):
         torso = ", ".join(f"{t['iterations']}" + ("" if t["status"] == "converged" else "*")
                           for t in r["torso"])
         print(f"{r['scale']:>5g} | {cold} | {torso}")
+    if len(grid):
+        ref = rows[0]
+        print(f"\ngrid of {len(grid)} (cold): scale | converged | mean COT | lower / higher COT "
+              f"than scale {ref['scale']:g} (converged pairs, by more than 1e-6)")
+        for r in rows:
+            pairs = [(a["cot"], b["cot"]) for a, b in zip(r["grid"], ref["grid"])
+                     if a["status"] == b["status"] == "converged"]
+            lower = sum(a < b - 1e-6 for a, b in pairs)
+            higher = sum(a > b + 1e-6 for a, b in pairs)
+            conv = [g["cot"] for g in r["grid"] if g["status"] == "converged"]
+            print(f"{r['scale']:>5g} | {len(conv)}/{len(grid)} | {np.mean(conv):.5f} | "
+                  f"{lower} / {higher}")
     print(f"wrote {args.out}")
 
 
