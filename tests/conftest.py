@@ -43,6 +43,9 @@ def _mapping_budget() -> int:
         return 20000
 
 
+_MAPPING_BUDGET = _mapping_budget()  # the kernel's limit does not change during a run
+
+
 @pytest.fixture(autouse=True, scope="module")
 def _bounded_machine_code():
     """Between test files, drop the compiled programs once they hold a third
@@ -53,7 +56,7 @@ def _bounded_machine_code():
     persistent cache."""
     yield
     n = _mappings()
-    if n is not None and n > _mapping_budget():
+    if n is not None and n > _MAPPING_BUDGET:
         jaxbiped.clear_caches()
 
 
