@@ -57,8 +57,10 @@ def test_warm_start_from_the_optimum_is_cheap(set5_n20):
 
 def test_torque_scale_changes_the_coordinates_not_the_problem(set5_n20):
     """A solve in scaled torques meets every constraint, and its optimum,
-    multipliers included, is already an optimum of the unscaled solver: a warm
-    start there converges at once, where it is."""
+    with its constraint multipliers, is already an optimum of the unscaled
+    solver: a warm start there converges at once, where it is. (The torques
+    have no bounds here, so their bound multipliers are zero either way; the
+    scaling of bound multipliers is checked on HS071 in test_nlp_features.)"""
     import dataclasses
 
     scaled_spec = dataclasses.replace(SPEC20, torque_scale=3.0)
