@@ -12,9 +12,11 @@ LLVM IR of every kernel dumped to a temporary folder. Reports:
 - the HLO passes that took longest (nested pipelines count in their parent
   too);
 - the number of kernels and the bytes of optimised LLVM IR, the largest
-  kernels, and kernels and IR grouped by the JAX scope that emitted them
-  (`jvp(transpose(...))` is a Hessian-vector product, `jvp(...)` a
-  Jacobian push, and so on).
+  kernels, and kernels and IR grouped two ways: by the solver part that
+  emitted them (the names of `jaxbiped.nlp._scope.part`, such as
+  ``iterate/hessian`` or ``line_search/kkt_solve/gmres``), and by the full
+  JAX scope (`jvp(transpose(...))` is a Hessian-vector product, `jvp(...)`
+  a Jacobian push, and so on).
 
 Writing the IR adds a little to the compile; the timings are for reading
 proportions, not for comparison with `compile_breakdown.py`. Writes
@@ -81,17 +83,47 @@ def _scope(op_name: str) -> str:
     return "/".join(p for p in parts if p not in ("while", "body", "closed_call")) or "(top level)"
 
 
+def _part(op_name: str) -> str:
+    """The solver parts (`jaxbiped.nlp._scope.PARTS`) named in op_name, outermost first."""
+    from jaxbiped.nlp._scope import PARTS
+
+    names = [t for t in re.findall(r"[A-Za-z_]\w*", op_name) if t in PARTS]
+    return "/".join(names) or "(outside the named parts)"
+
+
 def kernels(dump: Path):
-    """[(kernel name, IR bytes, JAX scope)] of MODULE's optimised kernels."""
+    """[(kernel name, IR bytes, JAX scope, solver part)] of MODULE's optimised
+    kernels. A kernel that XLA made without metadata (a copy, a dot split off
+    by a pass) has no scope; its part is the one most of the operations of
+    its computation (a loop body, say) belong to."""
     hlo = next(dump.glob(f"*{MODULE}.cpu_after_optimizations.txt")).read_text()
-    scope = {}
-    for m in re.finditer(r'^\s*%?([\w.\-]+) = [^\n]*metadata=\{op_name="([^"]*)"', hlo, re.M):
-        scope.setdefault(m.group(1), _scope(m.group(2)))
+    op_name, computation = {}, {}
+    parts_in = collections.defaultdict(collections.Counter)
+    comp = None
+    for line in hlo.splitlines():
+        m = re.match(r"(?:ENTRY )?%([\w.\-]+) ", line)
+        if m:
+            comp = m.group(1)
+            continue
+        m = re.match(r"\s*(?:ROOT )?%([\w.\-]+) = ", line)
+        if m and comp is not None:
+            computation[m.group(1)] = comp
+            o = re.search(r'op_name="([^"]*)"', line)
+            if o:
+                op_name.setdefault(m.group(1), o.group(1))
+                parts_in[comp][_part(o.group(1))] += 1
     out = []
     for f in dump.glob(f"*{MODULE}.*.ir-with-opt.ll"):
         name = f.name.split(f"{MODULE}.", 1)[1].removesuffix(".ir-with-opt.ll")
         name = name.removeprefix("__compute_module_").removesuffix("_kernel_module")
-        out.append((name, f.stat().st_size, scope.get(name, "(no scope recorded)")))
+        name = name.removesuffix("_elemental")
+        if name in op_name:
+            scope, part = _scope(op_name[name]), _part(op_name[name])
+        else:
+            near = parts_in.get(computation.get(name))
+            scope = "(no scope recorded)"
+            part = near.most_common(1)[0][0] if near else "(outside the named parts)"
+        out.append((name, f.stat().st_size, scope, part))
     return sorted(out, key=lambda k: -k[1])
 
 
@@ -126,9 +158,12 @@ def main(argv=None):
         passes, pipeline, whole = parse_log(proc.stderr)
         ks = kernels(dump)
     groups = collections.defaultdict(lambda: [0, 0])
-    for _, size, sc in ks:
+    by_part = collections.defaultdict(lambda: [0, 0])
+    for _, size, sc, pt in ks:
         groups[sc][0] += 1
         groups[sc][1] += size
+        by_part[pt][0] += 1
+        by_part[pt][1] += size
     total_ir = sum(k[1] for k in ks)
     report = dict(
         benchmark="compile_anatomy", problem="paper set 5 stage solve, N = 60",
@@ -136,7 +171,9 @@ def main(argv=None):
         codegen_and_rest_seconds=None if whole is None else whole - pipeline,
         slowest_hlo_passes={k: round(v, 3) for k, v in passes.most_common(12)},
         kernels=len(ks), ir_bytes=total_ir,
-        largest_kernels=[dict(name=n, ir_bytes=s, scope=sc) for n, s, sc in ks[:12]],
+        largest_kernels=[dict(name=n, ir_bytes=s, scope=sc, part=pt) for n, s, sc, pt in ks[:12]],
+        by_part=[dict(part=pt, kernels=n, ir_bytes=b)
+                 for pt, (n, b) in sorted(by_part.items(), key=lambda t: -t[1][1])],
         by_scope=[dict(scope=sc, kernels=n, ir_bytes=b)
                   for sc, (n, b) in sorted(groups.items(), key=lambda t: -t[1][1])],
         machine=io.machine_info(), versions=io.package_versions(),
@@ -149,10 +186,10 @@ def main(argv=None):
     print("slowest HLO passes (s): " + ", ".join(f"{k} {v:.2f}" for k, v in passes.most_common(5)))
     print(f"{len(ks)} kernels, {total_ir / 1e6:.1f} MB of optimised LLVM IR; largest "
           f"{ks[0][1] / 1e3:.0f} kB ({ks[0][0]}, {ks[0][2]})")
-    print("kernels | IR (MB) | share | JAX scope")
-    for row in report["by_scope"][:15]:
+    print("kernels | IR (MB) | share | solver part")
+    for row in report["by_part"]:
         print(f"{row['kernels']:7d} | {row['ir_bytes'] / 1e6:7.2f} | "
-              f"{row['ir_bytes'] / total_ir:5.1%} | {row['scope'][:90]}")
+              f"{row['ir_bytes'] / total_ir:5.1%} | {row['part']}")
     print(f"wrote {args.out}")
 
 

@@ -165,6 +165,25 @@ def test_objective_scaled_at_the_start_point_as_given():
     np.testing.assert_allclose(res.x, [0.5, 0.25], atol=1e-6)
 
 
+def test_solver_parts_name_operations_and_nothing_else():
+    """`part` puts a name on the operations of the solver's parts (for
+    profiles and `benchmarks/compile_anatomy.py`) without changing them."""
+    from jaxbiped.nlp._scope import PARTS, part
+
+    f = lambda x: jnp.sin(x) * 2.0
+    x = jnp.linspace(0.0, 1.0, 5)
+    g = part("gradient")(f)
+    assert "/gradient/sin" in jax.jit(g).lower(x).as_text(debug_info=True)
+    assert np.array_equal(jax.jit(f)(x), jax.jit(g)(x))
+    text = jax.jit(lambda z: minimize(_maratos_f, z, eq=_maratos_eq).x).lower(
+        jnp.array([0.5, 0.5])).as_text(debug_info=True)
+    for name in ("iterate", "hessian", "kkt_factor", "line_search", "trial_point"):
+        assert f"/{name}/" in text, name
+    with pytest.raises(ValueError, match="part name must be one of"):
+        part("no_such_part")
+    assert "gmres" in PARTS
+
+
 def _maratos_f(x):
     return 2.0 * (x[0] ** 2 + x[1] ** 2 - 1.0) - x[0]
 

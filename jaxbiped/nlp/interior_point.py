@@ -51,6 +51,7 @@ import jax.numpy as jnp
 from jax import lax
 
 from . import _results as R
+from ._scope import part
 from ._batching import any_cond
 
 _EPS = jnp.finfo(jnp.float64).eps
@@ -251,6 +252,8 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
     mu_floor = min(opt.tol, opt.compl_inf_tol) / 10.0
     i32 = jnp.int32
 
+    @part("scaling")
+
     def scaled_start(st, f_raw0, c_raw0, g_raw, J_raw):
         """The state of the first iteration: slacks at the pushed ineq(x0),
         f and c at the start point, the scaling applied.  ``c_raw0`` is
@@ -270,6 +273,8 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
                            scaled=jnp.asarray(True),
                            theta_max=1e4 * jnp.maximum(1.0, th0),
                            theta_min=1e-4 * jnp.maximum(1.0, th0))
+
+    @part("iterate")
 
     def top(st):
         """Derivatives and optimality measures at the current iterate, and the
@@ -350,6 +355,8 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         return st._replace(filt_th=st.filt_th.at[k].set(th),
                            filt_ph=st.filt_ph.at[k].set(ph), filt_n=st.filt_n + 1)
 
+    @part("direction")
+
     def direction(st, T, mu, idle):
         """The factorised system (inertia-corrected) and right-hand side of
         the Newton step of the barrier problem; in restoration, the
@@ -385,6 +392,7 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         # Inertia correction (Waechter & Biegler 2006, Algorithm IC): try
         # delta_w = 0 first (restoration: lam), then grow it.  One
         # factorisation inside the loop, so it is compiled once.
+        @part("inertia_correction")
         def ic_body(carry):
             dw, _, _, k = carry
             first = jnp.where(st.dw_last == 0, opt.delta_w_0,
@@ -460,6 +468,8 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
             ok_r = fin_t & (ps_t <= psi0 + 1e-4 * a * jnp.minimum(L["slope"], 0.0))
             return jnp.where(rs, ok_r, ok_), f_type & armijo & ~rs
 
+        @part("trial_point")
+
         def trial(a, d):
             zt = x + a * d
             ft, ct, tht, fint = evaluate(zt, st)
@@ -477,6 +487,8 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         def ls_more(c):
             return ~(c.acc1 | c.ok_s | c.acc) & (
                 (c.phase < 2) | ((0.5 * c.a >= c.geo["amin"]) & (c.kbt < kmax)))
+
+        @part("line_search")
 
         def ls_body(c):
             ph = c.phase
@@ -530,6 +542,8 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
             th_soc=jnp.asarray(0.0, dt), nsoc=jnp.asarray(0, i32)))
         dx, dy, tiny = ls.dx, ls.dy, ls.geo["tiny"]
 
+        @part("accept_step")
+
         def normal_post():
             acc1, ok_s = ls.acc1, ls.ok_s
             acc = acc1 | ok_s | ls.acc
@@ -566,6 +580,8 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
             out = out._replace(dw_last=jnp.where(dw > 0, dw, st.dw_last))
             return out._replace(status=jnp.where(ok, out.status, R.LINEAR_SOLVER_FAILED))
 
+        @part("restoration_step")
+
         def resto_post():
             # One Levenberg-Marquardt step on psi (the direction's dx).
             ok_ = ls.acc1 | ls.acc
@@ -598,6 +614,8 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
                                resto_it=st.resto_it + 1, resto=~exit_, reinit_y=exit_,
                                status=status, alpha_pr=a, alpha_du=jnp.asarray(0.0, dt),
                                dnorm=_amax(dx), dw_used=dw)
+
+        @part("multiplier_estimate")
 
         def estimate_post():
             # The multiplier estimate: y from the least-squares solve (zero if

@@ -54,25 +54,37 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
+from ._scope import part
+
 
 @dataclasses.dataclass(frozen=True)
 class DenseDerivatives:
     """Dense derivatives by JAX autodiff (``jax.grad/jacfwd/hessian``)."""
 
+    @part("gradient")
+
     def gradient(self, f, x):
         return jax.grad(f)(x)
+
+    @part("gradient")
 
     def value_and_gradient(self, f, x):
         return jax.value_and_grad(f)(x)
 
+    @part("jacobian")
+
     def jacobian(self, c, x):
         return jax.jacfwd(c)(x)
+
+    @part("jacobian")
 
     def value_and_jacobian(self, c, x):
         # jacfwd's own pushforward, keeping the primal it computes anyway
         v, J = jax.vmap(lambda t: jax.jvp(c, (x,), (t,)), out_axes=(None, 1))(
             jnp.eye(x.shape[0], dtype=x.dtype))
         return v, J
+
+    @part("hessian")
 
     def hessian(self, lag, x):
         return jax.hessian(lag)(x)
@@ -100,6 +112,8 @@ class DenseKKTSolver:
 
     refinement_steps: int = 3
 
+    @part("kkt_factor")
+
     def factor(self, H, J, sigma, delta_w, delta_c):
         n = sigma.shape[0]
         W = jnp.diag(sigma + delta_w)
@@ -112,12 +126,16 @@ class DenseKKTSolver:
         L = jnp.where(ok, L, jnp.eye(n, dtype=Kc.dtype))
         return (L, W, J, jnp.asarray(delta_c, Kc.dtype)), ok
 
+    @part("condensed_solve")
+
     def _condensed_solve(self, fac, r_x, r_c):
         L, W, J, dc = fac
         rhs = r_x + J.T @ r_c / dc
         dx = jax.scipy.linalg.cho_solve((L, True), rhs)
         dy = (J @ dx - r_c) / dc
         return dx, dy
+
+    @part("kkt_solve")
 
     def solve(self, fac, r_x, r_c):
         _, W, J, dc = fac
@@ -136,6 +154,9 @@ class DenseKKTSolver:
     def factor_and_solve(self, H, J, sigma, delta_w, delta_c, r_x, r_c):
         fac, ok = self.factor(H, J, sigma, delta_w, delta_c)
         return self.solve(fac, r_x, r_c), ok
+
+
+@part("gmres")
 
 
 def gmres(matvec, precond, b, k, restarts=2, rtol=0.0):

@@ -73,6 +73,7 @@ from jax import lax
 from jax.scipy.linalg import solve_triangular
 
 from .linalg import gmres
+from ._scope import part
 from ._structured_pattern import (BlockStructure, SparsityPattern, block_structure,
                                   detect_sparsity, greedy_column_coloring,
                                   greedy_star_coloring, stacked_var_block,
@@ -350,14 +351,20 @@ class StructuredDerivatives:
             raise ValueError(f"StructuredDerivatives built for n={S.n}, m_in={S.m_in}, "
                              f"got z of shape {z.shape}")
 
+    @part("gradient")
+
     def gradient(self, f, x):
         return jax.grad(f)(x)
+
+    @part("gradient")
 
     def value_and_gradient(self, f, x):
         return jax.value_and_grad(f)(x)
 
     def jacobian(self, c, z):
         return self.value_and_jacobian(c, z)[1]
+
+    @part("jacobian")
 
     def value_and_jacobian(self, c, z):
         S = self.structure
@@ -374,6 +381,8 @@ class StructuredDerivatives:
         d = jnp.where(t["row_ineq"], out[-1], 0.0)
         flat = jnp.concatenate([out[:-1].ravel(), jnp.zeros(1, out.dtype)])
         return vals[0], StructuredJacobian(flat[t["Ja"]], flat[t["Jb"]], flat[t["JB"]], d, S)
+
+    @part("hessian")
 
     def hessian(self, lag, z):
         S = self.structure
@@ -631,6 +640,8 @@ class StructuredKKTSolver:
             if not ok(getattr(self, name)):
                 raise ValueError(f"{name} must be {want}, got {getattr(self, name)!r}")
 
+    @part("kkt_factor")
+
     def factor(self, H, J, sigma, delta_w, delta_c):
         S = J.structure
         n, me, K, b, nB = S.n, S.m_eq, S.nblocks, S.bsize, S.nborder
@@ -678,6 +689,8 @@ class StructuredKKTSolver:
                    w=w, p=p, dc=dc, dc_true=dc_true, sig_dw=sigma + dw)
         return fac, ok
 
+    @part("condensed_solve")
+
     def _reduced_solve(self, fac, S, rxb, rxB, rs, rc):
         """Solve with the condensed factor; vectors: x blocked, slacks (m,)
         (zero on equality rows), rows (m,)."""
@@ -691,6 +704,8 @@ class StructuredKKTSolver:
         ds = jnp.where(_tables(S)["row_ineq"], ds, 0.0)
         dy = (Jdx + d * ds - rc) / dc
         return dxb, dxB, ds, dy
+
+    @part("kkt_solve")
 
     def solve(self, fac, r_x, r_c):
         if not self.krylov_steps:
