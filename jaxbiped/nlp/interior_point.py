@@ -253,7 +253,6 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
     i32 = jnp.int32
 
     @part("scaling")
-
     def scaled_start(st, f_raw0, c_raw0, g_raw, J_raw):
         """The state of the first iteration: slacks at the pushed ineq(x0),
         f and c at the start point, the scaling applied.  ``c_raw0`` is
@@ -275,7 +274,6 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
                            theta_min=1e-4 * jnp.maximum(1.0, th0))
 
     @part("iterate")
-
     def top(st):
         """Derivatives and optimality measures at the current iterate, and the
         state (scaled in the first iteration, where df = 1 and Dc = 1 so far)."""
@@ -356,7 +354,6 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
                            filt_ph=st.filt_ph.at[k].set(ph), filt_n=st.filt_n + 1)
 
     @part("direction")
-
     def direction(st, T, mu, idle):
         """The factorised system (inertia-corrected) and right-hand side of
         the Newton step of the barrier problem; in restoration, the
@@ -469,7 +466,6 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
             return jnp.where(rs, ok_r, ok_), f_type & armijo & ~rs
 
         @part("trial_point")
-
         def trial(a, d):
             zt = x + a * d
             ft, ct, tht, fint = evaluate(zt, st)
@@ -489,7 +485,6 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
                 (c.phase < 2) | ((0.5 * c.a >= c.geo["amin"]) & (c.kbt < kmax)))
 
         @part("line_search")
-
         def ls_body(c):
             ph = c.phase
             full, soc, bt = ph == 0, ph == 1, ph == 2
@@ -543,7 +538,6 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         dx, dy, tiny = ls.dx, ls.dy, ls.geo["tiny"]
 
         @part("accept_step")
-
         def normal_post():
             acc1, ok_s = ls.acc1, ls.ok_s
             acc = acc1 | ok_s | ls.acc
@@ -581,7 +575,6 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
             return out._replace(status=jnp.where(ok, out.status, R.LINEAR_SOLVER_FAILED))
 
         @part("restoration_step")
-
         def resto_post():
             # One Levenberg-Marquardt step on psi (the direction's dx).
             ok_ = ls.acc1 | ls.acc
@@ -616,7 +609,6 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
                                dnorm=_amax(dx), dw_used=dw)
 
         @part("multiplier_estimate")
-
         def estimate_post():
             # The multiplier estimate: y from the least-squares solve (zero if
             # it is implausible); no step, no iteration counted.

@@ -62,22 +62,18 @@ class DenseDerivatives:
     """Dense derivatives by JAX autodiff (``jax.grad/jacfwd/hessian``)."""
 
     @part("gradient")
-
     def gradient(self, f, x):
         return jax.grad(f)(x)
 
     @part("gradient")
-
     def value_and_gradient(self, f, x):
         return jax.value_and_grad(f)(x)
 
     @part("jacobian")
-
     def jacobian(self, c, x):
         return jax.jacfwd(c)(x)
 
     @part("jacobian")
-
     def value_and_jacobian(self, c, x):
         # jacfwd's own pushforward, keeping the primal it computes anyway
         v, J = jax.vmap(lambda t: jax.jvp(c, (x,), (t,)), out_axes=(None, 1))(
@@ -85,7 +81,6 @@ class DenseDerivatives:
         return v, J
 
     @part("hessian")
-
     def hessian(self, lag, x):
         return jax.hessian(lag)(x)
 
@@ -113,7 +108,6 @@ class DenseKKTSolver:
     refinement_steps: int = 3
 
     @part("kkt_factor")
-
     def factor(self, H, J, sigma, delta_w, delta_c):
         n = sigma.shape[0]
         W = jnp.diag(sigma + delta_w)
@@ -127,7 +121,6 @@ class DenseKKTSolver:
         return (L, W, J, jnp.asarray(delta_c, Kc.dtype)), ok
 
     @part("condensed_solve")
-
     def _condensed_solve(self, fac, r_x, r_c):
         L, W, J, dc = fac
         rhs = r_x + J.T @ r_c / dc
@@ -136,7 +129,6 @@ class DenseKKTSolver:
         return dx, dy
 
     @part("kkt_solve")
-
     def solve(self, fac, r_x, r_c):
         _, W, J, dc = fac
 

@@ -352,12 +352,10 @@ class StructuredDerivatives:
                              f"got z of shape {z.shape}")
 
     @part("gradient")
-
     def gradient(self, f, x):
         return jax.grad(f)(x)
 
     @part("gradient")
-
     def value_and_gradient(self, f, x):
         return jax.value_and_grad(f)(x)
 
@@ -365,7 +363,6 @@ class StructuredDerivatives:
         return self.value_and_jacobian(c, z)[1]
 
     @part("jacobian")
-
     def value_and_jacobian(self, c, z):
         S = self.structure
         self._check(z)
@@ -383,7 +380,6 @@ class StructuredDerivatives:
         return vals[0], StructuredJacobian(flat[t["Ja"]], flat[t["Jb"]], flat[t["JB"]], d, S)
 
     @part("hessian")
-
     def hessian(self, lag, z):
         S = self.structure
         self._check(z)
@@ -641,7 +637,6 @@ class StructuredKKTSolver:
                 raise ValueError(f"{name} must be {want}, got {getattr(self, name)!r}")
 
     @part("kkt_factor")
-
     def factor(self, H, J, sigma, delta_w, delta_c):
         S = J.structure
         n, me, K, b, nB = S.n, S.m_eq, S.nblocks, S.bsize, S.nborder
@@ -690,7 +685,6 @@ class StructuredKKTSolver:
         return fac, ok
 
     @part("condensed_solve")
-
     def _reduced_solve(self, fac, S, rxb, rxB, rs, rc):
         """Solve with the condensed factor; vectors: x blocked, slacks (m,)
         (zero on equality rows), rows (m,)."""
@@ -706,7 +700,6 @@ class StructuredKKTSolver:
         return dxb, dxB, ds, dy
 
     @part("kkt_solve")
-
     def solve(self, fac, r_x, r_c):
         if not self.krylov_steps:
             return self._refined_solve(fac, r_x, r_c)
