@@ -83,11 +83,9 @@ def _scope(op_name: str) -> str:
     return "/".join(p for p in parts if p not in ("while", "body", "closed_call")) or "(top level)"
 
 
-def _part(op_name: str) -> str:
-    """The solver parts (`jaxbiped.nlp._scope.PARTS`) named in op_name, outermost first."""
-    from jaxbiped.nlp._scope import PARTS
-
-    names = [t for t in re.findall(r"[A-Za-z_]\w*", op_name) if t in PARTS]
+def _part(op_name: str, parts) -> str:
+    """The solver parts (names in `parts`) in op_name, outermost first."""
+    names = [t for t in re.findall(r"[A-Za-z_]\w*", op_name) if t in parts]
     return "/".join(names) or "(outside the named parts)"
 
 
@@ -96,6 +94,8 @@ def kernels(dump: Path):
     kernels. A kernel that XLA made without metadata (a copy, a dot split off
     by a pass) has no scope; its part is the one most of the operations of
     its computation (a loop body, say) belong to."""
+    from jaxbiped.nlp._scope import PARTS
+
     hlo = next(dump.glob(f"*{MODULE}.cpu_after_optimizations.txt")).read_text()
     op_name, computation = {}, {}
     parts_in = collections.defaultdict(collections.Counter)
@@ -111,14 +111,14 @@ def kernels(dump: Path):
             o = re.search(r'op_name="([^"]*)"', line)
             if o:
                 op_name.setdefault(m.group(1), o.group(1))
-                parts_in[comp][_part(o.group(1))] += 1
+                parts_in[comp][_part(o.group(1), PARTS)] += 1
     out = []
     for f in dump.glob(f"*{MODULE}.*.ir-with-opt.ll"):
         name = f.name.split(f"{MODULE}.", 1)[1].removesuffix(".ir-with-opt.ll")
         name = name.removeprefix("__compute_module_").removesuffix("_kernel_module")
         name = name.removesuffix("_elemental")
         if name in op_name:
-            scope, part = _scope(op_name[name]), _part(op_name[name])
+            scope, part = _scope(op_name[name]), _part(op_name[name], PARTS)
         else:
             near = parts_in.get(computation.get(name))
             scope = "(no scope recorded)"

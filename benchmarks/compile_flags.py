@@ -43,8 +43,9 @@ CONFIGS = {
     # XLA's default instruction scheduler instead of the one that favours
     # running independent operations concurrently
     "no_concurrency_scheduler": {"xla_cpu_enable_concurrency_optimized_scheduler": False},
-    # without the two slowest HLO passes (compile_anatomy.py): they hoist
-    # loop-invariant code and drop unused loop state, and change no arithmetic
+    # without the two slowest HLO passes (compile_anatomy.py), which hoist
+    # loop-invariant code and drop unused loop state: no operation changes,
+    # but the fusions formed after them do, and with them the round-off
     "no_licm": {"xla_disable_hlo_passes": "while-loop-invariant-code-motion"},
     "no_while_simplifier": {"xla_disable_hlo_passes": "simplify-while-loops"},
     "no_licm_no_while_simplifier": {

@@ -149,8 +149,6 @@ class DenseKKTSolver:
 
 
 @part("gmres")
-
-
 def gmres(matvec, precond, b, k, restarts=2, rtol=0.0):
     """Solve A d = b by right-preconditioned GMRES from d = 0: at most
     `restarts` cycles of at most k Arnoldi steps each.
