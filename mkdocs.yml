@@ -3,6 +3,8 @@ site_description: Differentiable gait optimization for the planar 5-link biped, 
 docs_dir: docs
 site_dir: site
 strict: true
+validation:
+  anchors: warn
 
 nav:
   - Home: index.md
