@@ -1,7 +1,7 @@
-"""Fast checks of the CasADi/IPOPT baseline (benchmarks/casadi_biped): physics first.
+"""Fast checks of the CasADi/IPOPT baseline (support/casadi_biped): physics first.
 
 No IPOPT solve and no C compilation here (they take minutes); the benchmark
-script ``python -m benchmarks.casadi_biped.run_baseline`` does those.
+``python -m benchmarks casadi_baseline`` does those.
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ import pytest
 
 ca = pytest.importorskip("casadi", reason="the CasADi baseline needs casadi (pip install casadi)")
 
-from benchmarks.casadi_biped import gait as G  # noqa: E402
-from benchmarks.casadi_biped import model as M  # noqa: E402
+from support.casadi_biped import gait as G  # noqa: E402
+from support.casadi_biped import model as M  # noqa: E402
 
 MASS_SETS = [M.PAPER_MASS_SETS[k] for k in (1, 3, 5)]
 

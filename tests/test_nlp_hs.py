@@ -7,7 +7,7 @@ import pytest
 import jaxbiped  # noqa: F401  (float64)
 from jaxbiped.nlp import minimize
 
-from hs_problems import PROBLEMS
+from support.hock_schittkowski import PROBLEMS
 
 # A fast default set covering bound-only, equality, inequality, mixed and
 # degenerate problems; the rest run under the "slow" marker.

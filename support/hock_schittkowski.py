@@ -7,7 +7,7 @@ Springer 1981.  Each problem cites its number there.
 
 Functions are written once against a tiny math namespace ``m`` (``m.sin``,
 ``m.vec`` ...) so the same definition drives the JAX solver (``JNP``) and
-CasADi/IPOPT in the benchmark (``CAS``, built lazily).
+CasADi/IPOPT in the benchmark (``casadi_namespace()``, built lazily).
 Conventions: ``eq(x) == 0``, ``ineq(x) >= 0``, bounds ``lower <= x <= upper``.
 """
 
@@ -282,8 +282,9 @@ PROBLEMS = [
 
 # Problems where a local method from the published start may end at another
 # local minimum or stall (IPOPT included): benchmark only, not test targets.
-# In session 17's benchmark run both solvers reached the published points of
-# HS16 and HS20 and neither HS13's; tests/test_nlp_features.py checks HS16.
+# In the recorded benchmark (`python -m benchmarks nlp_vs_ipopt`) both solvers
+# reach the published points of HS16 and HS20 and neither HS13's;
+# tests/test_nlp_features.py checks HS16.
 HARD = [
     # Hock & Schittkowski 1981, problem 13 (LICQ fails at the solution)
     HS(13, "degenerate", lambda x, m: (x[0] - 2.0) ** 2 + x[1] ** 2, (-2.0, -2.0), 1.0,

@@ -42,7 +42,7 @@ Two builders of the same problem:
   IPOPT on CasADi's virtual machine (no code generation).
 * ``variant="strong"``: a per-interval SX Function (closed-form Cholesky),
   ``.map(N)``, exact Hessian, the whole NLP (f, g, grad, jac, hess_lag)
-  generated as C, compiled once by gcc and cached under ``benchmarks/_cache``
+  generated as C, compiled once by gcc and cached under ``support/_cache``
   keyed by a hash of the formulation; IPOPT + MUMPS.
 """
 
@@ -399,7 +399,7 @@ WARM_IPOPT = {
 #: first stage of `GaitSolver.solve(x0=..., mu_init=RESOLVE_MU_INIT)`), the same
 #: as jaxbiped's `WARM_RESOLVE`: set 5's re-solve with the torso 0.5 kg heavier
 #: takes IPOPT 4 iterations from it, against 5 from the 1e-5 of the stage
-#: continuation (`benchmarks/warm_barrier.py`)
+#: continuation
 RESOLVE_MU_INIT = 1e-8
 
 
