@@ -49,7 +49,7 @@ def test_gait_cot_from_the_metadata_beside_the_file(tmp_path):
 
 
 def test_the_committed_jaxbiped_set5_optimum_loads():
-    root = Path(__file__).parents[1] / "benchmarks" / "results" / "jaxbiped_set5"
+    root = Path(__file__).parent / "data" / "jaxbiped_set5"
     t, traj, cot = _loaded(root / "gait.npz")
     meta = json.loads((root / "gait.json").read_text())
     assert cot == pytest.approx(meta["solver"]["cot"], rel=1e-12)
