@@ -1,33 +1,41 @@
-"""CasADi/IPOPT baseline: the five paper mass sets, naive and strong builds.
+"""The CasADi/IPOPT baseline alone: the five paper mass sets, naive and strong builds.
 
-Usage (from the repository root)::
-
-    python -m benchmarks.casadi_biped.run_baseline [--sets 1,2,3,4,5]
-        [--variants strong,naive] [--naive-budget 200] [--no-warm]
-
-Writes ``benchmarks/results/casadi_baseline.json`` and, for the strong build,
+The reference the gait benchmarks compare with (`support/casadi_biped`).
+All solves start from `gait.initial_guess` and run the continuation
+`gait.DEFAULT_STAGES`. No torque bounds, friction cone or knee limit. The
+strong build's optima, primal and dual, are written to
 ``benchmarks/results/ipopt_solutions/set{k}.npz`` (t, q, dq, u, cot,
-cot_unregularised, masses, and IPOPT's x, lam_x, lam_g for warm starts).
-All solves start from :func:`gait.initial_guess` and run the continuation
-:data:`gait.DEFAULT_STAGES`. No torque bounds, friction cone or knee limit.
+cot_unregularised, masses, and IPOPT's x, lam_x, lam_g) in the full run.
+`strong_redundant` adds the two redundant constraints of FORMULATION.md to
+the NLP (LICQ fails), `strong_redundant_cd` the same with IPOPT's
+``perturb_always_cd=yes``.
+
+    python -m benchmarks casadi_baseline
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import os
-import platform
 import time
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from . import gait
-from . import model as bm
+from support.casadi_biped import gait
+from support.casadi_biped import model as bm
 
-RESULTS = Path(__file__).resolve().parents[1] / "results"
+from .tables import fmt, md_table
+
+NAME = "casadi_baseline"
+COMPARES = ("The IPOPT baseline alone (`support/casadi_biped`): the strong build (mapped SX, "
+            "exact Hessian, generated C, MUMPS) against the naive one (plain MX, CasADi's virtual "
+            "machine) on the five paper mass sets, from the same guess and continuation, beside "
+            "the paper's COT.")
+FULL = {"sets": [1, 2, 3, 4, 5], "variants": ["strong", "naive", "strong_redundant", "strong_redundant_cd"],
+        "naive_budget": 200.0, "warm": True, "lift": 1.0, "write_solutions": True}
+QUICK = {"sets": [5], "variants": ["strong"], "naive_budget": 60.0, "warm": True, "lift": 1.0,
+         "write_solutions": False}
+SOLUTIONS = Path(__file__).resolve().parent / "results" / "ipopt_solutions"
 
 
 def _record(sol):
@@ -115,60 +123,62 @@ def warm_resolve(solver, sol5, rel=0.01):
     return rec
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--sets", default="1,2,3,4,5")
-    ap.add_argument("--variants", default="strong,naive")
-    ap.add_argument("--naive-budget", type=float, default=200.0, help="wall seconds per mass set for the naive build")
-    ap.add_argument("--no-warm", action="store_true", help="skip the warm re-solve")
-    ap.add_argument("--out", default=str(RESULTS / "casadi_baseline.json"))
-    ap.add_argument("--merge", action="store_true", help="update the variants of an existing --out file")
-    ap.add_argument("--lift", type=float, default=1.0, help="swing-knee bump of gait.initial_guess (rad)")
-    ap.add_argument("--no-npz", action="store_true", help="do not write the solution files")
-    a = ap.parse_args(argv)
-    sets = [int(s) for s in a.sets.split(",")]
+def run(sets, variants, naive_budget, warm, lift, write_solutions):
     report = {
-        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "host": {"platform": platform.platform(), "cpus": os.cpu_count(), "casadi": ca.__version__},
         "problem": {"N": gait.N_DEFAULT, "T": gait.T_DEFAULT, "d": gait.D_DEFAULT, "final_eps2": 0.01,
                     "options": "no torque bounds, no friction cone, no knee limit; redundant constraints omitted "
                                "from the NLP, included in max_violation"},
-        "initial_guess": f"gait.initial_guess(lift={a.lift}) (straight-leg end postures, swing-knee bump, zero torque)",
+        "initial_guess": f"gait.initial_guess(lift={lift}) (straight-leg end postures, swing-knee bump, zero torque)",
         "continuation": [list(s) for s in gait.DEFAULT_STAGES],
         "ipopt_options": gait.STRONG_IPOPT,
         "warm_ipopt_options": gait.WARM_IPOPT,
+        "casadi": ca.__version__,
         "variants": {},
     }
-    if a.merge and Path(a.out).exists():
-        old = json.loads(Path(a.out).read_text())
-        report["variants"] = old.get("variants", {})
-        if "warm_resolve" in old:
-            report["warm_resolve"] = old["warm_resolve"]
-    for v in a.variants.split(","):
-        budget = a.naive_budget if v == "naive" else None
-        out, sols, solver = run_variant(v, sets, budget, a.lift)
+    for v in variants:
+        budget = naive_budget if v == "naive" else None
+        out, sols, solver = run_variant(v, sets, budget, lift)
         if v == "naive":
             out["budget_s_per_set"] = budget
         report["variants"][v] = out
-        if v == "strong" and not a.no_npz:
+        if v == "strong" and write_solutions:
             for k, s in sols.items():
-                gait.save_npz(RESULTS / "ipopt_solutions" / f"set{k}.npz", s)
-        if v == "strong" and 5 in sols and not a.no_warm:
+                gait.save_npz(SOLUTIONS / f"set{k}.npz", s)
+        if v == "strong" and 5 in sols and warm:
             report["warm_resolve"] = warm_resolve(solver, sols[5])
-        Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(a.out).write_text(json.dumps(report, indent=2, default=float))
-    _table(report)
     return report
 
 
-def _table(report):
-    print(f"\n{'set':>3} {'variant':>7} {'COT':>8} {'unreg':>8} {'paper':>7} {'iters':>6} {'time s':>8} {'viol':>8}  status")
-    for v, out in report["variants"].items():
-        for k, r in out["sets"].items():
-            print(f"{k:>3} {v:>7} {r['cot_reg']:8.4f} {r['cot_unregularised']:8.4f} {r['paper_cot']:7.4f} "
-                  f"{r['iters']:6d} {r['solve_time_s']:8.2f} {r['max_violation']:8.1e}  "
-                  f"{'ok' if r['success'] else r['status']}")
+def table(res):
+    v = res["variants"]
+    sets = sorted({k for out in v.values() for k in out["sets"]}, key=int)
+    names = [n for n in ("strong", "naive", "strong_redundant", "strong_redundant_cd") if n in v]
+
+    def cell(name, k):
+        r = v[name]["sets"].get(k)
+        if r is None:
+            return "-"
+        cot = fmt(r["cot_reg"])
+        return (f"{cot}, {r['iters']} it, {fmt(r['solve_time_s'])} s" if r["success"]
+                else f"({cot}, {r['status']}), {r['iters']} it, {fmt(r['solve_time_s'])} s")
+
+    paper = {k: next(out["sets"][k]["paper_cot"] for out in v.values() if k in out["sets"]) for k in sets}
+    rows = [(k, *(cell(n, k) for n in names), fmt(paper[k])) for k in sets]
+    out = ("COT (regularised, eps^2 = 0.01), IPOPT iterations and IPOPT wall time summed over the "
+           "continuation (setup apart); in parentheses: not `Solve_Succeeded`.\n\n"
+           + md_table(["set", *names, "paper"], rows))
+    w = res.get("warm_resolve")
+    if w:
+        out += (f"\n\nWarm re-solve from the set-5 optimum, primal and dual, torso mass "
+                f"{fmt(w['masses'][4])} kg: {w['iters']} iterations, {fmt(w['solve_time_s'])} s, "
+                f"COT {fmt(w['cot_reg'], 4)} ({w['status']}).")
+    return out
 
 
-if __name__ == "__main__":
-    main()
+def headline(res):
+    s = res["variants"]["strong"]["sets"]
+    ok = sum(r["success"] for r in s.values())
+    return (f"strong build: {ok}/{len(s)} sets solved, "
+            f"{min(r['iters'] for r in s.values())}-{max(r['iters'] for r in s.values())} iterations")
+
+

@@ -1,49 +1,49 @@
 """The walking problem (FORMULATION.md section 2) solved by jaxbiped and by IPOPT.
 
 For each paper mass set, in one run and from the same initial guess
-(`jaxbiped.gait.default_guess`, identical to `casadi_biped.gait.initial_guess`)
+(`jaxbiped.gait.default_guess`, identical to `support.casadi_biped.gait.initial_guess`)
 with the same continuation stages (u^2, then COT with eps^2 = 1, 0.3, 0.1,
 0.03, 0.01):
 
 - jaxbiped: `jaxbiped.gait.optimize` (compile time reported separately; the
   solve time is the run after compilation);
 - IPOPT strong: mapped SX, exact Hessian, C code generated and compiled once,
-  MUMPS (`casadi_biped.gait.GaitSolver("strong")`);
-- IPOPT naive: plain MX with `casadi.solve` inside f, no code generation
-  (`--naive`, slow; time-limited).
+  MUMPS (`support.casadi_biped.gait.GaitSolver("strong")`);
+- IPOPT naive (`naive=True`): plain MX with `casadi.solve` inside f, no code
+  generation (slow; time-limited).
 
 Also, for both, a warm re-solve of each set with the torso 0.5 kg heavier
 from that solver's optimum, primal and dual: its solve time as the solver
 reports it, and the wall time of the whole call (`optimize(...)` against
 `GaitSolver.solve(...)`, `call_seconds_median`), which adds what each API
-does around the solve. Writes JSON and prints a line per set.
+does around the solve.
 
-`--torque-scale S` gives jaxbiped `GaitSpec(torque_scale=S)` (its solver
-works in u / S; the problem is the same, IPOPT's run is unchanged).
-
-    python benchmarks/gait_vs_ipopt.py [--sets 1 2 3 4 5] [--naive] [--repeat 3] [--krylov K]
-                                       [--torque-scale S]
+    python -m benchmarks gait_vs_ipopt
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+import jaxbiped  # noqa: F401  (float64)
+from jaxbiped import model
+from jaxbiped.gait import GaitSpec, default_guess, optimize
+from jaxbiped.gait import transcription as tr
+from jaxbiped.gait.optimize import solver_options
 
-import jaxbiped  # noqa: E402,F401
-from jaxbiped import model  # noqa: E402
-from jaxbiped.gait import GaitSpec, default_guess, optimize  # noqa: E402
-from jaxbiped.gait.optimize import solver_options  # noqa: E402
-from jaxbiped.gait import transcription as tr  # noqa: E402
-from jaxbiped.io import atomic_write_bytes, machine_info, package_versions  # noqa: E402
+from .tables import fmt, md_table
+
+NAME = "gait_vs_ipopt"
+COMPARES = ("The walking NLP of FORMULATION.md (N = 60) for each paper mass set: "
+            "`jaxbiped.gait.optimize` against IPOPT strong (mapped SX, exact Hessian, generated C, "
+            "MUMPS) from the same guess and continuation: cold solve (COT, iterations, solve time "
+            "after compilation, compile time) and a warm re-solve with the torso 0.5 kg heavier from "
+            "each solver's own optimum, primal and dual.")
+FULL = {"sets": [1, 2, 3, 4, 5], "repeat": 5, "knots": 60, "naive": False}
+QUICK = {"sets": [5], "repeat": 1, "knots": 20, "naive": False}
 
 
 def _timed_calls(call, repeat):
@@ -58,10 +58,15 @@ def _timed_calls(call, repeat):
     return out, seconds
 
 
-def _jaxbiped(k, repeat, krylov=None, torque_scale=1.0):
+def _spec(knots):
+    # the CasADi baseline exempts 5 knots at each end from the clearance bound
+    return GaitSpec() if knots == 60 else GaitSpec(knots=knots, exempt=5)
+
+
+def _jaxbiped(k, repeat, knots):
     p = model.paper_params(k)
-    spec = GaitSpec(torque_scale=torque_scale)
-    opts = solver_options(spec, krylov_steps=krylov)
+    spec = _spec(knots)
+    opts = solver_options(spec)
     sol = optimize(p, spec, options=opts)
     times = [sol.solve_seconds]
     for _ in range(repeat - 1):
@@ -81,11 +86,11 @@ def _jaxbiped(k, repeat, krylov=None, torque_scale=1.0):
                  "stages": [s.__dict__ for s in sol.stages]}
 
 
-def _ipopt(solver, k, repeat):
-    from casadi_biped import gait as cg
+def _ipopt(solver, k, repeat, knots):
+    from support.casadi_biped import gait as cg
 
     p = model.paper_params(k)
-    w0 = np.asarray(tr.flatten(default_guess(p, GaitSpec())))
+    w0 = np.asarray(tr.flatten(default_guess(p, _spec(knots))))
     masses = np.asarray(p.masses)
     runs = [solver.solve(masses, w0=w0) for _ in range(repeat)]
     sol = runs[0]
@@ -108,53 +113,61 @@ def _ipopt(solver, k, repeat):
                  "setup_seconds": float(solver.setup_s)}
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--sets", type=int, nargs="+", default=[1, 2, 3, 4, 5])
-    ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--naive", action="store_true", help="also run the naive IPOPT build")
-    ap.add_argument("--krylov", type=int, default=None, metavar="K",
-                    help="GMRES steps of jaxbiped's KKT solve (default: the gait solver's, 20; "
-                         "0: plain iterative refinement)")
-    ap.add_argument("--torque-scale", type=float, default=1.0, metavar="S",
-                    help="jaxbiped's GaitSpec.torque_scale (default 1: unscaled)")
-    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/gait_vs_ipopt.json"))
-    args = ap.parse_args(argv)
-    if not args.torque_scale > 0:
-        raise SystemExit("--torque-scale must be > 0")
-    from casadi_biped import gait as cg
+def run(sets, repeat, knots, naive):
+    from support.casadi_biped import gait as cg
 
-    strong = cg.GaitSolver("strong")
-    naive = cg.GaitSolver("naive", max_wall_time=120.0) if args.naive else None
+    strong = cg.GaitSolver("strong", N=knots)
+    slow = cg.GaitSolver("naive", N=knots, max_wall_time=120.0) if naive else None
     rows = []
-    for k in args.sets:
-        jsol, jrow = _jaxbiped(k, args.repeat, args.krylov, args.torque_scale)
-        isol, irow = _ipopt(strong, k, args.repeat)
+    for k in sets:
+        _, jrow = _jaxbiped(k, repeat, knots)
+        _, irow = _ipopt(strong, k, repeat, knots)
         row = {"set": k, "paper_cot": model.PAPER_COT[k], "jaxbiped": jrow, "ipopt_strong": irow}
-        if naive is not None:
-            row["ipopt_naive"] = _ipopt(naive, k, 1)[1]
+        if slow is not None:
+            row["ipopt_naive"] = _ipopt(slow, k, 1, knots)[1]
         row["cot_relative_difference"] = abs(jrow["cot"] - irow["cot"]) / irow["cot"]
         row["speed_ratio_ipopt_over_jaxbiped"] = irow["solve_seconds_median"] / jrow["solve_seconds_median"]
         rows.append(row)
         jw, iw = jrow["warm_torso_plus_0.5kg"], irow["warm_torso_plus_0.5kg"]
         print(f"set {k}: jaxbiped {jrow['status']} {jrow['iterations']} it COT {jrow['cot']:.5f} "
               f"{jrow['solve_seconds_median']:.2f} s (compile {jrow['compile_seconds_first_call']:.1f} s; "
-              f"warm {jw['iterations']} it {jw['solve_seconds_median']:.3f} s, "
-              f"call {jw['call_seconds_median']:.3f} s) | "
+              f"warm {jw['iterations']} it {jw['solve_seconds_median']:.3f} s) | "
               f"IPOPT {irow['status']} {irow['iterations']} it COT {irow['cot']:.5f} "
               f"{irow['solve_seconds_median']:.2f} s (warm {iw['iterations']} it "
-              f"{iw['solve_seconds_median']:.3f} s, call {iw['call_seconds_median']:.3f} s) "
-              f"| paper {model.PAPER_COT[k]}", flush=True)
-
-    res = {"benchmark": "gait_vs_ipopt", "date": time.strftime("%Y-%m-%d"),
-           "machine": machine_info(),
-           "versions": package_versions(),
-           "initial_guess": "jaxbiped.gait.default_guess (lift=1, lean=0)",
-           "jaxbiped_kkt": repr(solver_options(GaitSpec(), krylov_steps=args.krylov).kkt_solver),
-           "options": GaitSpec(torque_scale=args.torque_scale).options_summary(), "sets": rows}
-    atomic_write_bytes(args.out, (json.dumps(res, indent=2, default=float) + "\n").encode())
-    print(f"wrote {args.out}")
+              f"{iw['solve_seconds_median']:.3f} s)", flush=True)
+    spec = _spec(knots)
+    return {"initial_guess": "jaxbiped.gait.default_guess (lift=1, lean=0)",
+            "jaxbiped_kkt": repr(solver_options(spec).kkt_solver),
+            "options": spec.options_summary(), "sets": rows}
 
 
-if __name__ == "__main__":
-    main()
+def table(res):
+    rows = []
+    for r in res["sets"]:
+        j, i = r["jaxbiped"], r["ipopt_strong"]
+        jw, iw = j["warm_torso_plus_0.5kg"], i["warm_torso_plus_0.5kg"]
+        rows.append((r["set"], f"{fmt(j['cot'], 4)} / {fmt(i['cot'], 4)}", fmt(r["paper_cot"]),
+                     f"{j['iterations']} / {i['iterations']}",
+                     f"{fmt(j['solve_seconds_median'])} / {fmt(i['solve_seconds_median'])}",
+                     fmt(r["speed_ratio_ipopt_over_jaxbiped"]),
+                     f"{fmt(j['compile_seconds_first_call'])} / {fmt(i['setup_seconds'])}",
+                     f"{jw['iterations']} / {iw['iterations']}",
+                     f"{fmt(jw['solve_seconds_median'])} / {fmt(iw['solve_seconds_median'])}",
+                     fmt(iw["solve_seconds_median"] / jw["solve_seconds_median"]),
+                     f"{j['status']} / {i['status']}"))
+    return ("Each cell: jaxbiped / IPOPT strong. Cold: from the default guess through the "
+            "continuation; warm: the torso 0.5 kg heavier, from the solver's own optimum. "
+            "Ratios: IPOPT's solve time / jaxbiped's. Compile: jaxbiped's first call (tracing and "
+            "XLA) / IPOPT's setup (CasADi's build, the generated C cached).\n\n"
+            + md_table(["set", "COT", "paper", "cold iterations", "cold solve (s)", "cold ratio",
+                        "compile / setup (s)", "warm iterations", "warm solve (s)", "warm ratio",
+                        "status"], rows))
+
+
+def headline(res):
+    r = res["sets"]
+    cold = statistics.median(x["speed_ratio_ipopt_over_jaxbiped"] for x in r)
+    warm = statistics.median(x["ipopt_strong"]["warm_torso_plus_0.5kg"]["solve_seconds_median"]
+                             / x["jaxbiped"]["warm_torso_plus_0.5kg"]["solve_seconds_median"] for x in r)
+    return (f"{len(r)} sets: IPOPT / jaxbiped solve time, median cold {fmt(cold)}, "
+            f"warm re-solve {fmt(warm)}")

@@ -9,42 +9,45 @@ In one run, for paper set 5 at N knots (default 60, the paper's problem):
   - `implicit`: `jax.jacfwd(codesign.optimal_cot)`: one warm re-solve at the
     same masses plus the implicit layer's KKT solve for dz*/dm (what
     `codesign` uses, since the closed loop needs dz*/dm too);
-  - `fd_jaxbiped` (with `--jaxbiped-fd`): central differences of 10 warm
+  - `fd_jaxbiped` (with `jaxbiped_fd=True`): central differences of 10 warm
     re-solves with jaxbiped's solver;
-- IPOPT (`benchmarks/casadi_biped`, strong build, compiled C): central
+- IPOPT (`support/casadi_biped`, strong build, compiled C): central
   differences of 10 warm re-solves (primal and dual) from its own set-5
   optimum (`benchmarks/results/ipopt_solutions/set5.npz` at N = 60; solved
   here otherwise).
 
 The two solvers sit at different local optima (FORMULATION.md), so their
 gradients differ; each is checked against its own finite differences.
-Times are medians of `--repeat` runs after compilation (compile reported
-separately). Writes benchmarks/results/gradients.json and prints a table.
+Times are medians of `repeat` runs after compilation (compile reported
+separately).
 
-    python benchmarks/gradients.py [--knots 60] [--repeat 5] [--h 1e-3] [--jaxbiped-fd]
+    python -m benchmarks gradients
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import statistics
-import sys
 import time
 from pathlib import Path
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+import jaxbiped  # noqa: F401  (float64)
+from jaxbiped import model
+from jaxbiped.codesign import optimal_cot, optimal_cot_gradient
+from jaxbiped.gait import GaitSpec, optimize
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
+from .tables import fmt, md_table
 
-import jaxbiped  # noqa: E402,F401
-from jaxbiped.io import machine_info  # noqa: E402
-from jaxbiped import model  # noqa: E402
-from jaxbiped.codesign import optimal_cot, optimal_cot_gradient  # noqa: E402
-from jaxbiped.gait import GaitSpec, optimize  # noqa: E402
+NAME = "gradients"
+COMPARES = ("dCOT*/dm, the gradient of the optimal COT with respect to the five link masses at "
+            "set 5: jaxbiped's envelope gradient (KKT multipliers) and implicit differentiation "
+            "(warm re-solve plus one KKT solve) against central differences of 10 warm IPOPT "
+            "strong re-solves; each solver checked against its own finite differences.")
+FULL = {"knots": 60, "repeat": 5, "h": 1e-3, "jaxbiped_fd": False}
+QUICK = {"knots": 20, "repeat": 1, "h": 1e-3, "jaxbiped_fd": False}
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -92,9 +95,9 @@ def _jaxbiped(N, repeat, h, with_fd):
         for i in range(5):
             e = np.zeros(5)
             e[i] = h
-            (vp, rp), (vm, rm) = f(m + e), f(m - e)
+            (f_plus, rp), (f_minus, rm) = f(m + e), f(m - e)
             ok &= bool(rp.converged) and bool(rm.converged)
-            g[i] = (float(vp) - float(vm)) / (2 * h)
+            g[i] = (float(f_plus) - float(f_minus)) / (2 * h)
         return g, ok
 
     (g_fd, fd_ok), t_fd, _ = _timed(fd, repeat)
@@ -103,7 +106,7 @@ def _jaxbiped(N, repeat, h, with_fd):
 
 
 def _ipopt(N, repeat, h):
-    from casadi_biped import gait as cg
+    from support.casadi_biped import gait as cg
 
     masses = np.asarray(model.PAPER_MASS_SETS[5], float)
     solver = cg.GaitSolver("strong", N=N)
@@ -139,41 +142,35 @@ def _ipopt(N, repeat, h):
                          "iterations_per_resolve": iters}}
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--knots", type=int, default=60)
-    ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--h", type=float, default=1e-3, help="finite-difference step (kg)")
-    ap.add_argument("--out", type=Path, default=RESULTS / "gradients.json")
-    ap.add_argument("--jaxbiped-fd", action="store_true",
-                    help="also time central differences of jaxbiped re-solves (one more compile)")
-    args = ap.parse_args(argv)
+def run(knots, repeat, h, jaxbiped_fd):
     t0 = time.time()
-    jb = _jaxbiped(args.knots, args.repeat, args.h, args.jaxbiped_fd)
-    ip = _ipopt(args.knots, args.repeat, args.h)
+    jb = _jaxbiped(knots, repeat, h, jaxbiped_fd)
+    ip = _ipopt(knots, repeat, h)
     t_ip = ip["fd_ipopt"]["median_s"]
-    res = {"knots": args.knots, "mass_set": 5, "h_kg": args.h, "repeat": args.repeat,
-           "jaxbiped": jb, "ipopt": ip,
-           "speedup_vs_ipopt_fd": {"envelope": t_ip / jb["envelope"]["median_s"],
-                                   "implicit": t_ip / jb["implicit"]["median_s"]},
-           "machine": machine_info(),
-           "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "wall_s": time.time() - t0}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(res, indent=2))
-    print(f"dCOT*/dm, paper set 5, N = {args.knots}, median of {args.repeat} (s; compile apart)")
-    print(f"{'method':<34}{'time (s)':>10}{'vs IPOPT FD':>13}  gradient (per kg)")
-    rows = [("jaxbiped envelope (multipliers)", jb["envelope"]),
-            ("jaxbiped implicit (re-solve+KKT)", jb["implicit"]),
-            ("IPOPT FD, 10 warm re-solves", ip["fd_ipopt"])]
+    return {"knots": knots, "mass_set": 5, "h_kg": h, "repeat": repeat,
+            "jaxbiped": jb, "ipopt": ip,
+            "speedup_vs_ipopt_fd": {"envelope": t_ip / jb["envelope"]["median_s"],
+                                    "implicit": t_ip / jb["implicit"]["median_s"]},
+            "wall_s": time.time() - t0}
+
+
+def table(res):
+    jb, ip = res["jaxbiped"], res["ipopt"]
+    t_ip = ip["fd_ipopt"]["median_s"]
+    rows = [("jaxbiped envelope (multipliers)", jb["envelope"], jb["envelope"].get("compile_s")),
+            ("jaxbiped implicit (re-solve + KKT)", jb["implicit"], jb["implicit"].get("compile_s"))]
     if "fd_jaxbiped" in jb:
-        rows.insert(2, ("jaxbiped FD, 10 warm re-solves", jb["fd_jaxbiped"]))
-    for name, r in rows:
-        g = " ".join(f"{v:+.5f}" for v in r["gradient"])
-        print(f"{name:<34}{r['median_s']:>10.4f}{t_ip / r['median_s']:>12.1f}x  {g}")
-    print(f"compile: envelope {jb['envelope']['compile_s']:.1f} s, implicit "
-          f"{jb['implicit']['compile_s']:.1f} s; wrote {args.out}")
-    return 0
+        rows.append(("jaxbiped FD, 10 warm re-solves", jb["fd_jaxbiped"], None))
+    rows.append(("IPOPT FD, 10 warm re-solves", ip["fd_ipopt"], None))
+    body = [(name, fmt(r["median_s"]), fmt(t_ip / r["median_s"]), "-" if c is None else fmt(c),
+             " ".join(f"{v:+.5f}" for v in r["gradient"])) for name, r, c in rows]
+    return (f"Paper set 5, N = {res['knots']}, FD step {fmt(res['h_kg'])} kg, medians of "
+            f"{res['repeat']}. jaxbiped's optimum: COT {fmt(jb['optimum']['cot'], 4)}; IPOPT's: "
+            f"{fmt(ip['cot'], 4)} (different local optima, so the gradients differ).\n\n"
+            + md_table(["method", "time (s)", "IPOPT FD / this", "compile (s)", "gradient (per kg)"], body))
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def headline(res):
+    s = res["speedup_vs_ipopt_fd"]
+    return (f"IPOPT finite differences / jaxbiped: envelope {fmt(s['envelope'])}x, "
+            f"implicit {fmt(s['implicit'])}x")

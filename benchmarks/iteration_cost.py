@@ -1,9 +1,7 @@
 """Where the time of one interior-point iteration goes, jaxbiped beside IPOPT.
 
-The gait problem (paper set 5, N = 60) at the set-5 optimum committed in
-benchmarks/results/jaxbiped_set5 (written by `jaxbiped optimize --set 5` on
-2026-12-13; today's code reaches another optimum, which only the pieces'
-evaluation point depends on):
+The gait problem (paper set 5, N = 60) at jaxbiped's own set-5 optimum,
+solved first (the pieces are timed at that point):
 
 - jaxbiped: each piece of an iteration jitted alone and timed after
   compilation (median of `--repeat` calls): the constraints c, the colored
@@ -14,44 +12,53 @@ evaluation point depends on):
   and the cyclic chain elimination); then a whole warm re-solve (torso
   +0.5 kg) per iteration, with the solver's options, with all seeds
   vmapped, with the cyclic elimination and with the plain refinement.
-- IPOPT strong (`casadi_biped.gait.GaitSolver("strong")`, generated C code,
+- IPOPT strong (`support.casadi_biped.gait.GaitSolver("strong")`, generated C code,
   MUMPS): the same warm re-solve; per-call times of its functions from the
   solver's own statistics (`t_wall_nlp_*` / `n_call_nlp_*`), and the
   remainder (linear algebra and IPOPT's own work) per iteration.
 
-    python benchmarks/iteration_cost.py [--repeat 20] [--out benchmarks/results/iteration_cost.json]
+The pieces are jaxbiped's internals (`jaxbiped.gait.optimize`'s problem
+builders), so this benchmark follows their names.
+
+    python -m benchmarks iteration_cost
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import importlib
-import json
 import statistics
-import sys
-import time
-from pathlib import Path
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+import jaxbiped as jb
+from jaxbiped.gait import transcription as tr
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-
-import jaxbiped as jb  # noqa: E402
-from jaxbiped.gait import transcription as tr  # noqa: E402
-from jaxbiped.io import atomic_write_bytes, load_gait, machine_info, package_versions  # noqa: E402
-from kkt_scaling import timeit  # noqa: E402
+from .kkt_scaling import timeit
+from .tables import fmt, md_table
 
 _opt = importlib.import_module("jaxbiped.gait.optimize")
-GAIT = Path(__file__).resolve().parent / "results" / "jaxbiped_set5" / "gait.npz"
+
+NAME = "iteration_cost"
+COMPARES = ("One interior-point iteration on the walking NLP (set 5, N = 60), piece by piece "
+            "(constraints, colored Jacobian and Hessian, block factorisation, GMRES or plain "
+            "refined solve, cyclic elimination) and as whole warm re-solves per iteration, against "
+            "IPOPT strong's per-call statistics (`t_wall_nlp_*` / `n_call_nlp_*`) on the same warm "
+            "re-solve.")
+FULL = {"repeat": 20, "knots": 60}
+QUICK = {"repeat": 3, "knots": 20}
 
 
-def _jaxbiped(repeat):
-    spec, params = jb.GaitSpec(), jb.paper_params(5)
-    _, traj, _ = load_gait(GAIT)
+def _spec(knots):
+    return jb.GaitSpec() if knots == 60 else jb.GaitSpec(knots=knots, exempt=5)
+
+
+def _jaxbiped(repeat, knots):
+    spec, params = _spec(knots), jb.paper_params(5)
+    base = _opt.optimize(params, spec)
+    traj = base.trajectory
     opts = _opt.solver_options(spec)
     D, K = opts.derivatives, opts.kkt_solver
     S = D.structure
@@ -107,7 +114,6 @@ def _jaxbiped(repeat):
 
     # the whole warm re-solve, with the solver's seed batching and with all
     # seeds vmapped, alternating so that both see the same machine
-    base = _opt.optimize(params, spec)
     heavier = jb.from_masses(np.asarray(params.masses) + np.array([0, 0, 0, 0, 0.5]))
     variants = {
         f"jvp_batch={D.jvp_batch}, hvp_batch={D.hvp_batch}": opts,
@@ -139,13 +145,13 @@ def _jaxbiped(repeat):
             "base_iterations": base.iterations}
 
 
-def _ipopt(repeat):
-    from casadi_biped import gait as cg
+def _ipopt(repeat, knots):
+    from support.casadi_biped import gait as cg
 
     p = jb.paper_params(5)
-    solver = cg.GaitSolver("strong")
+    solver = cg.GaitSolver("strong", N=knots)
     masses = np.asarray(p.masses)
-    w0 = np.asarray(tr.flatten(jb.default_guess(p, jb.GaitSpec())))
+    w0 = np.asarray(tr.flatten(jb.default_guess(p, _spec(knots))))
     sol = solver.solve(masses, w0=w0)
     heavier = masses + np.array([0, 0, 0, 0, 0.5])
     runs = []
@@ -173,28 +179,35 @@ def _ipopt(repeat):
             "linear_algebra_and_rest_ms_per_iteration": 1e3 * rest}
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--repeat", type=int, default=20)
-    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/iteration_cost.json"))
-    a = ap.parse_args(argv)
-    if a.repeat < 1:
-        ap.error("--repeat must be >= 1")
-    print("jaxbiped (set 5, N = 60, at the committed optimum):")
-    ours = _jaxbiped(a.repeat)
+def run(repeat, knots):
+    print(f"jaxbiped (set 5, N = {knots}, at its own optimum):")
+    ours = _jaxbiped(repeat, knots)
     print("IPOPT strong (same problem, warm re-solve):")
-    ipopt = _ipopt(a.repeat)
-    out = {"benchmark": "iteration_cost", "date": time.strftime("%Y-%m-%d"),
-           "machine": machine_info(),
-           "versions": package_versions(),
-           "problem": "paper set 5, N = 60, FORMULATION.md defaults", "repeat": a.repeat,
-           "jaxbiped": ours, "ipopt_strong": ipopt,
-           "ms_per_iteration_ratio_jaxbiped_over_ipopt":
-               ours["warm_resolve"]["ms_per_iteration"] / ipopt["ms_per_iteration"]}
-    a.out.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(a.out, (json.dumps(out, indent=2) + "\n").encode())
-    print(f"wrote {a.out}")
+    ipopt = _ipopt(repeat, knots)
+    return {"problem": f"paper set 5, N = {knots}, FORMULATION.md defaults", "repeat": repeat,
+            "jaxbiped": ours, "ipopt_strong": ipopt,
+            "ms_per_iteration_ratio_jaxbiped_over_ipopt":
+                ours["warm_resolve"]["ms_per_iteration"] / ipopt["ms_per_iteration"]}
 
 
-if __name__ == "__main__":
-    main()
+def table(res):
+    j, i = res["jaxbiped"], res["ipopt_strong"]
+    pieces = md_table(["jaxbiped piece (jitted alone)", "ms", "compile (s)"],
+                      [(name, fmt(r["run_ms"]), fmt(r["compile_seconds"])) for name, r in j["pieces"].items()])
+    ipf = md_table(["IPOPT function", "calls", "ms per call"],
+                   [(name, r["calls"], fmt(r["ms_per_call"])) for name, r in i["functions"].items()])
+    warm = md_table(["warm re-solve (torso +0.5 kg)", "status", "iterations", "solve (s)", "ms per iteration"],
+                    [(f"jaxbiped, {name}", r["status"], r["iterations"], fmt(r["solve_seconds_median"]),
+                      fmt(r["ms_per_iteration"])) for name, r in j["warm_resolve_variants"].items()]
+                    + [("IPOPT strong", i["status"], i["iterations"], fmt(i["solve_seconds_median"]),
+                        fmt(i["ms_per_iteration"]))])
+    return (f"{res['problem']}; medians of {res['repeat']} calls per piece.\n\n{pieces}\n\n{ipf}\n\n"
+            f"IPOPT per iteration: its functions {fmt(i['functions_ms_per_iteration'])} ms, linear "
+            f"algebra and the rest {fmt(i['linear_algebra_and_rest_ms_per_iteration'])} ms.\n\n{warm}"
+            f"\n\njaxbiped / IPOPT ms per iteration (default options): "
+            f"{fmt(res['ms_per_iteration_ratio_jaxbiped_over_ipopt'])}.")
+
+
+def headline(res):
+    return (f"ms per warm iteration, jaxbiped / IPOPT strong: "
+            f"{fmt(res['ms_per_iteration_ratio_jaxbiped_over_ipopt'])}")

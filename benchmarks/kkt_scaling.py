@@ -7,18 +7,14 @@ of ``jaxbiped.gait.transcription`` (q_0..q_N, dq_0..dq_N, u_0..u_{N-1}).
 The structured KKT solve is timed with both chain eliminations
 (sequential scan, the default, and odd-even cyclic reduction). Everything is
 timed after JIT (median of ``--reps`` runs, each blocked until
-ready); compile time is reported separately.  Writes
-``benchmarks/results/kkt_scaling.json`` and prints a table.
+ready); compile time is reported separately.
 
-    python benchmarks/kkt_scaling.py [--knots 30 60 120 240] [--reps 7]
-                                     [--dense-reps 3] [--dense-max 240]
+    python -m benchmarks kkt_scaling
 """
 
 from __future__ import annotations
 
-import argparse
 import json
-import os
 import time
 
 import jax
@@ -26,11 +22,24 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxbiped  # noqa: F401  (float64)
-from jaxbiped.io import atomic_write_bytes, machine_info, package_versions
 from jaxbiped.nlp.linalg import DenseDerivatives, DenseKKTSolver
-from jaxbiped.nlp.structured import (BlockStructure, StructuredDerivatives,
-                                     StructuredKKTSolver, detect_sparsity,
-                                     stacked_var_block)
+from jaxbiped.nlp.structured import (
+    BlockStructure,
+    StructuredDerivatives,
+    StructuredKKTSolver,
+    detect_sparsity,
+    stacked_var_block,
+)
+
+from .tables import fmt, md_table
+
+NAME = "kkt_scaling"
+COMPARES = ("The structured KKT solver (block factorisation of the collocation chain, sequential "
+            "and cyclic elimination) and structured derivatives against the dense ones, on a "
+            "collocation-like NLP with the gait's layout (14 variables per knot, trapezoid "
+            "defects, periodicity rows, 3 inequalities per knot), as N grows.")
+FULL = {"knots": [30, 60, 120, 240], "reps": 7, "dense_reps": 3, "dense_max": 240}
+QUICK = {"knots": [20, 40], "reps": 3, "dense_reps": 2, "dense_max": 40}
 
 NQ, NU = 5, 4
 
@@ -157,43 +166,34 @@ def run_one(N, reps, dense, dense_reps):
     return row
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--knots", type=int, nargs="+", default=[30, 60, 120, 240])
-    ap.add_argument("--reps", type=int, default=7)
-    ap.add_argument("--dense-reps", type=int, default=3)
-    ap.add_argument("--dense-max", type=int, default=240,
-                    help="largest N timed with the dense solver")
-    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results",
-                                                  "kkt_scaling.json"))
-    a = ap.parse_args()
+def run(knots, reps, dense_reps, dense_max):
     rows = []
-    for N in a.knots:
-        rows.append(run_one(N, a.reps, dense=N <= a.dense_max, dense_reps=a.dense_reps))
+    for N in knots:
+        rows.append(run_one(N, reps, dense=N <= dense_max, dense_reps=dense_reps))
         print(json.dumps(rows[-1]), flush=True)
-    meta = dict(machine=machine_info(), versions=package_versions(),
-                reps=a.reps, dense_reps=a.dense_reps,
-                note="medians after JIT; *_compile_s = first call incl. compile; "
-                     "timings on a shared machine are noisy, see machine.load_average")
-    os.makedirs(os.path.dirname(a.out), exist_ok=True)
-    atomic_write_bytes(a.out, json.dumps(dict(meta=meta, rows=rows), indent=1).encode())
-
-    def ms(r, k):
-        v = r.get(k)
-        return f"{1e3 * v:9.2f}" if v is not None else "        -"
-
-    print()
-    print(f"{'N':>4} {'n':>5} {'m':>5} {'colJ':>4} {'colH':>4} {'brd':>3} | "
-          f"{'KKT str ms':>10} {'KKT cyc ms':>10} {'KKT dns ms':>10} | "
-          f"{'J+H str ms':>10} {'J+H dns ms':>10}")
-    for r in rows:
-        print(f"{r['N']:4d} {r['n']:5d} {r['m_eq'] + r['m_in']:5d} {r['jac_colors']:4d} "
-              f"{r['hess_colors']:4d} {r['border']:3d} | {ms(r, 'structured_kkt_s'):>10} "
-              f"{ms(r, 'cyclic_kkt_s'):>10} "
-              f"{ms(r, 'dense_kkt_s'):>10} | {ms(r, 'structured_deriv_s'):>10} "
-              f"{ms(r, 'dense_deriv_s'):>10}")
-    print(f"\nwritten {a.out}")
+    return dict(rows=rows, settings=dict(reps=reps, dense_reps=dense_reps,
+                                         note="medians after JIT; *_compile_s = first call incl. compile"))
 
 
-if __name__ == "__main__":
-    main()
+def table(res):
+    ms = lambda r, k: fmt(1e3 * r[k]) if r.get(k) is not None else "-"  # noqa: E731
+    s = lambda r, k: fmt(r[k], 2) if r.get(k) is not None else "-"  # noqa: E731
+    rows = [(r["N"], r["kkt_dim"], ms(r, "structured_kkt_s"), ms(r, "cyclic_kkt_s"), ms(r, "dense_kkt_s"),
+             ms(r, "structured_deriv_s"), ms(r, "dense_deriv_s"),
+             f"{s(r, 'structured_kkt_compile_s')} / {s(r, 'cyclic_kkt_compile_s')} / "
+             f"{s(r, 'dense_kkt_compile_s')}", fmt(r["max_abs_diff_cyclic_vs_sequential"], 2))
+            for r in res["rows"]]
+    return ("KKT: one factorisation plus refined solve (ms), structured with the sequential and "
+            "the cyclic chain elimination, and dense; J+H: Jacobian plus Hessian (ms); compile: "
+            "seconds to compile the KKT program, sequential / cyclic / dense; last column: the "
+            "largest difference between the two structured solutions.\n\n"
+            + md_table(["N", "KKT size", "KKT seq", "KKT cyclic", "KKT dense", "J+H structured",
+                        "J+H dense", "compile (s)", "cyclic - seq"], rows))
+
+
+def headline(res):
+    r = [r for r in res["rows"] if r.get("dense_kkt_s")][-1]
+    lo, hi = res["rows"][0], res["rows"][-1]
+    return (f"structured KKT solve x{fmt(hi['structured_kkt_s'] / lo['structured_kkt_s'])} from "
+            f"N = {lo['N']} to {hi['N']}; dense / structured at N = {r['N']}: "
+            f"{fmt(r['dense_kkt_s'] / r['structured_kkt_s'])}")

@@ -11,28 +11,30 @@ that is feasible to 1e-8 with an objective below the published optimum is flagge
 ``below_published`` (it is not a success: it did not reach the published
 point, but it is no false answer either).
 
-Usage: python benchmarks/nlp_vs_ipopt.py [--out PATH] [--repeats N] [--only 71 38]
+    python -m benchmarks nlp_vs_ipopt
 """
 
 from __future__ import annotations
 
-import argparse
-import datetime
-import json
-import os
 import statistics
-import sys
 import time
 
 import jax
 import jax.numpy as jnp
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
+import jaxbiped  # noqa: F401  (float64)
+from jaxbiped.nlp import minimize
+from support.hock_schittkowski import HARD, PROBLEMS, casadi_namespace
 
-import jaxbiped  # noqa: E402,F401  (float64)
-from jaxbiped.io import atomic_write_json, machine_info, package_versions  # noqa: E402
-from jaxbiped.nlp import minimize  # noqa: E402
-from hs_problems import HARD, PROBLEMS, casadi_namespace  # noqa: E402
+from .tables import fmt, md_table
+
+NAME = "nlp_vs_ipopt"
+COMPARES = ("`jaxbiped.nlp.minimize` (dense KKT, one `jax.jit` per problem) against IPOPT through "
+            "`casadi.nlpsol` (MUMPS, default options) on the Hock-Schittkowski problems of "
+            "`support/hock_schittkowski.py`: success (reported success and the published optimum "
+            "to 1e-6), iterations, wall time after compilation, compile time.")
+FULL = {"repeats": 5, "only": None}
+QUICK = {"repeats": 2, "only": [1, 6, 10, 14, 71]}
 
 
 def _rel(f, f_star):
@@ -118,28 +120,19 @@ def run_jax(p, repeats):
                     res.x.tolist())
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default=os.path.join("benchmarks", "results", "nlp_vs_ipopt.json"))
-    ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--only", type=int, nargs="*")
-    a = ap.parse_args(argv)
+def run(repeats, only):
     rows = []
-    print(f"{'HS':>4} {'set':>5} | {'ipopt':>6} {'it':>4} {'ms':>8} | {'jax':>6} {'it':>4} "
-          f"{'ms':>8} {'compile s':>9} | status")
     for setname, probs in (("test", PROBLEMS), ("hard", HARD)):
         for p in probs:
-            if a.only and p.number not in a.only:
+            if only and p.number not in only:
                 continue
-            ip, jx = run_ipopt(p, a.repeats), run_jax(p, a.repeats)
+            ip, jx = run_ipopt(p, repeats), run_jax(p, repeats)
             rows.append(dict(problem=p.number, kind=p.kind, set=setname, f_star=p.f_star,
                              ipopt=ip, jax=jx))
-            note = "; ".join(f"{name} feasible below the published optimum ({r['fun']:.8g})"
-                             for name, r in (("IPOPT", ip), ("jax", jx)) if r["below_published"])
-            print(f"{p.number:>4} {setname:>5} | {str(ip['success']):>6} {ip['iterations']:>4} "
-                  f"{1e3 * ip['wall_s']:>8.2f} | {str(jx['success']):>6} {jx['iterations']:>4} "
-                  f"{1e3 * jx['wall_s']:>8.2f} {jx['compile_s']:>9.2f} | {jx['status']}"
-                  + (f" | {note}" if note else ""), flush=True)
+            print(f"HS{p.number:<3} {setname}: IPOPT {ip['success']} {ip['iterations']} it "
+                  f"{1e3 * ip['wall_s']:.2f} ms | jax {jx['success']} {jx['iterations']} it "
+                  f"{1e3 * jx['wall_s']:.2f} ms, compile {jx['compile_s']:.1f} s ({jx['status']})",
+                  flush=True)
     summary = {}
     for solver in ("ipopt", "jax"):
         rr = [r[solver] for r in rows]
@@ -150,19 +143,42 @@ def main(argv=None):
             median_wall_ms=1e3 * statistics.median([r["wall_s"] for r in rr]) if rr else None)
     summary["jax"]["median_compile_s"] = (
         statistics.median([r["jax"]["compile_s"] for r in rows]) if rows else None)
-    meta = dict(date=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-                machine=machine_info(), versions=package_versions(), repeats=a.repeats)
-    try:
-        import casadi
-
-        meta["casadi"] = casadi.__version__
-    except ImportError:
-        pass
-    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-    atomic_write_json(a.out, dict(meta=meta, summary=summary, problems=rows))
-    print("summary:", json.dumps(summary))
-    print("wrote", a.out)
+    summary["median_wall_ratio_ipopt_over_jax"] = (
+        statistics.median([r["ipopt"]["wall_s"] / r["jax"]["wall_s"] for r in rows]) if rows else None)
+    return dict(summary=summary, problems=rows, settings={"repeats": repeats})
 
 
-if __name__ == "__main__":
-    main()
+def _ok(r):
+    return "yes" if r["success"] else ("no, below the published optimum" if r["below_published"]
+                                       else "no")
+
+
+def table(res):
+    s, rows = res["summary"], res["problems"]
+    ratio = s.get("median_wall_ratio_ipopt_over_jax")
+    if ratio is None:  # older files: the median of the per-problem ratios, from the same rows
+        ratio = statistics.median([r["ipopt"]["wall_s"] / r["jax"]["wall_s"] for r in rows])
+    head = md_table(
+        ["solver", "solved", "median iterations", "median wall (ms)", "median compile (s)"],
+        [("IPOPT (casadi, MUMPS)", f"{s['ipopt']['solved']} / {s['ipopt']['total']}",
+          fmt(s["ipopt"]["median_iterations"]), fmt(s["ipopt"]["median_wall_ms"]), "-"),
+         ("`jaxbiped.nlp.minimize` (dense)", f"{s['jax']['solved']} / {s['jax']['total']}",
+          fmt(s["jax"]["median_iterations"]), fmt(s["jax"]["median_wall_ms"]),
+          fmt(s["jax"]["median_compile_s"]))])
+    per = md_table(
+        ["HS", "kind", "set", "IPOPT ok", "IPOPT it", "IPOPT ms", "jax ok", "jax status", "jax it",
+         "jax ms", "jax compile (s)"],
+        [(r["problem"], r["kind"], r["set"], _ok(r["ipopt"]), r["ipopt"]["iterations"],
+          fmt(1e3 * r["ipopt"]["wall_s"]), _ok(r["jax"]), r["jax"]["status"], r["jax"]["iterations"],
+          fmt(1e3 * r["jax"]["wall_s"]), fmt(r["jax"]["compile_s"], 2)) for r in rows])
+    return (head + f"\n\nMedian over the problems of IPOPT's wall time / jaxbiped's: {fmt(ratio)}. "
+            "Set `test`: the problems the test suite requires; `hard`: problems on which a local "
+            "method from the published start may legitimately end elsewhere.\n\n" + per)
+
+
+def headline(res):
+    s, rows = res["summary"], res["problems"]
+    ratio = s.get("median_wall_ratio_ipopt_over_jax") or statistics.median(
+        [r["ipopt"]["wall_s"] / r["jax"]["wall_s"] for r in rows])
+    return (f"solved {s['jax']['solved']}/{s['jax']['total']} (IPOPT {s['ipopt']['solved']}); "
+            f"IPOPT / jaxbiped wall time after compile, median {fmt(ratio)}")

@@ -11,19 +11,17 @@ saltation formula of `stability.saltation_jacobian` at rtol = atol = 1e-12,
 an assembly independent of diffrax's event derivative). Last, the stability
 sweep's core (the step and its Poincare Jacobian) for 9 gains wn = 60..100 as
 one jitted vmapped call, against 9 calls of the single-gain jitted function.
+The gait is jaxbiped's own optimum of the mass set, solved first.
 Medians of repeated runs after compilation; compile time reported
-separately. Writes JSON.
+separately.
 
-    python benchmarks/sim_vs_scipy.py [--set 5] [--wn 80] [--gait FILE.npz]
+    python -m benchmarks sim_vs_scipy
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import statistics
 import time
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -31,14 +29,23 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import jaxbiped  # noqa: F401
-from jaxbiped import model
+from jaxbiped import model, stability
 from jaxbiped import simulate as sim
-from jaxbiped import stability
-from jaxbiped.io import machine_info
 from jaxbiped.control import PFL, Reference
 
+from .tables import fmt, md_table
 
-def _median(fn, repeat=5):
+NAME = "sim_vs_scipy"
+COMPARES = ("One closed-loop step (PFL, wn = 80, rtol = atol = 1e-9, touchdown event) of set 5's "
+            "optimal gait: jaxbiped (diffrax Dopri8, jitted) against scipy `solve_ivp` DOP853 on a "
+            "jitted JAX right-hand side; the Poincare Jacobian by forward-mode autodiff against 21 "
+            "scipy simulations (central differences), both checked against the saltation formula at "
+            "1e-12; and 9 gains as one vmapped call against 9 single calls.")
+FULL = {"mass_set": 5, "wn": 80.0, "knots": 60, "repeat": 5}
+QUICK = {"mass_set": 5, "wn": 80.0, "knots": 20, "repeat": 2}
+
+
+def _median(fn, repeat):
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -47,17 +54,13 @@ def _median(fn, repeat=5):
     return statistics.median(times)
 
 
-def _gait(args):
-    from jaxbiped.io import load_gait
-
-    if args.gait is not None:
-        t, traj, _ = load_gait(args.gait)  # the file's own time grid
-        return t, traj
+def _gait(mass_set, knots):
     from jaxbiped.gait import GaitSpec, optimize
 
-    sol = optimize(model.paper_params(args.set), GaitSpec())
+    spec = GaitSpec() if knots == 60 else GaitSpec(knots=knots, exempt=max(1, round(5 * knots / 60)))
+    sol = optimize(model.paper_params(mass_set), spec)
     if not sol.converged:
-        raise SystemExit(f"gait optimization failed: {sol.message()}")
+        raise RuntimeError(f"gait optimization failed: {sol.message()}")
     return sol.t, sol.trajectory
 
 
@@ -86,18 +89,12 @@ def scipy_step(rhs, x0, t_knots, arm_from):
 params = model.paper_params(5)
 
 
-def main(argv=None):
+def run(mass_set, wn, knots, repeat):
     global params
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--set", type=int, default=5)
-    ap.add_argument("--wn", type=float, default=80.0)
-    ap.add_argument("--gait", type=Path, default=None)
-    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/sim_vs_scipy.json"))
-    args = ap.parse_args(argv)
-    params = model.paper_params(args.set)
-    t, traj = _gait(args)
+    params = model.paper_params(mass_set)
+    t, traj = _gait(mass_set, knots)
     ref = Reference(t=jnp.asarray(t), q=traj.q, dq=traj.dq, u=traj.u)
-    ctrl = PFL(ref, wn=args.wn)
+    ctrl = PFL(ref, wn=wn)
     x0 = jnp.concatenate([traj.q[0], traj.dq[0]])
     opts = sim.SimOptions()
     arm_from = int(round(opts.arm_fraction * ref.knots))
@@ -107,7 +104,7 @@ def main(argv=None):
     t0 = time.perf_counter()
     r = jax.block_until_ready(step(x0))
     compile_step = time.perf_counter() - t0
-    jax_step = _median(lambda: jax.block_until_ready(step(x0)))
+    jax_step = _median(lambda: jax.block_until_ready(step(x0)), repeat)
 
     def step_and_jacobian(wn):  # what `jaxbiped stability` needs per gain
         c = PFL(ref, wn=wn)
@@ -115,11 +112,11 @@ def main(argv=None):
         return P(x0), jax.jacfwd(P)(x0)
 
     jac_wn = jax.jit(step_and_jacobian)  # wn traced: one compilation for every gain
-    wn = jnp.asarray(args.wn)
+    wn_ = jnp.asarray(wn)
     t0 = time.perf_counter()
-    J_ad = np.asarray(jax.block_until_ready(jac_wn(wn))[1])
+    J_ad = np.asarray(jax.block_until_ready(jac_wn(wn_))[1])
     compile_jac = time.perf_counter() - t0
-    jax_jac = _median(lambda: jax.block_until_ready(jac_wn(wn)), repeat=3)
+    jax_jac = _median(lambda: jax.block_until_ready(jac_wn(wn_)), min(repeat, 3))
 
     # reference Jacobian: saltation assembly at 1e-12 (valid for touchdown before T)
     tight = sim.SimOptions(rtol=1e-12, atol=1e-12)
@@ -136,7 +133,7 @@ def main(argv=None):
                                                      (ctrl, params, k))[:10])
     rhs_j(0.0, np.asarray(x0), 0).block_until_ready()
     x_minus_sp, t_sp = scipy_step(rhs_j, np.asarray(x0), np.asarray(t), arm_from)
-    scipy_step_s = _median(lambda: scipy_step(rhs_j, np.asarray(x0), np.asarray(t), arm_from), repeat=3)
+    scipy_step_s = _median(lambda: scipy_step(rhs_j, np.asarray(x0), np.asarray(t), arm_from), min(repeat, 3))
     agree = float(np.max(np.abs(x_minus_sp - np.asarray(r.x_minus))))
 
     impact = jax.jit(lambda x: jnp.concatenate(model.impact_map(x[:5], x[5:], params)))
@@ -170,15 +167,13 @@ def main(argv=None):
     t0 = time.perf_counter()
     xs_v, Js_v = jax.block_until_ready(sweep(gains))
     compile_sweep = time.perf_counter() - t0
-    sweep_s = _median(lambda: jax.block_until_ready(sweep(gains)), repeat=3)
-    seq_s = _median(lambda: [jax.block_until_ready(jac_wn(w)) for w in gains], repeat=3)
+    sweep_s = _median(lambda: jax.block_until_ready(sweep(gains)), min(repeat, 3))
+    seq_s = _median(lambda: [jax.block_until_ready(jac_wn(w)) for w in gains], min(repeat, 3))
     one = [np.asarray(jac_wn(w)[1]) for w in gains]
     sweep_diff = float(max(np.max(np.abs(np.asarray(Js_v[i]) - one[i])) for i in range(9)))
 
     res = {
-        "benchmark": "sim_vs_scipy", "date": time.strftime("%Y-%m-%d"),
-        "machine": machine_info(),
-        "set": args.set, "wn": args.wn,
+        "set": mass_set, "wn": wn, "knots": knots,
         "step_seconds": {"jaxbiped": jax_step, "scipy_dop853": scipy_step_s},
         "step_speedup": scipy_step_s / jax_step,
         "touchdown_state_max_abs_difference": agree,
@@ -195,18 +190,30 @@ def main(argv=None):
                           "max_abs_difference_vmapped_vs_single": sweep_diff},
         "compile_seconds": {"step": compile_step, "jacobian": compile_jac, "sweep_9_gains": compile_sweep},
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(res, indent=2) + "\n")
-    print(f"one closed-loop step (set {args.set}, wn {args.wn}): jaxbiped {jax_step * 1e3:.1f} ms, "
-          f"scipy DOP853 {scipy_step_s * 1e3:.1f} ms -> {res['step_speedup']:.1f}x; "
-          f"touchdown states agree to {agree:.1e}")
-    print(f"Poincare Jacobian: autodiff {jax_jac * 1e3:.1f} ms, 21 scipy simulations {scipy_jac:.2f} s "
-          f"-> {res['jacobian_speedup']:.1f}x; difference {jac_diff:.1e}")
-    print(f"Jacobian error vs {ref_kind}: autodiff {err_ad:.1e}, scipy FD {err_fd:.1e}")
-    print(f"9 gains (step + Poincare Jacobian): one vmapped jitted call {sweep_s:.2f} s, "
-          f"9 single calls {seq_s:.2f} s; agree to {sweep_diff:.1e}")
-    print(f"compile: step {compile_step:.1f} s, jacobian {compile_jac:.1f} s; wrote {args.out}")
+    print(f"one step: jaxbiped {jax_step * 1e3:.1f} ms, scipy {scipy_step_s * 1e3:.1f} ms; "
+          f"Jacobian: autodiff {jax_jac:.2f} s, scipy FD {scipy_jac:.2f} s")
+    return res
 
 
-if __name__ == "__main__":
-    main()
+def table(r):
+    st, jc, er, sw, c = (r["step_seconds"], r["poincare_jacobian_seconds"],
+                         r["jacobian_relative_error_vs_reference"], r["sweep_9_gains"], r["compile_seconds"])
+    rows = [("one step", f"{fmt(1e3 * st['jaxbiped'])} ms", f"{fmt(1e3 * st['scipy_dop853'])} ms",
+             fmt(r["step_speedup"])),
+            ("Poincare Jacobian", f"{fmt(jc['jaxbiped_autodiff'])} s (forward-mode autodiff)",
+             f"{fmt(jc['scipy_21_fd_simulations'])} s (21 simulations, central FD)", fmt(r["jacobian_speedup"])),
+            (f"Jacobian error vs {r['jacobian_reference']} (relative)", fmt(er["jaxbiped_autodiff_1e-9"], 2),
+             fmt(er["scipy_fd_1e-9_eps_1e-6"], 2), "-"),
+            ("touchdown state, largest difference", "", "", fmt(r["touchdown_state_max_abs_difference"], 2)),
+            ("9 gains, step + Jacobian", f"{fmt(sw['vmapped_one_jitted_call_seconds'])} s, one vmapped call",
+             f"{fmt(sw['nine_single_gain_calls_seconds'])} s as 9 jaxbiped single calls",
+             fmt(sw["nine_single_gain_calls_seconds"] / sw["vmapped_one_jitted_call_seconds"])),
+            ("compile", f"{fmt(c['step'])} s (step), {fmt(c['jacobian'])} s (Jacobian), "
+             f"{fmt(c['sweep_9_gains'])} s (9 gains)", "-", "-")]
+    return (f"Set {r['set']}, wn = {fmt(r['wn'])}.\n\n"
+            + md_table(["", "jaxbiped (diffrax Dopri8)", "scipy DOP853", "ratio"], rows))
+
+
+def headline(r):
+    return (f"one step {fmt(r['step_speedup'])}x faster than scipy DOP853, Poincare Jacobian "
+            f"{fmt(r['jacobian_speedup'])}x faster than 21 scipy simulations")

@@ -6,48 +6,44 @@
     after another), still resumable;
 (b) a Python loop of `jaxbiped.optimize`, one point at a time;
 (c) a Python loop of IPOPT solves (the strong CasADi baseline of
-    `benchmarks/casadi_biped`: mapped SX, generated C, MUMPS) on the same
+    `support/casadi_biped`: mapped SX, generated C, MUMPS) on the same
     formulation.
 
 Every point is warm-started (primal and dual) from each solver's own set-5
 optimum and solves the final stage (COT, eps^2 = 0.01), as a sweep around a
 solved design does (jaxbiped: barrier 1e-8, bound push 1e-8, falling back
 to 1e-4 then 1e-2, `WARM_RESOLVE`; IPOPT: its warm-start options, mu_init
-1e-8 (`RESOLVE_MU_INIT`), pushes 1e-8; `--warm-mu` sets the first barrier
-of both); with `--cold` every point starts from the default guess
-with the full continuation instead. Masses: femur and tibia each scaled by
+1e-8 (`RESOLVE_MU_INIT`), pushes 1e-8). Masses: femur and tibia each scaled by
 a factor in [0.8, 1.2] (a deterministic grid), the torso takes the rest of
 70 kg. Compile/setup time is reported separately from solve time; solves
 per second count solve time only and, separately, wall time including
 compilation; each point's iteration count is kept for (a), (a') and (b).
-Writes `benchmarks/results/sweep_throughput.json` and prints a
-table.
 
-    python benchmarks/sweep_throughput.py [--knots 60] [--points 32] [--cold] [--warm-mu 1e-8]
+    python -m benchmarks sweep_throughput
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import sys
 import time
-from pathlib import Path
 
+import jax
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+import jaxbiped as jb
+from jaxbiped.gait import transcription as tr
+from jaxbiped.gait.optimize import WARM_RESOLVE, solver_options
+from jaxbiped.model.params import PAPER_MASS_SETS
 
-import jax  # noqa: E402
+from .tables import fmt, md_table
 
-import jaxbiped as jb  # noqa: E402
-from jaxbiped import io  # noqa: E402
-from jaxbiped.gait import transcription as tr  # noqa: E402
-from jaxbiped.gait.optimize import WARM_RESOLVE, solver_options  # noqa: E402
-from jaxbiped.model.params import PAPER_MASS_SETS  # noqa: E402
-
-RESULTS = ROOT / "benchmarks" / "results"
+NAME = "sweep_throughput"
+COMPARES = ("P warm gait re-solves around set 5 (femur and tibia masses scaled on a grid in "
+            "[0.8, 1.2], total 70 kg), each from its solver's own set-5 optimum: one vmapped "
+            "`sweep_gaits` batch, `sweep_gaits(chunk=devices)`, a Python loop of `optimize`, and a "
+            "Python loop of IPOPT strong re-solves; solves per second with and without compilation.")
+FULL = {"knots": 60, "points": 32}
+QUICK = {"knots": 20, "points": 2}
 
 
 def mass_grid(points: int) -> np.ndarray:
@@ -110,7 +106,7 @@ def run_loop(masses, spec, anchor, cold, options=None, warm_mu=None):
 
 
 def run_ipopt(masses, spec, cold, warm_mu=None):
-    from benchmarks.casadi_biped import gait as cg
+    from support.casadi_biped import gait as cg
 
     n = spec.knots
     t0 = time.perf_counter()
@@ -140,79 +136,51 @@ def run_ipopt(masses, spec, cold, warm_mu=None):
     return out
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--knots", type=int, default=60, help="intervals N (default 60)")
-    ap.add_argument("--points", type=int, default=32, help="mass distributions (default 32)")
-    ap.add_argument("--cold", action="store_true", help="default guess + continuation for every point")
-    ap.add_argument("--krylov", type=int, default=None, metavar="K",
-                    help="GMRES steps of jaxbiped's KKT solve in the sweep (default: the gait "
-                         "solver's, 20; 0: plain iterative refinement)")
-    ap.add_argument("--skip", nargs="*", default=(), choices=("batched", "chunked", "loop", "ipopt"))
-    ap.add_argument("--out", type=Path, default=RESULTS / "sweep_throughput.json")
-    ap.add_argument("--warm-mu", type=float, default=None, metavar="MU",
-                    help="first barrier of every warm re-solve, jaxbiped's and IPOPT's (default: "
-                         "WARM_RESOLVE's and RESOLVE_MU_INIT's, 1e-8)")
-    args = ap.parse_args(argv)
-    if args.points < 1:
-        raise SystemExit("--points must be >= 1")
-    if args.warm_mu is not None and not 0 < args.warm_mu < 1:
-        raise SystemExit("--warm-mu must lie in (0, 1)")
-    spec = jb.GaitSpec(knots=args.knots, exempt=5)  # the CasADi baseline exempts 5 knots at each end
-    masses = mass_grid(args.points)
-
-    # the anchor is always solved with the default options, so --krylov
-    # changes only the sweep's solves
-    opts = solver_options(spec, krylov_steps=args.krylov)
+def run(knots, points, cold=False, warm_mu=None):
+    spec = jb.GaitSpec(knots=knots, exempt=5)  # the CasADi baseline exempts 5 knots at each end
+    masses = mass_grid(points)
+    opts = solver_options(spec)
     results = {}
-    anchor = None
-    if not args.cold or {"loop", "batched", "chunked"} - set(args.skip):
-        t0 = time.perf_counter()
-        anchor = jb.optimize(jb.paper_params(5), spec)
-        results["jaxbiped_anchor"] = dict(status=anchor.status, cot=anchor.cot, seconds=time.perf_counter() - t0,
-                                          compile_seconds=anchor.compile_seconds)
-        print(f"jaxbiped set-5 anchor: {anchor.message()} ({results['jaxbiped_anchor']['seconds']:.0f} s "
-              f"incl. compile)", flush=True)
-    if "batched" not in args.skip:
-        results["batched"], _ = run_batched(masses, spec, anchor, args.cold, options=opts,
-                                            warm_mu=args.warm_mu)
-        print("batched done", flush=True)
-    if "chunked" not in args.skip:
-        # one point per device at a time: no lockstep with the slowest point
-        results["chunked"], _ = run_batched(masses, spec, anchor, args.cold,
-                                            chunk=len(jax.devices()), options=opts, warm_mu=args.warm_mu)
-        print("chunked done", flush=True)
-    if "loop" not in args.skip:
-        results["loop"] = run_loop(masses, spec, anchor, args.cold, options=opts, warm_mu=args.warm_mu)
-        print("loop done", flush=True)
-    if "ipopt" not in args.skip:
-        results["ipopt"] = run_ipopt(masses, spec, args.cold, warm_mu=args.warm_mu)
-        print("ipopt done", flush=True)
+    t0 = time.perf_counter()
+    anchor = jb.optimize(jb.paper_params(5), spec)
+    results["jaxbiped_anchor"] = dict(status=anchor.status, cot=anchor.cot, seconds=time.perf_counter() - t0,
+                                      compile_seconds=anchor.compile_seconds)
+    print(f"jaxbiped set-5 anchor: {anchor.message()}", flush=True)
+    results["batched"], _ = run_batched(masses, spec, anchor, cold, options=opts, warm_mu=warm_mu)
+    print("batched done", flush=True)
+    # one point per device at a time: no lockstep with the slowest point
+    results["chunked"], _ = run_batched(masses, spec, anchor, cold, chunk=len(jax.devices()),
+                                        options=opts, warm_mu=warm_mu)
+    print("chunked done", flush=True)
+    results["loop"] = run_loop(masses, spec, anchor, cold, options=opts, warm_mu=warm_mu)
+    print("loop done", flush=True)
+    results["ipopt"] = run_ipopt(masses, spec, cold, warm_mu=warm_mu)
+    print("ipopt done", flush=True)
+    return dict(knots=knots, points=points, kkt_solver=repr(opts.kkt_solver),
+                warm_mu=resolve_continuation(warm_mu).warm_mu,
+                start="cold" if cold else "warm from set-5 optimum",
+                masses=masses.tolist(), results=results, devices=[str(d) for d in jax.devices()])
 
-    report = dict(knots=args.knots, points=args.points, kkt_solver=repr(opts.kkt_solver),
-                  warm_mu=resolve_continuation(args.warm_mu).warm_mu,
-                  start="cold" if args.cold else "warm from set-5 optimum",
-                  masses=masses.tolist(), results=results,
-                  machine=io.machine_info(),
-                  versions=io.package_versions(),
-                  date=time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()))
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    io.atomic_write_json(args.out, report)
-    print(f"\nN = {args.knots}, {args.points} points, {report['start']}; devices {report['machine']['devices']}")
-    print(f"{'method':<48} {'conv':>6} {'solve s':>9} {'compile s':>10} {'wall s':>8} {'solves/s':>9} "
-          f"{'incl. compile':>13}")
+
+def table(res):
+    rows = []
     for key in ("batched", "chunked", "loop", "ipopt"):
-        r = results.get(key)
+        r = res["results"].get(key)
         if r is None:
             continue
-        print(f"{r['method']:<48} {r['converged']:>3}/{r['points']:<2} {r['solve_seconds']:>9.2f} "
-              f"{r['compile_seconds']:>10.2f} {r['wall_seconds']:>8.2f} {r['solves_per_second']:>9.3f} "
-              f"{r['solves_per_second_with_compile']:>13.3f}")
-        if "iterations" in r:
-            it = np.asarray(r["iterations"])
-            print(f"{'':<48} iterations per point: median {np.median(it):.0f}, max {it.max()}")
-    print(f"wrote {args.out}")
+        it = r.get("iterations")
+        its = f"{sum(it)} / {int(np.median(it))} / {max(it)}" if it else "-"
+        rows.append((r["method"], f"{r['converged']}/{r['points']}", its, fmt(r["solve_seconds"]),
+                     fmt(r["compile_seconds"]), fmt(r["wall_seconds"]), fmt(r["solves_per_second"]),
+                     fmt(r["solves_per_second_with_compile"])))
+    return (f"N = {res['knots']}, {res['points']} points, {res['start']} (first barrier "
+            f"{fmt(res['warm_mu'])}).\n\n"
+            + md_table(["method", "converged", "iterations sum / median / max", "solve (s)",
+                        "compile or setup (s)", "wall (s)", "solves/s", "solves/s incl. compile"], rows))
 
 
-if __name__ == "__main__":
-    main()
+def headline(res):
+    r = res["results"]
+    return (f"{res['points']} re-solves at N = {res['knots']}: vmapped batch "
+            f"{fmt(r['batched']['solve_seconds'])} s, IPOPT loop {fmt(r['ipopt']['solve_seconds'])} s, "
+            f"`optimize` loop {fmt(r['loop']['solve_seconds'])} s")

@@ -1,24 +1,30 @@
 """Check the paper's qualitative observations on jaxbiped's own optima.
 
-    python scripts/gait_features.py [--set 5] [--knots 60] [--out benchmarks/results/gait_features.json]
-
 Solves the COT optimum (zero-order hold), the u^2 optimum and the
 first-order-hold optimum (with the default torque-rate regularisation and
-without it) for one mass set, runs `jaxbiped.studies.gait_features` on them,
-prints a Markdown table and writes everything as JSON (atomically).
+without it) for one mass set and runs `jaxbiped.studies.gait_features` on them.
+
+    python -m benchmarks gait_features
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import time
 
 import jaxbiped  # noqa: F401  (float64)
 from jaxbiped import model
 from jaxbiped.gait import GaitSpec, optimize
-from jaxbiped.io import atomic_write_json, package_versions
 from jaxbiped.studies import gait_features as gf
+
+from ..tables import fmt, md_table
+
+NAME = "gait_features"
+COMPARES = ("The paper's qualitative observations (clearance grazing, COM path, toe-off "
+            "velocities, hip torque, u^2 against COT cost, first- against zero-order hold) checked "
+            "on jaxbiped's own optima of one mass set.")
+FULL = {"mass_set": 5, "knots": 60}
+QUICK = {"mass_set": 5, "knots": 20}
 
 
 def _summary(sol, seconds):
@@ -30,15 +36,10 @@ def _summary(sol, seconds):
             "spec": sol.spec.options_summary()}
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--set", type=int, default=5)
-    ap.add_argument("--knots", type=int, default=60)
-    ap.add_argument("--out", default="benchmarks/results/gait_features.json")
-    a = ap.parse_args(argv)
-    params = model.paper_params(a.set)
-    exempt = 5 if a.knots >= 60 else max(1, round(5 * a.knots / 60))
-    base = GaitSpec(knots=a.knots, exempt=exempt)
+def run(mass_set, knots):
+    params = model.paper_params(mass_set)
+    exempt = 5 if knots >= 60 else max(1, round(5 * knots / 60))
+    base = GaitSpec(knots=knots, exempt=exempt)
     variants = {
         "cot_zoh": base,
         "u2_zoh": dataclasses.replace(base, cost="u2"),
@@ -56,13 +57,22 @@ def main(argv=None):
     feats.append(dataclasses.replace(
         gf.foh_oscillatory(sols["cot_zoh"], sols["cot_foh_unregularised"]),
         claim="first-order hold without regularisation is more oscillatory than zero-order hold"))
-    table = gf.markdown(feats)
-    print(table)
-    atomic_write_json(a.out, {"set": a.set, "knots": a.knots, "solutions": summary,
-                              "features": [dataclasses.asdict(f) for f in feats],
-                              "markdown": table, "versions": package_versions()})
-    print(f"wrote {a.out}")
+    return {"set": mass_set, "knots": knots, "solutions": summary,
+            "features": [dataclasses.asdict(f) for f in feats]}
 
 
-if __name__ == "__main__":
-    main()
+def table(res):
+    sol = md_table(["optimum", "status", "iterations", "COT", "torque total variation (N m)",
+                    "torque increment sign changes"],
+                   [(name, r["status"], r["iterations"], fmt(r["cot"], 4),
+                     fmt(r["torque_total_variation_Nm"]), r["torque_increment_sign_changes"])
+                    for name, r in res["solutions"].items()])
+    feats = md_table(["paper's observation", "result", "evidence"],
+                     [(f["claim"], "found" if f["found"] else "not found", f["evidence"])
+                      for f in res["features"]])
+    return f"Paper set {res['set']}, N = {res['knots']}.\n\n{sol}\n\n{feats}"
+
+
+def headline(res):
+    n = sum(f["found"] for f in res["features"])
+    return f"{n} of {len(res['features'])} of the paper's observations found on our set-{res['set']} optima"

@@ -1,0 +1,1 @@
+"""Studies of jaxbiped's own optima that `jaxbiped reproduce` does not run (no baseline)."""
