@@ -61,7 +61,7 @@ def machine_line(meta: dict) -> str:
     v = meta.get("versions") or {}
     vs = ", ".join(f"{k} {v[k]}" for k in ("python", "jax", "jaxlib", "casadi", "numpy") if v.get(k))
     mode = meta.get("mode", "full")
-    made = (f"commit {meta['git_commit'][:12]}" if meta.get("git_commit")
+    made = (f"Commit {meta['git_commit'][:12]}" if meta.get("git_commit")
             else f"Recorded before the runner, committed in {meta['results_commit'][:12]}"
             if meta.get("results_commit") else "commit not recorded")
     return (f"Machine: {where}. Versions: {vs or 'not recorded'}. {made}; {mode} mode. "
