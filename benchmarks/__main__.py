@@ -4,8 +4,8 @@ Runs the named benchmarks and studies (all of them without names), each
 writing ``<out>/<name>.json`` with a ``metadata`` block, then regenerates
 docs/results.md and the table part of benchmarks/README.md from
 ``benchmarks/results``. ``--quick`` runs a small version of each into
-``benchmarks/results/quick`` (git-ignored), to check that everything runs;
-its numbers are not results. ``--tables`` only regenerates the tables.
+``benchmarks/results/quick`` (git-ignored), to check that everything runs,
+with jaxbiped's persistent compilation cache on; its numbers are not results. ``--tables`` only regenerates the tables.
 """
 
 from __future__ import annotations
@@ -47,6 +47,12 @@ def main(argv=None) -> int:
             print(f"wrote {path}")
         return 0
     out = a.out if a.out is not None else (RESULTS / "quick" if a.quick else RESULTS)
+    if a.quick:
+        # a second quick run loads most programs instead of compiling them; the full
+        # run does not, since it reports compile times
+        import jaxbiped
+
+        print(f"quick: persistent compilation cache in {jaxbiped.enable_compilation_cache()}")
     failed = []
     for m in mods:
         settings = dict(m.QUICK if a.quick else m.FULL)

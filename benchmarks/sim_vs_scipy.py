@@ -41,8 +41,8 @@ COMPARES = ("One closed-loop step (PFL, wn = 80, rtol = atol = 1e-9, touchdown e
             "jitted JAX right-hand side; the Poincare Jacobian by forward-mode autodiff against 21 "
             "scipy simulations (central differences), both checked against the saltation formula at "
             "1e-12; and 9 gains as one vmapped call against 9 single calls.")
-FULL = {"mass_set": 5, "wn": 80.0, "knots": 60, "repeat": 5}
-QUICK = {"mass_set": 5, "wn": 80.0, "knots": 20, "repeat": 2}
+FULL = {"mass_set": 5, "wn": 80.0, "knots": 60, "repeat": 5, "gains": 9}
+QUICK = {"mass_set": 5, "wn": 80.0, "knots": 20, "repeat": 1, "gains": 2}
 
 
 def _median(fn, repeat):
@@ -89,7 +89,7 @@ def scipy_step(rhs, x0, t_knots, arm_from):
 params = model.paper_params(5)
 
 
-def run(mass_set, wn, knots, repeat):
+def run(mass_set, wn, knots, repeat, gains):
     global params
     params = model.paper_params(mass_set)
     t, traj = _gait(mass_set, knots)
@@ -161,8 +161,9 @@ def run(mass_set, wn, knots, repeat):
     err_ad = float(np.max(np.abs(J_ad - J_ref)) / scale)
     err_fd = float(np.max(np.abs(J_fd - J_ref)) / scale)
 
-    # --- 9 gains: one jitted vmapped call against 9 single-gain calls
-    gains = jnp.linspace(60.0, 100.0, 9)
+    # --- the gains: one jitted vmapped call against one single-gain call each
+    n_gains = gains
+    gains = jnp.linspace(60.0, 100.0, n_gains)
     sweep = jax.jit(jax.vmap(step_and_jacobian))
     t0 = time.perf_counter()
     xs_v, Js_v = jax.block_until_ready(sweep(gains))
@@ -170,7 +171,7 @@ def run(mass_set, wn, knots, repeat):
     sweep_s = _median(lambda: jax.block_until_ready(sweep(gains)), min(repeat, 3))
     seq_s = _median(lambda: [jax.block_until_ready(jac_wn(w)) for w in gains], min(repeat, 3))
     one = [np.asarray(jac_wn(w)[1]) for w in gains]
-    sweep_diff = float(max(np.max(np.abs(np.asarray(Js_v[i]) - one[i])) for i in range(9)))
+    sweep_diff = float(max(np.max(np.abs(np.asarray(Js_v[i]) - one[i])) for i in range(n_gains)))
 
     res = {
         "set": mass_set, "wn": wn, "knots": knots,
@@ -184,11 +185,11 @@ def run(mass_set, wn, knots, repeat):
         "jacobian_reference": ref_kind,
         "jacobian_relative_error_vs_reference": {"jaxbiped_autodiff_1e-9": err_ad,
                                                  "scipy_fd_1e-9_eps_1e-6": err_fd},
-        "sweep_9_gains": {"gains": np.asarray(gains).tolist(),
+        "sweep_gains": {"gains": np.asarray(gains).tolist(),
                           "vmapped_one_jitted_call_seconds": sweep_s,
-                          "nine_single_gain_calls_seconds": seq_s,
+                          "single_gain_calls_seconds": seq_s,
                           "max_abs_difference_vmapped_vs_single": sweep_diff},
-        "compile_seconds": {"step": compile_step, "jacobian": compile_jac, "sweep_9_gains": compile_sweep},
+        "compile_seconds": {"step": compile_step, "jacobian": compile_jac, "sweep_gains": compile_sweep},
     }
     print(f"one step: jaxbiped {jax_step * 1e3:.1f} ms, scipy {scipy_step_s * 1e3:.1f} ms; "
           f"Jacobian: autodiff {jax_jac:.2f} s, scipy FD {scipy_jac:.2f} s")
@@ -196,8 +197,11 @@ def run(mass_set, wn, knots, repeat):
 
 
 def table(r):
-    st, jc, er, sw, c = (r["step_seconds"], r["poincare_jacobian_seconds"],
-                         r["jacobian_relative_error_vs_reference"], r["sweep_9_gains"], r["compile_seconds"])
+    st, jc, er, c = (r["step_seconds"], r["poincare_jacobian_seconds"],
+                     r["jacobian_relative_error_vs_reference"], r["compile_seconds"])
+    sw = r.get("sweep_gains") or r["sweep_9_gains"]  # older files: always 9 gains
+    single = sw.get("single_gain_calls_seconds", sw.get("nine_single_gain_calls_seconds"))
+    n = len(sw["gains"])
     rows = [("one step", f"{fmt(1e3 * st['jaxbiped'])} ms", f"{fmt(1e3 * st['scipy_dop853'])} ms",
              fmt(r["step_speedup"])),
             ("Poincare Jacobian", f"{fmt(jc['jaxbiped_autodiff'])} s (forward-mode autodiff)",
@@ -205,11 +209,11 @@ def table(r):
             (f"Jacobian error vs {r['jacobian_reference']} (relative)", fmt(er["jaxbiped_autodiff_1e-9"], 2),
              fmt(er["scipy_fd_1e-9_eps_1e-6"], 2), "-"),
             ("touchdown state, largest difference", "", "", fmt(r["touchdown_state_max_abs_difference"], 2)),
-            ("9 gains, step + Jacobian", f"{fmt(sw['vmapped_one_jitted_call_seconds'])} s, one vmapped call",
-             f"{fmt(sw['nine_single_gain_calls_seconds'])} s as 9 jaxbiped single calls",
-             fmt(sw["nine_single_gain_calls_seconds"] / sw["vmapped_one_jitted_call_seconds"])),
+            (f"{n} gains, step + Jacobian", f"{fmt(sw['vmapped_one_jitted_call_seconds'])} s, one vmapped call",
+             f"{fmt(single)} s as {n} jaxbiped single calls",
+             fmt(single / sw["vmapped_one_jitted_call_seconds"])),
             ("compile", f"{fmt(c['step'])} s (step), {fmt(c['jacobian'])} s (Jacobian), "
-             f"{fmt(c['sweep_9_gains'])} s (9 gains)", "-", "-")]
+             f"{fmt(c.get('sweep_gains', c.get('sweep_9_gains')))} s ({n} gains)", "-", "-")]
     return (f"Set {r['set']}, wn = {fmt(r['wn'])}.\n\n"
             + md_table(["", "jaxbiped (diffrax Dopri8)", "scipy DOP853", "ratio"], rows))
 
