@@ -40,7 +40,7 @@ COMPARES = ("One closed-loop step (PFL, wn = 80, rtol = atol = 1e-9, touchdown e
             "optimal gait: jaxbiped (diffrax Dopri8, jitted) against scipy `solve_ivp` DOP853 on a "
             "jitted JAX right-hand side; the Poincare Jacobian by forward-mode autodiff against 21 "
             "scipy simulations (central differences), both checked against the saltation formula at "
-            "1e-12; and 9 gains as one vmapped call against 9 single calls.")
+            "1e-12; and several gains (9 in the full run) as one vmapped call against one call each.")
 FULL = {"mass_set": 5, "wn": 80.0, "knots": 60, "repeat": 5, "gains": 9}
 QUICK = {"mass_set": 5, "wn": 80.0, "knots": 20, "repeat": 1, "gains": 2}
 
@@ -169,8 +169,9 @@ def run(mass_set, wn, knots, repeat, gains):
     xs_v, Js_v = jax.block_until_ready(sweep(gains))
     compile_sweep = time.perf_counter() - t0
     sweep_s = _median(lambda: jax.block_until_ready(sweep(gains)), min(repeat, 3))
-    seq_s = _median(lambda: [jax.block_until_ready(jac_wn(w)) for w in gains], min(repeat, 3))
+    # also the warm-up of the single calls: a gain taken from `gains` may retrace jac_wn
     one = [np.asarray(jac_wn(w)[1]) for w in gains]
+    seq_s = _median(lambda: [jax.block_until_ready(jac_wn(w)) for w in gains], min(repeat, 3))
     sweep_diff = float(max(np.max(np.abs(np.asarray(Js_v[i]) - one[i])) for i in range(n_gains)))
 
     res = {

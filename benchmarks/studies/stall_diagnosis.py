@@ -61,7 +61,7 @@ def run(mass_set, knots, gauss_newton_steps):
 
 
 def table(res):
-    gn = md_table(["Gauss-Newton step", "max |dz|", "max |c| after"],
+    gn = md_table(["Gauss-Newton step", "largest step", "largest equality residual after"],
                   [(i + 1, fmt(r["max_abs_step"], 2), fmt(r["max_abs_equality"], 2))
                    for i, r in enumerate(res["gauss_newton"])])
     return (f"Set {res['set']}, N = {res['knots']}, no fallback: {res['status']} after "
