@@ -28,13 +28,14 @@ import numpy as np
 from .. import nlp
 from ..control import PFL, Reference
 from ..gait import transcription as tr
-from ..gait.optimize import Continuation, solver_options
+from ..gait.continuation import Continuation
+from ..gait.optimize import solver_options
 from ..gait.solution import GaitSolution
 from ..gait.spec import GaitSpec
 from ..model import from_masses
 from ..simulate import SimOptions
 from .closed_loop import ClosedLoopMetrics, closed_loop_metrics
-from .gradients import _solve
+from .gradients import warm_solve
 
 DESIGN_NAMES = ("femur_mass", "tibia_mass", "wn")
 
@@ -112,7 +113,7 @@ class GaitState(eqx.Module):
     spec: GaitSpec = eqx.field(static=True)
 
     @classmethod
-    def from_solution(cls, sol: GaitSolution) -> "GaitState":
+    def from_solution(cls, sol: GaitSolution) -> GaitState:
         if not isinstance(sol, GaitSolution):
             raise ValueError(f"warm must be a GaitSolution or GaitState, got {type(sol).__name__}")
         return cls(z=tr.flatten(sol.trajectory), multipliers=sol.result.multipliers,
@@ -151,8 +152,8 @@ def _gait_sensitivity(design, z0, mult, *, spec, options, warm_mu, bounds):
     """Re-solved optimum z* and d(z*, COT*)/d(femur, tibia) (n, 2), (2,)."""
 
     def f(mm):
-        fun, res = _solve(bounds.masses(jnp.concatenate([mm, design[2:]])), z0, mult,
-                          spec=spec, options=options, warm_mu=warm_mu)
+        fun, res = warm_solve(bounds.masses(jnp.concatenate([mm, design[2:]])), z0, mult,
+                              spec=spec, options=options, warm_mu=warm_mu)
         return (res.x, fun), res
 
     (dz, dcot), res = jax.jacfwd(f, has_aux=True)(design[:2])

@@ -16,13 +16,23 @@ import jax.numpy as jnp
 
 from .. import nlp
 from ..gait import transcription as tr
-from ..gait.optimize import Continuation, solve_stage, solver_options
+from ..gait.continuation import Continuation
+from ..gait.optimize import (
+    constraint_function,
+    problem_functions,
+    solve_stage,
+    solver_options,
+    static_key,
+)
 from ..gait.solution import GaitSolution
 from ..model import from_masses
 
 
 @functools.partial(jax.jit, static_argnames=("spec", "options", "warm_mu"))
-def _solve(masses, z0, mult, *, spec, options, warm_mu):
+def warm_solve(masses, z0, mult, *, spec, options, warm_mu):
+    """One warm-started stage at the spec's own cost for link masses `masses (5,)` kg,
+    from `z0` and `mult`; returns `(objective, nlp.Result)` (differentiable in
+    `masses` through the solver's implicit layer)."""
     a, b = (1.0, 0.0) if spec.cost == "u2" else (0.0, 1.0)
     w = jnp.array([a, b, spec.eps2], dtype=float)
     res = solve_stage(from_masses(masses), spec, z0, w, options, mult,
@@ -47,17 +57,15 @@ def optimal_cot(masses, warm: GaitSolution, *, options: nlp.SolverOptions | None
     spec = warm.spec
     options = solver_options(spec) if options is None else options
     z0 = tr.flatten(warm.trajectory)
-    return _solve(jnp.asarray(masses, float), z0, warm.result.multipliers, spec=spec,
+    return warm_solve(jnp.asarray(masses, float), z0, warm.result.multipliers, spec=spec,
                   options=options, warm_mu=float(warm_mu))
 
 
 @functools.partial(jax.jit, static_argnames=("spec",))
 def _lagrangian_grad(masses, z, mult, *, spec):
-    from ..gait.optimize import _constraints, _problem, _static_key
-
-    key = _static_key(spec)
-    _, fun, _, _ = _problem(key)
-    pair = _constraints(key)
+    key = static_key(spec)
+    _, fun, _, _ = problem_functions(key)
+    pair = constraint_function(key)
     a, b = (1.0, 0.0) if spec.cost == "u2" else (0.0, 1.0)
     w = jnp.array([a, b, spec.eps2], dtype=float)
 

@@ -1,7 +1,7 @@
 """Gait optimization by direct collocation (paper section III-A)."""
 
+from .continuation import Continuation as Continuation
 from .guess import default_guess as default_guess
-from .optimize import Continuation as Continuation
 from .optimize import optimize as optimize
 from .optimize import solver_options as solver_options
 from .solution import ConstraintReport as ConstraintReport

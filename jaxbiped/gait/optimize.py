@@ -1,11 +1,8 @@
 """`optimize`: the gait NLP solved by `jaxbiped.nlp.minimize`, with continuation.
 
-Continuation (FORMULATION.md section 2, practical facts): the sharp COT with
-eps^2 = 0.01 is hard to reach from a rough guess, so the default pipeline
-solves a sequence of stages, each warm-started (primal and dual) from the
-last: the u^2 cost, then the COT with eps^2 = 1, 0.3, 0.1, 0.03, down to the spec's
-eps^2. Every stage uses one compiled solve: the objective is the blend
-``a * u^2 / U2_SCALE + b * COT(eps^2)`` with (a, b, eps^2) traced.
+The stages and their fallbacks are `jaxbiped.gait.continuation`'s (docs/formulation.md,
+section 2). Every stage uses one compiled solve: the objective is the blend
+`a * u^2 / U2_SCALE + b * COT(eps^2)` with (a, b, eps^2) traced.
 The reported iteration count covers all stages.
 """
 
@@ -17,7 +14,6 @@ import sys
 import time
 from collections.abc import Callable
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -26,69 +22,17 @@ from .. import nlp
 from ..cache import ProgramCache
 from ..model import BipedParams
 from . import transcription as tr
+from .continuation import NO_CONTINUATION, WARM_RESOLVE, Continuation, run_continuation
 from .solution import GaitSolution, StageInfo, report_from_numbers, solution_numbers
 from .spec import GaitSpec, Trajectory
 
-
-class Continuation(eqx.Module):
-    """Stage schedule of `optimize`.
-
-    **Fields:**
-
-    - `eps2`: the eps^2 values of the COT stages, ending at the spec's eps^2
-      (values below it are dropped; it is appended if missing).
-    - `start_with_u2`: solve the u^2 cost first (ignored when the spec's cost is u^2).
-    - `warm_mu`: the barrier parameter a warm-started stage starts from.
-    - `warm_push`: the relative bound push of the first attempt's warm-started
-      stages (None: `SolverOptions.warm_start_bound_push`; fallback attempts
-      always use that).
-    - `fallback_warm_mu`: if the final stage fails, the whole schedule is run
-      again from the same start with each of these `warm_mu` values in turn,
-      until one ends converged. Every attempt's stages are reported and their
-      iterations count. (A more interior restart of each stage takes another
-      path past the near-feasible stalls of `docs/design.md`; retrying only
-      the final stage from its failed iterate did not help.)
-    """
-
-    eps2: tuple = eqx.field(default=(1.0, 0.3, 0.1, 0.03), static=True)
-    start_with_u2: bool = eqx.field(default=True, static=True)
-    warm_mu: float = eqx.field(default=1e-4, static=True)
-    fallback_warm_mu: tuple = eqx.field(default=(1e-2,), static=True)
-    warm_push: float | None = eqx.field(default=None, static=True)
-
-    def attempts(self, options: nlp.SolverOptions):
-        """[(warm_mu, warm_push)] of each run of the schedule: the first, then one
-        per fallback barrier (with `options.warm_start_bound_push`)."""
-        first = options.warm_start_bound_push if self.warm_push is None else self.warm_push
-        return [(self.warm_mu, first)] + [(mu, options.warm_start_bound_push)
-                                          for mu in self.fallback_warm_mu]
-
-    def stages(self, spec: GaitSpec):
-        """[(a, b, eps2)] weights of the u^2 and COT terms per stage."""
-        if spec.cost == "u2":
-            return [(1.0, 0.0, float(spec.eps2))]
-        target = float(spec.eps2)
-        out = [(1.0, 0.0, target)] if self.start_with_u2 else []
-        out += [(0.0, 1.0, float(e)) for e in self.eps2 if float(e) > target]
-        return out + [(0.0, 1.0, target)]
+__all__ = ["NO_CONTINUATION", "WARM_RESOLVE", "Continuation", "build_solution",
+           "constraint_function", "neutral_multipliers", "optimize", "problem_functions",
+           "solve_stage", "solver_options", "static_key"]
 
 
-NO_CONTINUATION = Continuation(eps2=(), start_with_u2=False, fallback_warm_mu=())
-
-#: `optimize`'s default for a re-solve from a `GaitSolution`: one stage started
-#: close to the optimum (barrier 1e-8, one step above the final 1e-9, and bound
-#: push 1e-8), falling back to the ordinary warm settings and then to a more
-#: interior restart if that fails. `benchmarks/warm_barrier.py` chose 1e-8: on
-#: its 32-point mass sweep it took the fewest iterations in all and the smallest
-#: largest count (what a vmapped batch waits for), against 1e-5 to 1e-9. From a
-#: start far from the new optimum the small barrier can end in a different local
-#: optimum than the default warm settings would; pass
-#: `continuation=NO_CONTINUATION` to avoid it.
-WARM_RESOLVE = Continuation(eps2=(), start_with_u2=False, warm_mu=1e-8, warm_push=1e-8,
-                            fallback_warm_mu=(1e-4, 1e-2))
-
-
-def _static_key(spec: GaitSpec):
+def static_key(spec: GaitSpec):
+    """The spec's static fields as a hashable key (what selects a compiled program)."""
     return tuple(
         (f.name, getattr(spec, f.name))
         for f in dataclasses.fields(spec)
@@ -97,8 +41,9 @@ def _static_key(spec: GaitSpec):
 
 
 @functools.lru_cache(maxsize=64)
-def _problem(key):
-    """NLP functions for one static spec; cached so the solver's jit cache hits."""
+def problem_functions(key):
+    """`(spec, fun, eq, ineq)` of the gait NLP for one `static_key`, each `f(z, data, w)`
+    with `w` = (a, b, eps2) the stage weights; cached so the solver's jit cache hits."""
     spec = GaitSpec(**dict(key))
 
     def fun(z, data, w):
@@ -114,8 +59,9 @@ def _problem(key):
 
 
 @functools.lru_cache(maxsize=16)
-def _constraints(key):
-    """`tr.constraints` for one static spec (cached for the same reason)."""
+def constraint_function(key):
+    """`(z, data, w) -> (eq, ineq)`: `transcription.constraints` for one `static_key`
+    (one function, so the rows share the dynamics; cached for the same reason)."""
     spec = GaitSpec(**dict(key))
 
     def constraints(z, data, w):
@@ -125,9 +71,9 @@ def _constraints(key):
 
 
 def _pattern_key(spec: GaitSpec):
-    """`_static_key` of the problem itself: the torque scale does not change
+    """`static_key` of the problem itself: the torque scale does not change
     the sparsity pattern, so scaled and unscaled solves share one structure."""
-    return _static_key(dataclasses.replace(spec, torque_scale=1.0))
+    return static_key(dataclasses.replace(spec, torque_scale=1.0))
 
 
 def _structure(key):
@@ -153,7 +99,7 @@ def _find_structure(key):
     from ..nlp.structured import BlockStructure, detect_sparsity, stacked_var_block
     from .guess import default_guess
 
-    spec, fun, eq, ineq = _problem(key)
+    spec, fun, eq, ineq = problem_functions(key)
     params = paper_params(5)
     z0 = tr.flatten(default_guess(params, spec))
     data = tr.GaitData.make(params, spec)
@@ -186,7 +132,7 @@ def solver_options(spec: GaitSpec, *, structured: bool = True, krylov_steps: int
 
         S = _structure(_pattern_key(spec))
         # The model's derivatives batch badly under vmap on CPU. Set 5, N = 60,
-        # timed alone (benchmarks/iteration_cost.py, two runs, session 7): the
+        # timed alone (benchmarks/iteration_cost.py, two runs): the
         # Hessian with its 14 seeds one at a time 2.9-3.1 ms against 3.3-3.5 ms
         # vmapped; the Jacobian's 26 seeds in two batches of 13 1.0-1.1 ms
         # against 1.8-1.9 ms (each 0.3-0.6 s more compile time); the warm
@@ -195,8 +141,7 @@ def solver_options(spec: GaitSpec, *, structured: bool = True, krylov_steps: int
         # (docs/design.md, "Known solver weakness"): with the plain refinement
         # some stage of some paper set stalls near feasibility at every change
         # of round-off; with it every stage of sets 1-5 converges, and its
-        # solve costs 1.9 ms against 1.5 ms (benchmarks/iteration_cost.py,
-        # session 9).
+        # solve costs 1.9 ms against 1.5 ms (benchmarks/iteration_cost.py).
         opts |= {"derivatives": StructuredDerivatives(
                      S, hvp_batch=1, jvp_batch=-(-(S.n_jac_colors + 1) // 2)),
                  "kkt_solver": StructuredKKTSolver(
@@ -250,12 +195,12 @@ def solve_stage(params: BipedParams, spec: GaitSpec, z0, weights, options, multi
                 mu_init, bound_push):
     """Traceable core: one solve of the blended objective with `weights` = (a, b, eps2),
     started from `multipliers` with barrier `mu_init` and push `bound_push`."""
-    key = _static_key(spec)
-    _, fun, _, _ = _problem(key)
+    key = static_key(spec)
+    _, fun, _, _ = problem_functions(key)
     lower, upper = tr.bounds(spec)
     data = tr.GaitData.make(params, spec)
     # the rows share the dynamics: one pair function, so they are formed once
-    return nlp.minimize(fun, z0, constraints=_constraints(key), lower=lower, upper=upper,
+    return nlp.minimize(fun, z0, constraints=constraint_function(key), lower=lower, upper=upper,
                         args=(data, weights), options=options, init_multipliers=multipliers,
                         mu_init=mu_init, bound_push=bound_push, x_scale=_x_scale(spec))
 
@@ -340,26 +285,13 @@ def optimize(
     # Every stage runs one compiled program: weights, start multipliers,
     # barrier and bound push are traced (unrolling the stages into one
     # program, or compiling cold and warm starts apart, multiplies compile time).
-    compile_seconds, wall = 0.0, 0.0
-    compiled, results, done = None, [], []
-    # (a warm start never needs them: 12 ms, a third of a warm re-solve)
-    neutral = neutral_multipliers(params, spec) if multipliers is None else None
-    attempts = [(s, mu, push) for mu, push in continuation.attempts(options)
-                for s in range(len(stages))]
-    for i, warm_mu, warm_push in attempts:
-        a, b, e2 = stages[i]
-        if i == 0 and results and bool(results[-1].converged):
-            break  # the previous attempt ended converged: no fallback
-        cold = i == 0 and multipliers is None
-        w = jnp.array([a, b, e2], dtype=float)
-        if i == 0:
-            mult, z = (neutral if cold else multipliers), z0
-        else:
-            mult, z = results[-1].multipliers, results[-1].x
-        mu = jnp.asarray(options.mu_init if cold else warm_mu, float)
-        push = jnp.asarray(options.bound_push if cold else warm_push, float)
+    compile_seconds = 0.0
+    compiled = None
+
+    def program(z, w, mult, mu, push):
+        nonlocal compiled, compile_seconds
         if compiled is None:
-            key = (_static_key(spec), options, jax.tree_util.tree_structure(params))
+            key = (static_key(spec), options, jax.tree_util.tree_structure(params))
             compiled = _COMPILED.get(key)
             if compiled is None:
                 say(f"compiling the stage solve, N={spec.knots} (or loading it from JAX's "
@@ -370,17 +302,23 @@ def optimize(
                 compile_seconds += time.perf_counter() - t0
                 _COMPILED.put(key, compiled)
                 say(f"compiled in {compile_seconds:.1f} s")
-        t0 = time.perf_counter()
-        res = jax.block_until_ready(compiled(params, spec, z, w, mult, mu, push))
-        seconds = time.perf_counter() - t0
-        wall += seconds
-        results.append(res)
-        done.append(stages[i])
-        rerun = "" if len(done) <= len(stages) else f", fallback run from barrier {warm_mu:g}"
-        say(f"stage {i + 1}/{len(stages)} ({'u2' if a > 0 else 'cot'}, eps2={e2:g}{rerun}): "
-            f"{nlp.status_name(res.status)}, {int(res.iterations)} iterations, "
-            f"objective {float(res.fun):.6g}, {seconds:.2f} s")
-    return build_solution(params, spec, results, done, wall_seconds=wall,
+        return functools.partial(compiled, params, spec)
+
+    def report(run):
+        a, _, e2 = run.weights
+        res = run.result
+        rerun = f", fallback run from barrier {run.warm_mu:g}" if run.attempt else ""
+        say(f"stage {run.stage + 1}/{len(stages)} ({'u2' if a > 0 else 'cot'}, eps2={e2:g}"
+            f"{rerun}): {nlp.status_name(res.status)}, {int(res.iterations)} iterations, "
+            f"objective {float(res.fun):.6g}, {run.seconds:.2f} s")
+
+    # (a warm start never needs them: 12 ms, a third of a warm re-solve)
+    cold = multipliers is None
+    run = run_continuation(program, z0, neutral_multipliers(params, spec) if cold else multipliers,
+                           stages, continuation.attempts(options), cold=cold,
+                           cold_start=(options.mu_init, options.bound_push), on_stage=report)
+    return build_solution(params, spec, [r.result for r in run.stages],
+                          [r.weights for r in run.stages], wall_seconds=run.wall_seconds,
                           compile_seconds=compile_seconds)
 
 
@@ -392,7 +330,7 @@ def build_solution(params, spec, results, stages, wall_seconds=float("nan"),
     info = tuple(
         StageInfo(cost="u2" if a > 0 else "cot", eps2=e2, status=nlp.status_name(r.status),
                   iterations=int(r.iterations), objective=float(r.fun))
-        for (a, _, e2), r in zip(stages, results)
+        for (a, _, e2), r in zip(stages, results, strict=True)
     )
     return GaitSolution(
         params=params,

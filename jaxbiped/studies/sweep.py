@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import hashlib
 import sys
 import time
@@ -34,9 +35,9 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from .. import io, nlp
 from ..cache import ProgramCache
 from ..gait import transcription as tr
+from ..gait.continuation import NO_CONTINUATION, Continuation, run_continuation
 from ..gait.guess import default_guess
-from ..gait.optimize import (Continuation, NO_CONTINUATION, _static_key, neutral_multipliers,
-                             solve_stage, solver_options)
+from ..gait.optimize import neutral_multipliers, solve_stage, solver_options, static_key
 from ..gait.solution import GaitSolution
 from ..gait.spec import GaitSpec
 from ..model import from_masses
@@ -99,13 +100,6 @@ def _check_masses(masses) -> np.ndarray:
 
 def _stack(trees):
     return jax.tree_util.tree_map(lambda *a: jnp.stack(a), *trees)
-
-
-def _where_points(mask, new, old):
-    """Per point (leading axis), `new` where `mask` (P,) holds, else `old` (pytrees)."""
-    sel = jnp.asarray(mask)
-    return jax.tree_util.tree_map(
-        lambda a, b: jnp.where(sel.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), new, old)
 
 
 def _sweep_key(masses_row, spec: GaitSpec, warm: bool) -> str:
@@ -191,6 +185,20 @@ def _batched_solve(spec: GaitSpec, options, mesh=None):
 
 _BATCHED: dict = {}
 _COMPILED = ProgramCache(maxsize=4)  # compiled batched solves by (problem, options, chunk, devices)
+
+
+def _chunk_program(fn, ckey, pb, bar):
+    """`run_continuation`'s `program` for one chunk with parameters `pb`: the
+    compiled batched solve of `ckey`, compiled on first use (timed by `bar`)."""
+    def program(z, w, mult, mu, push):
+        prog = _COMPILED.get(ckey)
+        if prog is None:
+            with bar.compiling():  # which also times it, shown or not
+                prog = fn.lower(pb, z, w, mult, mu, push).compile()
+            _COMPILED.put(ckey, prog)
+        return functools.partial(prog, pb)
+
+    return program
 
 
 def _point_summary(spec, params, x):
@@ -303,12 +311,15 @@ def sweep_gaits(
     mesh = Mesh(np.array(devices), ("points",))
     shard = NamedSharding(mesh, PartitionSpec("points"))
     rep = NamedSharding(mesh, PartitionSpec())
-    key = (_static_key(spec), options, None if vectorize else tuple(devices))
+    key = (static_key(spec), options, None if vectorize else tuple(devices))
     fn = _BATCHED.get(key)
     if fn is None:
         fn = _BATCHED[key] = _batched_solve(spec, options, None if vectorize else mesh)
     wall = 0.0
     ckey = (key, chunk, tuple(devices), warm)
+
+    def place(tree, per_point):
+        return jax.device_put(tree, shard if per_point else rep)
 
     for c0 in range(0, len(todo), chunk):
         idx = todo[c0:c0 + chunk]
@@ -323,50 +334,12 @@ def sweep_gaits(
         pb = jax.device_put(_stack(params), shard)
         z0 = jax.device_put(jnp.stack(z), shard)
         mult0 = jax.device_put(_stack(mult), shard)
-        iters, tries = np.zeros(chunk, int), np.zeros(chunk, int)
-        res = None
-        attempts = continuation.attempts(options)
-        # `optimize`'s fallback: the points whose final stage failed take the
-        # result of the schedule rerun with the next warm_mu. A one-stage
-        # schedule parks the converged points at their own optimum (with the
-        # first attempt's barrier and push, so they stop at once) and the
-        # batch runs only as long as its failed points; a longer schedule's
-        # stages differ from its last, so there the whole batch reruns from
-        # the start and the converged points keep their first result.
-        for attempt, (warm_mu, warm_push) in enumerate(attempts):
-            failed = None if res is None else ~np.asarray(res.converged)
-            if failed is not None and not failed.any():
-                break
-            z, mult, n_it = z0, mult0, np.zeros(chunk, int)
-            park = failed is not None and len(stages) == 1
-            if park:
-                z, mult = jax.device_put(
-                    _where_points(failed, (z0, mult0), (res.x, res.multipliers)), shard)
-            for s, (a, b, e2) in enumerate(stages):
-                cold = s == 0 and not warm
-                w = jax.device_put(jnp.array([a, b, e2], float), rep)
-                mu = np.full(chunk, options.mu_init if cold else warm_mu, float)
-                push = np.full(chunk, options.bound_push if cold else warm_push, float)
-                if park:
-                    mu = np.where(failed, mu, attempts[0][0])
-                    push = np.where(failed, push, attempts[0][1])
-                mu, push = jax.device_put((jnp.asarray(mu), jnp.asarray(push)), shard)
-                program = _COMPILED.get(ckey)
-                if program is None:
-                    with bar.compiling():  # which also times it, shown or not
-                        program = fn.lower(pb, z, w, mult, mu, push).compile()
-                    _COMPILED.put(ckey, program)
-                t0 = time.perf_counter()
-                r = jax.block_until_ready(program(pb, z, w, mult, mu, push))
-                wall += time.perf_counter() - t0
-                n_it += np.asarray(r.iterations)
-                z, mult = r.x, r.multipliers
-            if failed is None:
-                res, iters, tries = r, n_it, np.ones(chunk, int)
-            else:
-                res = _where_points(failed, r, res)
-                iters = iters + np.where(failed, n_it, 0)
-                tries = np.where(failed, attempt + 1, tries)
+        run = run_continuation(_chunk_program(fn, ckey, pb, bar), z0, mult0, stages,
+                               continuation.attempts(options),
+                               cold=not warm, cold_start=(options.mu_init, options.bound_push),
+                               points=(chunk,), place=place)
+        wall += run.wall_seconds
+        res, iters, tries = run.result, run.iterations, run.attempts
         status = nlp.status_name(res.status)
         conv = np.asarray(res.converged)
         viol = np.asarray(res.max_violation)
