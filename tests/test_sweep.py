@@ -9,7 +9,6 @@ different local optimum (docs/results.md), which would test luck, not batching.
 
 import json
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -51,7 +50,7 @@ def test_batched_sweep_solves_each_points_own_problem(batched):
     Not compared with a separate `optimize` call of the same schedule: the
     batched and the single program round differently, and from the same warm
     start the two paths can end at different local optima (seen here: 0.7 %
-    apart in COT in session 5; 22 % and 0.63 rad in q in session 6, while the
+    apart in COT in one run; 22 % and 0.63 rad in q in another, while the
     other point agreed to 1e-10; docs/design.md, "Sweeps").
     `test_sharded_sweep_equals_unsharded` checks that the device layout of a
     batch changes nothing.
@@ -66,7 +65,7 @@ def test_batched_sweep_solves_each_points_own_problem(batched):
 
 
 def test_sharded_sweep_equals_unsharded(batched):
-    for a, b in zip(batched["sharded"], batched["single"]):
+    for a, b in zip(batched["sharded"], batched["single"], strict=True):
         assert a["status"] == b["status"] == "converged"
         assert a["cot"] == pytest.approx(b["cot"], rel=1e-8)
         assert a["max_violation"] < 1e-8 and b["max_violation"] < 1e-8
@@ -76,7 +75,7 @@ def test_unbatched_per_device_sweep_equals_separate_solves(batched):
     """With one point per device the sweep runs the unbatched solve on each
     device (shard_map), the same program as `optimize`: same path, same
     optimum as the separate solves of the same schedule."""
-    for a, s in zip(batched["per_device"], batched["separate"]):
+    for a, s in zip(batched["per_device"], batched["separate"], strict=True):
         assert a["status"] == s["status"] == "converged"
         assert a["iterations"] == s["iterations"]
         assert a["cot"] == pytest.approx(s["cot"], rel=1e-10)
@@ -153,7 +152,7 @@ def test_killed_sweep_resumes_without_losing_points(tmp_path):
     # the points solved after the restart equal a fresh sweep's in this
     # process. The loaded ones are not compared with it: these are cold
     # starts, whose path round-off can steer to another local optimum, and
-    # once (session 7, in the full suite only) this process's fresh sweep
+    # once (in the full suite only) this process's fresh sweep
     # reached COT 0.1088 for point 0 where the killed worker, and four fresh
     # processes since, reached 0.0981.
     fresh = sweep_gaits(masses, sweep_worker.SPEC, chunk=1, progress=False)
@@ -212,16 +211,23 @@ def test_per_device_path_solves_unbatched(monkeypatch):
 
 def test_progress_bar_leaves_compile_time_out_of_time_left(monkeypatch, capsys):
     """The first chunk's compile (tens of seconds) is shown as such and does
-    not inflate the estimate of the time left. A fake clock, no solve."""
+    not inflate the estimate of the time left. A fake clock (the sweep's and
+    tqdm's), no solve."""
+    import tqdm.std
+
     from jaxbiped.studies import sweep as sw
 
-    clock = iter([0.0, 0.0, 0.0, 0.0, 10.0, 10.0, 12.0])
-    monkeypatch.setattr(sw, "time", types.SimpleNamespace(perf_counter=lambda: next(clock)))
+    now = [0.0]
+    monkeypatch.setattr(sw, "time", types.SimpleNamespace(perf_counter=lambda: now[0]))
+    monkeypatch.setattr(tqdm.std, "time", lambda: now[0])
     bar = sw._Progress(4)  # t = 0
-    with bar.compiling():  # shows at t = 0, compiles from 0 to 10, shows at 10
+    with bar.compiling():  # compiles from t = 0 to 10
         assert "compiling" in capsys.readouterr().err
-    bar.update(2, 0)  # two points solved in the next 2 s
+        now[0] = 10.0
+    now[0] = 12.0
+    bar.update(2, 1)  # two points solved in the next 2 s, one of them failed
     line = capsys.readouterr().err.split("\r")[-1]
-    assert "2/4 points" in line and "12 s" in line
-    left = re.search(r"(\d+) s left", line)
-    assert left and int(left.group(1)) == 2, line  # 1 s per point, not 6
+    assert "2/4 points" in line and "1 failed" in line and "compiled in 10 s" in line, line
+    # 2 s of solving for 2 points: 2 s left for the other two (not 12 s)
+    assert "00:02 solving, 00:02 left" in line, line
+    bar.close()

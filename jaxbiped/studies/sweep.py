@@ -31,6 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from tqdm import tqdm
 
 from .. import io, nlp
 from ..cache import ProgramCache
@@ -111,52 +112,49 @@ def _sweep_key(masses_row, spec: GaitSpec, warm: bool) -> str:
 
 
 class _Progress:
-    """A one-line progress bar on stderr: points done, failures, time left.
+    """The sweep's progress bar (tqdm, on stderr): points done, failed, time left.
 
-    The time left is estimated from the solving time alone: time spent
-    compiling (`compiling`) is shown as such and left out of the rate."""
+    Time spent compiling (`compiling`) is shown as such and left out of the
+    elapsed solving time, hence out of the rate and the time left."""
 
-    def __init__(self, total, done=0, enabled=True):
-        self.total, self.done, self.failed = total, done, 0
-        self.t0, self.start_done, self.enabled = time.perf_counter(), done, enabled
-        self.compile_seconds, self.width = 0.0, 0
-        self.show()
+    def __init__(self, total, done=0, failed=0, enabled=True):
+        self.failed, self.compile_seconds = failed, 0.0
+        self.bar = tqdm(total=total, initial=done, unit="point", disable=not enabled, smoothing=0,
+                        file=sys.stderr, dynamic_ncols=True, postfix=self._note(),
+                        bar_format="{n_fmt}/{total_fmt} points |{bar}| {elapsed} solving, "
+                                   "{remaining} left{postfix}")
+        if done >= total:
+            self.bar.close()
+
+    def _note(self):
+        done = f", compiled in {self.compile_seconds:.0f} s" if self.compile_seconds else ""
+        return f"{self.failed} failed{done}"
 
     def update(self, n_done, n_failed):
-        self.done += n_done
         self.failed += n_failed
-        self.show()
+        self.bar.set_postfix_str(self._note(), refresh=False)
+        self.bar.update(n_done)
+        if self.bar.n >= self.bar.total:
+            self.bar.close()
 
     @contextlib.contextmanager
     def compiling(self):
         """Shows "compiling" while the block runs; its time is not solving time."""
-        self.show("compiling the batched solve (once per process)")
+        self.bar.set_postfix_str("compiling the batched solve (once per process)")
         t0 = time.perf_counter()
         try:
             yield
         finally:
-            self.compile_seconds += time.perf_counter() - t0
-            self.show()
+            seconds = time.perf_counter() - t0
+            self.compile_seconds += seconds
+            if not self.bar.disable:
+                # tqdm's own way to leave a pause out of its clock (`tqdm.unpause`)
+                self.bar.start_t += seconds
+                self.bar.last_print_t += seconds
+            self.bar.set_postfix_str(self._note())
 
-    def show(self, note=None):
-        if not self.enabled:
-            return
-        el = time.perf_counter() - self.t0
-        new = self.done - self.start_done
-        solving = el - self.compile_seconds
-        left = solving / new * (self.total - self.done) if new else float("nan")
-        w = 30
-        fill = int(w * self.done / max(self.total, 1))
-        if note is None:
-            note = f"{left:6.0f} s left" if np.isfinite(left) else "  ...   "
-        line = (f"[{'#' * fill}{'.' * (w - fill)}] {self.done}/{self.total} points, "
-                f"{self.failed} failed, {el:6.0f} s, {note}")
-        # pad over the rest of a longer previous line
-        sys.stderr.write("\r" + line.ljust(self.width))
-        self.width = len(line)
-        if self.done >= self.total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+    def close(self):
+        self.bar.close()
 
 
 def _batched_solve(spec: GaitSpec, options, mesh=None):
@@ -305,9 +303,9 @@ def sweep_gaits(
                     continue
         todo.append(i)
 
-    bar = _Progress(P, P - len(todo), enabled=progress)
-    bar.failed = int(sum(1 for i in range(P) if out["status"][i] is not None
-                         and not out["converged"][i]))
+    bar = _Progress(P, P - len(todo), enabled=progress,
+                    failed=int(sum(1 for i in range(P) if out["status"][i] is not None
+                                   and not out["converged"][i])))
     mesh = Mesh(np.array(devices), ("points",))
     shard = NamedSharding(mesh, PartitionSpec("points"))
     rep = NamedSharding(mesh, PartitionSpec())
@@ -359,6 +357,7 @@ def sweep_gaits(
                 io.atomic_savez(path(i), key=np.array(_sweep_key(m[i], spec, warm)),
                                 masses=m[i], **{k: np.asarray(v) for k, v in row.items()})
         bar.update(len(idx), n_fail)
+    bar.close()
 
     return GaitSweep(masses=m, status=tuple(out["status"]), converged=out["converged"],
                      iterations=out["iterations"], attempts=out["attempts"], cot=out["cot"],
