@@ -142,14 +142,14 @@ def sparsity_cache_dir() -> Path | None:
 
 
 def cached_sparsity(name: str, detect, *, n: int):
-    """The :class:`~jaxbiped.nlp.SparsityPattern` of problem `name` (a string
+    """The `jaxbiped.nlp.SparsityPattern` of problem `name` (a string
     that determines the problem together with jaxbiped's code), from disk if
     an earlier process found it, else ``detect()``, which is then stored
     (atomically). `n`: the number of variables, checked on reading. A file
     that cannot be read or does not fit is detected again and replaced."""
     import numpy as np
 
-    from .io import atomic_savez
+    from .atomic import atomic_savez
     from .nlp.structured import SparsityPattern
 
     d = sparsity_cache_dir()

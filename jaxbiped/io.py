@@ -3,49 +3,14 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from .atomic import atomic_savez, atomic_write_bytes, atomic_write_json
 
-def atomic_write_bytes(path, data: bytes) -> Path:
-    """Write `data` to `path` via a temporary file and `os.replace` (atomic on POSIX)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
-def atomic_write_json(path, obj) -> Path:
-    return atomic_write_bytes(path, (json.dumps(obj, indent=2, default=_jsonable) + "\n").encode())
-
-
-def _jsonable(x):
-    if isinstance(x, (np.floating, np.integer, np.bool_)):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
-
-
-def atomic_savez(path, **arrays) -> Path:
-    import io
-
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    return atomic_write_bytes(path, buf.getvalue())
+__all__ = ["atomic_savez", "atomic_write_bytes", "atomic_write_json", "cpu_model", "load_gait",
+           "load_trajectory", "machine_info", "package_versions"]
 
 
 def load_trajectory(path, knots: int | None = None, n_inputs: int | None = None):
@@ -142,10 +107,12 @@ def machine_info() -> dict:
 
 
 def package_versions() -> dict:
+    """Installed versions of jaxbiped and the packages its results depend on
+    (None for one that is not installed), for results files."""
     from importlib.metadata import PackageNotFoundError, version
 
     out = {}
-    for name in ("jaxbiped", "jax", "jaxlib", "equinox", "diffrax", "optax", "numpy"):
+    for name in ("jaxbiped", "jax", "jaxlib", "equinox", "diffrax", "optimistix", "numpy"):
         try:
             out[name] = version(name)
         except PackageNotFoundError:
