@@ -14,7 +14,8 @@ JOINT_LABELS = ("stance hip q1", "swing hip q2", "stance knee q3", "swing knee q
 TORQUE_LABELS = ("stance hip u1", "swing hip u2", "stance knee u3", "swing knee u4")
 
 
-def _plt():
+def pyplot():
+    """`matplotlib.pyplot` with the non-interactive Agg backend (files only)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -23,10 +24,11 @@ def _plt():
     return plt
 
 
-def _finish(fig, path):
+def finish_figure(fig, path):
+    """Save `fig` to `path` and close it, when `path` is given; returns `fig`."""
     if path is not None:
         fig.savefig(path, dpi=110, bbox_inches="tight")
-        _plt().close(fig)
+        pyplot().close(fig)
     return fig
 
 
@@ -38,7 +40,7 @@ def _skeleton(q, params):
 
 def stick_figure(sol, path=None, every: int = 5):
     """Paper Fig. 2: snapshots of the step with the COM path and the swing-foot path."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 5))
     p = sol.params
     n = sol.q.shape[0]
@@ -57,11 +59,11 @@ def stick_figure(sol, path=None, every: int = 5):
     ax.set_ylabel("y (m)")
     ax.set_title(f"Optimized step, COT = {sol.cot:.4f}")
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0))
-    return _finish(fig, path)
+    return finish_figure(fig, path)
 
 
 def _joint_series(t, values, labels, ylabel, path):
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     for i in range(values.shape[1]):
         ax.plot(t, values[:, i], label=labels[i])
@@ -69,7 +71,7 @@ def _joint_series(t, values, labels, ylabel, path):
     ax.set_ylabel(ylabel)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    return _finish(fig, path)
+    return finish_figure(fig, path)
 
 
 def joint_angles(sol, path=None):
@@ -85,7 +87,7 @@ def joint_velocities(sol, path=None):
 
 def torques(sol, path=None):
     """Paper Fig. 5: torques (zero-order hold), hips and knees in two subplots."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
     t = sol.t
     for i in range(4):
@@ -100,7 +102,7 @@ def torques(sol, path=None):
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
     axes[1].set_xlabel("t (s)")
-    return _finish(fig, path)
+    return finish_figure(fig, path)
 
 
 def _gif_palette(rgb):
@@ -123,7 +125,7 @@ def walk_animation(frames, params, path, fps: int = 30, step_offsets=None):
     `frames`: (K, 5) configurations; `step_offsets`: (K, 2) position of the stance
     foot of each frame in the world (zeros by default).
     """
-    plt = _plt()
+    plt = pyplot()
     from PIL import Image
 
     frames = np.asarray(frames)
@@ -196,7 +198,7 @@ def _walk_series(res):
 
 def walk_angles(res, reference, path=None):
     """Simulated joint angles against the reference (which restarts at every impact)."""
-    plt = _plt()
+    plt = pyplot()
     t, x, _, _ = _walk_series(res)
     fig, axes = plt.subplots(5, 1, figsize=(8, 9), sharex=True)
     durations = np.asarray(res.duration)
@@ -212,12 +214,12 @@ def walk_angles(res, reference, path=None):
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("t (s)")
-    return _finish(fig, path) and path
+    return finish_figure(fig, path) and path
 
 
 def walk_energy(res, path=None):
     """Actuator energy used (cumulative work sum |u dq|, J) and mechanical energy over time."""
-    plt = _plt()
+    plt = pyplot()
     t, _, e, _ = _walk_series(res)
     used, w0 = [], 0.0  # work restarts at 0 every step: add up the previous steps'
     for i in range(np.asarray(res.duration).shape[0]):
@@ -234,12 +236,12 @@ def walk_energy(res, path=None):
     ax2.set_xlabel("t (s)")
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
-    return _finish(fig, path) and path
+    return finish_figure(fig, path) and path
 
 
 def walk_stick_figure(res, params, path=None, every: int = 6):
     """Stick-figure snapshots of a simulated walk in the world frame, with the hip path."""
-    plt = _plt()
+    plt = pyplot()
     t, x, _, off = _walk_series(res)
     pts = np.stack([np.asarray(model.joint_positions(q, params)) for q in x[:, :5]]) + off[:, None]
     fig, ax = plt.subplots(figsize=(10, 3.5))
@@ -253,7 +255,7 @@ def walk_stick_figure(res, params, path=None, every: int = 6):
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    return _finish(fig, path) and path
+    return finish_figure(fig, path) and path
 
 
 def walk_gif(res, params, path, stride_every: int = 2):

@@ -3,7 +3,7 @@
 One step is integrated interval by interval over the reference's knot grid
 (``lax.scan`` of ``diffeqsolve``), so the zero-order-hold feed-forward u_k is
 applied on [t_k, t_{k+1}] including its right end: the solver is told the
-interval instead of looking it up from t (FORMULATION.md section 3). If no
+interval instead of looking it up from t (docs/formulation.md section 3). If no
 touchdown happened by T, the step continues on [T, max_duration_factor * T]
 with the reference held (`Reference.hold`).
 
@@ -121,7 +121,13 @@ class StepResult(eqx.Module):
     work_samples: jax.Array
 
 
-def _vector_field(t, y, args):
+def vector_field(t, y, args):
+    """Closed-loop single-support vector field of the simulator's state.
+
+    `y` (11,): q (5,) rad, dq (5,) rad/s and the work so far (J); `args` =
+    (controller, params, k) with k the knot interval. Returns dy/dt (11,):
+    dq, ddq and the absolute power sum |u * dq| (W) of the four joints.
+    """
     controller, params, k = args
     q, dq = y[:5], y[5:10]
     u = controller(t, k, q, dq, params)
@@ -149,8 +155,15 @@ def _state_norm(y):
     return jnp.sqrt(jnp.mean(y[:10] ** 2))
 
 
-def _solve_segment(controller, params, y0, t0, t1, k, armed, opts: SimOptions, save_ts=None):
-    term = diffrax.ODETerm(_vector_field)
+def solve_segment(controller, params, y0, t0, t1, k, armed, opts: SimOptions, save_ts=None):
+    """Integrate `vector_field` from `y0` (11,) over [t0, t1] s in knot interval `k`.
+
+    Stops at touchdown when `armed` (a traced bool) or at a fall. Returns
+    `(sol, hit_touchdown, hit_fall)`: the diffrax solution (its first sub-save
+    holds the end state, its second the samples at `save_ts` when given) and
+    the two event flags.
+    """
+    term = diffrax.ODETerm(vector_field)
 
     def td(t, y, args):
         return jnp.where(armed, _touchdown_cond(t, y, args), 1.0)
@@ -195,7 +208,7 @@ def simulate_step(params: BipedParams, controller, x0, t_knots, *, push: Push | 
     T = t_knots[-1]
 
     def segment(y, t0, t1, k):
-        sol, hit_td, hit_fall = _solve_segment(controller, params, y, t0, t1, k, k >= arm_from, options)
+        sol, hit_td, hit_fall = solve_segment(controller, params, y, t0, t1, k, k >= arm_from, options)
         ok = (sol.result == diffrax.RESULTS.successful) | (sol.result == diffrax.RESULTS.event_occurred)
         return sol.ys[0][-1], sol.ts[0][-1], hit_td, hit_fall | ~ok
 
@@ -255,7 +268,7 @@ def simulate_step(params: BipedParams, controller, x0, t_knots, *, push: Push | 
     def late(y):
         # zero length where the step has already ended (vmap: see `interval`)
         t_late = jnp.where(done, T, options.max_duration_factor * T)
-        sol, hit_td, hit_fall = _solve_segment(controller, params, y, T, t_late, n, True,
+        sol, hit_td, hit_fall = solve_segment(controller, params, y, T, t_late, n, True,
                                                options, save_ts=jnp.where(done, T, late_ts))
         ok = (sol.result == diffrax.RESULTS.successful) | (sol.result == diffrax.RESULTS.event_occurred)
         ys = jnp.where(jnp.isfinite(sol.ys[1]), sol.ys[1], jnp.nan)

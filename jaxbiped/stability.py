@@ -87,7 +87,7 @@ def fixed_point(params: BipedParams, controller, x0, t_knots, *, warmup_steps: i
 
 def _flow_to(params: BipedParams, controller, x0, t_knots, t_end, options: SimOptions):
     """State (10,) at time t_end <= T of single support from x0, no touchdown event."""
-    from .simulate import _solve_segment
+    from .simulate import solve_segment
 
     n = t_knots.shape[0] - 1
     y0 = jnp.concatenate([jnp.asarray(x0, dtype=float), jnp.zeros(1)])
@@ -96,7 +96,7 @@ def _flow_to(params: BipedParams, controller, x0, t_knots, t_end, options: SimOp
         t0, t1 = t_knots[k], jnp.minimum(t_knots[k + 1], t_end)
 
         def run(y):
-            sol, _, _ = _solve_segment(controller, params, y, t0, t1, k, jnp.array(False), options)
+            sol, _, _ = solve_segment(controller, params, y, t0, t1, k, jnp.array(False), options)
             return sol.ys[0][-1]
 
         return jax.lax.cond(t0 < t_end, run, lambda y: y, y), None
@@ -118,7 +118,7 @@ def saltation_jacobian(params: BipedParams, controller, x, t_knots,
     Valid when touchdown happens before T (the step's last interval).
     """
     from . import model
-    from .simulate import _vector_field
+    from .simulate import vector_field
 
     step = simulate_step(params, controller, x, t_knots, options=options)
     t_star = step.duration
@@ -126,7 +126,7 @@ def saltation_jacobian(params: BipedParams, controller, x, t_knots,
     x_minus = step.x_minus
     n = t_knots.shape[0] - 1
     k = jnp.clip(jnp.searchsorted(t_knots, t_star, side="left") - 1, 0, n - 1)
-    f_minus = _vector_field(t_star, jnp.concatenate([x_minus, jnp.zeros(1)]), (controller, params, k))[:10]
+    f_minus = vector_field(t_star, jnp.concatenate([x_minus, jnp.zeros(1)]), (controller, params, k))[:10]
     grad_g = jnp.concatenate([model.swing_foot_jacobian(x_minus[:5], params)[1], jnp.zeros(5)])
     S = jnp.eye(10) - jnp.outer(f_minus, grad_g) / (grad_g @ f_minus)
     dDelta = jax.jacfwd(lambda xm: jnp.concatenate(model.impact_map(xm[:5], xm[5:], params)))(x_minus)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..plots import _finish, _plt
+from ..plots import finish_figure, pyplot
 from .claims import pareto_points, sweep_trend, walking_orbit
 
 _COLORS = {1: "tab:blue", 2: "tab:orange", 3: "tab:green", 4: "tab:red", 5: "tab:purple"}
@@ -21,7 +21,7 @@ def _valid(rows):
 
 def cot_vs_wn(closed, gaits, path):
     """Fig. 7: simulated COT against wn per set (top), simulated / optimized COT (bottom)."""
-    plt = _plt()
+    plt = pyplot()
     fig, (top, bot) = plt.subplots(2, 1, figsize=(6.4, 6.4), sharex=True)
     for k, rows in sorted(closed.items()):
         v = sorted(_valid(rows), key=lambda r: r["wn"])
@@ -45,7 +45,7 @@ def cot_vs_wn(closed, gaits, path):
 
 def energy_over_time(traces, set_label, path):
     """Fig. 8: actuator work (top) and mechanical energy (bottom) over time, one line per wn."""
-    plt = _plt()
+    plt = pyplot()
     fig, (top, bot) = plt.subplots(2, 1, figsize=(6.4, 6.0), sharex=True)
     cmap = plt.get_cmap("viridis")
     for i, tr in enumerate(traces):
@@ -65,10 +65,10 @@ def energy_over_time(traces, set_label, path):
 
 def lambda_vs_wn(closed, path):
     """Fig. 9: measured push-error decay against wn (hip, stance knee, torso) and the Poincare lambda."""
-    plt = _plt()
+    plt = pyplot()
     points = ("hip", "knee", "torso")
     fig, axes = plt.subplots(1, len(points), figsize=(11, 3.8), sharey=True)
-    for ax, p in zip(axes, points):
+    for ax, p in zip(axes, points, strict=True):
         for k, rows in sorted(closed.items()):
             v = sorted(_valid(rows), key=lambda r: r["wn"])
             if not v:
@@ -89,7 +89,7 @@ def lambda_vs_wn(closed, path):
 
 def cot_vs_lambda(closed, path):
     """Fig. 10: simulated COT against lambda, one line per set sweeping wn; Pareto frontier marked."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
     pts = pareto_points(closed)
     for k in sorted(closed):
@@ -116,7 +116,7 @@ def cot_vs_lambda(closed, path):
 
 def cot_vs_leg_mass(femur, tibia, path):
     """Fig. 12: optimized COT against femur mass (top) and tibia mass (bottom); failed points hollow."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(6.0, 6.4))
     for ax, sweep, link in ((axes[0], femur, "femur"), (axes[1], tibia, "tibia")):
         col = {"femur": 0, "tibia": 2}[link]
@@ -140,5 +140,5 @@ def cot_vs_leg_mass(femur, tibia, path):
 
 
 def _save(fig, path):
-    _finish(fig, str(path))
+    finish_figure(fig, str(path))
     return str(path)
