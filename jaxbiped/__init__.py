@@ -5,19 +5,21 @@ solver and the 1e-9 simulations need double precision. This is the package's
 only global side effect.
 """
 
+from importlib import metadata as _metadata
+
 import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
-from . import control as control  # noqa: E402
-from .cache import clear_caches as clear_caches  # noqa: E402
-from .cache import enable_compilation_cache as enable_compilation_cache  # noqa: E402
 from . import codesign as codesign  # noqa: E402  (the module; codesign.codesign is the optimizer)
+from . import control as control  # noqa: E402
 from . import gait as gait  # noqa: E402
 from . import model as model  # noqa: E402
 from . import nlp as nlp  # noqa: E402
 from . import simulate as simulate  # noqa: E402
 from . import stability as stability  # noqa: E402
+from .cache import clear_caches as clear_caches  # noqa: E402
+from .cache import enable_compilation_cache as enable_compilation_cache  # noqa: E402
 from .codesign import CodesignOptions as CodesignOptions  # noqa: E402
 from .codesign import CodesignResult as CodesignResult  # noqa: E402
 from .codesign import DesignBounds as DesignBounds  # noqa: E402
@@ -48,8 +50,21 @@ from .simulate import walk as walk  # noqa: E402
 from .stability import PoincareResult as PoincareResult  # noqa: E402
 from .stability import fixed_point as fixed_point  # noqa: E402
 from .studies import GaitSweep as GaitSweep  # noqa: E402
-from .studies import sweep_gaits as sweep_gaits  # noqa: E402
 from .studies import ReproConfig as ReproConfig  # noqa: E402
 from .studies import reproduce as reproduce  # noqa: E402
+from .studies import sweep_gaits as sweep_gaits  # noqa: E402
 
-__version__ = "0.1.0"
+__all__ = [
+    "BipedParams", "CodesignOptions", "CodesignResult", "DesignBounds", "DesignMetrics",
+    "GaitSolution", "GaitSpec", "GaitSweep", "Objective", "PFL", "PoincareResult", "Reference",
+    "ReproConfig", "SimOptions", "SolverOptions", "StepResult", "TVLQR", "Trajectory",
+    "clear_caches", "closed_loop_metrics", "codesign", "control", "default_guess",
+    "design_metrics", "enable_compilation_cache", "fixed_point", "from_masses", "gait", "minimize",
+    "model", "nlp", "optimal_cot", "optimal_cot_gradient", "optimize", "paper_params",
+    "pareto_front", "reproduce", "simulate", "simulate_step", "stability", "sweep_gaits", "walk",
+]
+
+try:
+    __version__ = _metadata.version("jaxbiped")
+except _metadata.PackageNotFoundError:  # a source tree on the path, not installed
+    __version__ = "0+unknown"

@@ -15,18 +15,48 @@ MODEL_API = ["BipedParams", "paper_params", "from_masses", "mass_matrix", "corio
              "gravity_vector", "input_matrix", "forward_dynamics", "kinetic_energy",
              "potential_energy", "angular_momentum", "impact_map", "impact", "stance_force",
              "joint_positions", "com_position", "point_jacobian", "swing_foot_position"]
+# the documented top level (README, "Layout" and "Using it"): subpackages, then names
+TOP_MODULES = ["control", "codesign", "gait", "model", "nlp", "simulate", "stability"]
 TOP_API = ["optimize", "GaitSpec", "GaitSolution", "Trajectory", "default_guess", "minimize",
            "SolverOptions", "simulate_step", "walk", "PFL", "TVLQR", "Reference", "fixed_point",
            "PoincareResult", "SimOptions", "StepResult", "BipedParams", "paper_params", "from_masses",
-           "enable_compilation_cache", "clear_caches"]
+           "enable_compilation_cache", "clear_caches", "sweep_gaits", "GaitSweep", "reproduce",
+           "ReproConfig", "CodesignOptions", "CodesignResult", "DesignBounds", "DesignMetrics",
+           "Objective", "closed_loop_metrics", "design_metrics", "optimal_cot",
+           "optimal_cot_gradient", "pareto_front"]
+
+
+def _has_own_docstring(obj) -> bool:
+    """A docstring written for `obj` itself (not a dataclass's generated signature)."""
+    doc = (obj.__dict__.get("__doc__") if isinstance(obj, type) else obj.__doc__) or ""
+    return bool(doc.strip()) and not doc.startswith(f"{getattr(obj, '__name__', '')}(")
 
 
 def test_public_names():
-    for name in MODEL_API:
-        assert callable(getattr(model, name)) or isinstance(getattr(model, name), type), name
+    """`__all__` is the documented set; every name imports, is the object of the
+    module that defines it (not a copy or a wrapper) and has its own docstring."""
+    import importlib
+    import importlib.metadata
+    import types
+
+    assert sorted(jaxbiped.__all__) == sorted(TOP_MODULES + TOP_API)
+    assert len(set(jaxbiped.__all__)) == len(jaxbiped.__all__)
+    ns = {}
+    exec("from jaxbiped import *", ns)  # the star import reads __all__
+    assert set(jaxbiped.__all__) <= set(ns)
+    for name in TOP_MODULES:
+        assert isinstance(ns[name], types.ModuleType)
+        assert ns[name] is importlib.import_module(f"jaxbiped.{name}"), name
     for name in TOP_API:
-        assert hasattr(jaxbiped, name), name
-    assert jaxbiped.__version__
+        obj = ns[name]
+        home = importlib.import_module(obj.__module__)
+        assert obj.__module__.startswith("jaxbiped."), (name, obj.__module__)
+        assert getattr(home, obj.__name__) is obj, name
+        assert callable(obj) and _has_own_docstring(obj), name
+    for name in MODEL_API:
+        obj = getattr(model, name)
+        assert callable(obj) and _has_own_docstring(obj), name
+    assert jaxbiped.__version__ == importlib.metadata.version("jaxbiped")
 
 
 def test_compilation_cache_stores_and_reloads_programs(tmp_path):
