@@ -16,7 +16,7 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-import jaxbiped  # noqa: F401  (switches on float64)
+import jaxbiped  # noqa: E402  (switches on float64)
 
 # in case a plugin imported jax before the variable was set
 jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
@@ -58,6 +58,26 @@ def _bounded_machine_code():
     n = _mappings()
     if n is not None and n > _MAPPING_BUDGET:
         jaxbiped.clear_caches()
+
+
+# The set-5 gaits several test files start from, solved once per worker
+# (under xdist a session fixture is per worker process).
+SET5_N12_SPEC = jaxbiped.GaitSpec(knots=12, exempt=1)  # the CLI's exempt for N = 12
+SET5_N20_SPEC = jaxbiped.GaitSpec(knots=20, exempt=2)
+
+
+@pytest.fixture(scope="session")
+def set5_n12():
+    """Paper set 5 optimized at N = 12 (`SET5_N12_SPEC`), default continuation."""
+    sol = jaxbiped.optimize(jaxbiped.paper_params(5), SET5_N12_SPEC)
+    assert sol.converged, sol.message()
+    return sol
+
+
+@pytest.fixture(scope="session")
+def set5_n20():
+    """Paper set 5 optimized at N = 20 (`SET5_N20_SPEC`), default continuation."""
+    return jaxbiped.optimize(jaxbiped.paper_params(5), SET5_N20_SPEC)
 
 
 @pytest.fixture

@@ -15,10 +15,10 @@ from jaxbiped.model import PAPER_MASS_SETS
 SPEC = jb.GaitSpec(knots=12, exempt=1)  # the CLI's exempt for N = 12
 
 
-def test_optimal_cot_gradient_matches_finite_differences():
+def test_optimal_cot_gradient_matches_finite_differences(set5_n12):
     m5 = jnp.array(PAPER_MASS_SETS[5], float)
-    base = jb.optimize(jb.from_masses(m5), SPEC)
-    assert base.converged, base.message()
+    base = set5_n12
+    assert base.spec == SPEC
 
     def f(m):
         return optimal_cot(m, base)

@@ -2,8 +2,9 @@
 central finite differences of re-solved fixed points and re-optimized gaits;
 the outer optimizer's monotone descent; input checks.
 
-One N = 12 gait (paper set 5) is optimized once for the module; every
-derivative and every finite difference uses the same compiled programs.
+One N = 12 gait (paper set 5, conftest's `set5_n12`) is optimized once per
+test worker; every derivative and every finite difference uses the same
+compiled programs.
 """
 
 import jax.numpy as jnp
@@ -11,8 +12,14 @@ import numpy as np
 import pytest
 
 import jaxbiped as jb
-from jaxbiped.codesign import (CodesignOptions, DesignBounds, Objective, codesign, design_metrics,
-                               dominant_eigen)
+from jaxbiped.codesign import (
+    CodesignOptions,
+    DesignBounds,
+    Objective,
+    codesign,
+    design_metrics,
+    dominant_eigen,
+)
 from jaxbiped.model import PAPER_MASS_SETS
 
 pytestmark = pytest.mark.slow
@@ -22,10 +29,10 @@ WN = 100.0  # a gain where the nominal-orbit fixed point exists and the dominant
 
 
 @pytest.fixture(scope="module")
-def base():
+def base(set5_n12):
     m = PAPER_MASS_SETS[5]
-    sol = jb.optimize(jb.from_masses(jnp.array(m, float)), SPEC)
-    assert sol.converged, sol.message()
+    sol = set5_n12
+    assert sol.spec == SPEC
     d = np.array([m[0], m[2], WN])
     dm = design_metrics(d, sol)
     assert dm.converged

@@ -16,16 +16,11 @@ pytestmark = pytest.mark.slow
 SPEC20 = GaitSpec(knots=20, exempt=2)
 
 
-@pytest.fixture(scope="module")
-def set5_n20():
-    return optimize(model.paper_params(5), SPEC20)
-
-
 def test_set5_converges_and_meets_every_constraint(set5_n20):
     sol = set5_n20
     assert sol.converged, sol.message()
     assert sol.status == "converged"
-    # every constraint of FORMULATION.md, the redundant ones included
+    # every constraint of docs/formulation.md, the redundant ones included
     assert sol.report.max_violation < 1e-8, sol.report.describe()
     assert sol.report.min_clearance > -1e-8
     assert sol.report.min_normal_force > -1e-6
