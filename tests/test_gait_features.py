@@ -62,16 +62,27 @@ def test_comparisons_need_converged_partners():
 
 
 def test_features_on_a_real_optimum():
-    """IPOPT's set-5 optimum (tests/data): the clearance check agrees with the
-    foot heights computed here, and the COM ratio is a finite positive number."""
+    """IPOPT's set-5 optimum (tests/data), which meets the 2 cm clearance at
+    every knot but the exempt ones: the measured smallest gap is >= 0 (to the
+    solver's tolerance), and raising the clearance by 1 mm lowers it by
+    exactly 1 mm and ends the grazing. The COM measure is the ratio of its
+    two ranges, both positive, and flips with its threshold."""
     t, traj, _ = load_gait(DATA_DIR / "set5_gait.npz")
     s = _fake(q=np.asarray(traj.q), dq=np.asarray(traj.dq), u=np.asarray(traj.u))
     s.t = t
     g = gf.swing_foot_grazes(s)
-    heights = np.array([float(model.swing_foot_position(q, s.params)[1]) for q in s.q])
-    mid = slice(15, 46)
-    assert g.found == bool(np.any(np.abs(heights[mid] - 0.02) <= 1e-6))
+    gap = g.values["min_gap_mid_m"]
+    assert gap >= -1e-6, g
+    assert g.found == (gap <= 1e-6) and g.found == bool(g.values["active_knots"])
+    s.spec = GaitSpec(knots=60, clearance=s.spec.clearance + 1e-3)
+    higher = gf.swing_foot_grazes(s)
+    assert higher.values["min_gap_mid_m"] == pytest.approx(gap - 1e-3, abs=1e-12)
+    assert not higher.found
     c = gf.com_flattens(s)
-    assert np.isfinite(c.values["ratio"]) and c.values["ratio"] > 0
+    v = c.values
+    assert v["com_range_m"] > 0 and v["arc_range_m"] > 0
+    assert v["ratio"] == pytest.approx(v["com_range_m"] / v["arc_range_m"], rel=1e-12)
+    assert gf.com_flattens(s, ratio_max=v["ratio"] * 1.01).found
+    assert not gf.com_flattens(s, ratio_max=v["ratio"] * 0.99).found
     md = gf.markdown([g, c])
     assert md.count("\n") == 3

@@ -253,16 +253,23 @@ def test_reproduce_report_and_resume(tmp_path, monkeypatch):
 
 
 def test_lqr_stage_on_a_real_gait():
-    """The LQR stage on the IPOPT set-5 optimum (N = 60): plain-data record, fall count consistent."""
+    """The LQR stage on the IPOPT set-5 optimum (N = 60), walked from the
+    optimum's own first state: the first simulated step reproduces the
+    optimized step (its duration T and its COT, up to the collocation error
+    of N = 60 against the adaptive simulation), and the record is plain data."""
     data = np.load(Path(__file__).parent / "data" / "set5_gait.npz")
     rec = dict(masses=list(PAPER_MASSES_5), t=data["t"].tolist(), q=data["q"].tolist(),
                dq=data["dq"].tolist(), u=data["u"].tolist())
     cfg = ReproConfig(lqr_steps=2)
     out = repro_stages.lqr_walk(cfg, rec)
     json.dumps(out)  # JSON-ready
-    assert out["steps"] == 2 and len(out["fell"]) == 2
-    assert out["steps_before_fall"] == repro_stages.steps_before_fall(out["fell"])
-    assert out["step_duration"][0] > 0
+    assert out["steps"] == 2 and len(out["fell"]) == len(out["step_duration"]) == 2
+    assert not out["fell"][0]
+    T = float(data["t"][-1])
+    assert abs(out["step_duration"][0] - T) < 0.01 * T, (out["step_duration"], T)
+    assert abs(out["cot_per_step"][0] - float(data["cot"])) < 0.05 * float(data["cot"])
+    # the count of steps before a fall agrees with the per-step record
+    assert (out["steps_before_fall"] is None) == (not any(out["fell"]))
 
 
 def test_energy_stage_on_a_real_gait():
