@@ -7,7 +7,7 @@ u_{k+1} at the knot itself. States are interpolated linearly (default) or by a
 cubic Hermite spline through the knot states and velocities.
 
 After the nominal duration T (late touchdown), two holds are offered
-(FORMULATION.md section 3):
+(docs/formulation.md section 3):
 
 - ``"still"`` (default): the reference stays at (q_N, dq_N) with zero
   reference acceleration;

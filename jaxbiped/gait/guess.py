@@ -12,7 +12,7 @@ swing femur leads by half of that, lifting the swing foot about 10 cm at
 mid-step for lift = 1. Velocities are the exact time derivative, torques
 zero. The guess is symmetric: relabel(q_N) = q_0.
 
-This guess matters: the problem has many local optima (FORMULATION.md). From
+This guess matters: the problem has many local optima (docs/formulation.md). From
 it IPOPT and jaxbiped reach COT ~0.05 for set 5, while a bent-knee guess with
 a low foot lift led IPOPT to a poor optimum (COT ~0.39) on the same problem.
 """

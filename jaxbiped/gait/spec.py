@@ -13,7 +13,7 @@ COSTS = ("cot", "u2")
 
 
 class GaitSpec(eqx.Module):
-    """The walking problem of FORMULATION.md section 2.
+    """The walking problem of docs/formulation.md section 2.
 
     **Fields** (SI units):
 

@@ -1,4 +1,4 @@
-"""Direct collocation of one walking step (FORMULATION.md section 2).
+"""Direct collocation of one walking step (docs/formulation.md section 2).
 
 The NLP seen by `jaxbiped.nlp.minimize`, as functions of the flat decision
 vector z (see `Trajectory` for the order) and the data ``(params, data)``:
@@ -254,7 +254,7 @@ def knot_powers(traj: Trajectory, spec: GaitSpec):
     """Actuator powers (P1, P2), each (N, 4) in W, as in paper eqs. 7-8.
 
     Zero-order hold and backward Euler: P1 = u_k dq_k, P2 = u_k dq_{k+1}. First-order
-    hold uses the knot powers u_k dq_k and u_{k+1} dq_{k+1} (FORMULATION.md).
+    hold uses the knot powers u_k dq_k and u_{k+1} dq_{k+1} (docs/formulation.md).
     """
     n = spec.knots
     w = traj.dq[:, :4]
@@ -325,7 +325,7 @@ def bounds(spec: GaitSpec):
 
 
 def max_violation_all(traj: Trajectory, data: GaitData, spec: GaitSpec):
-    """Largest violation over every constraint of FORMULATION.md, redundant ones included."""
+    """Largest violation over every constraint of docs/formulation.md, redundant ones included."""
     full = dataclasses.replace(spec, redundant_constraints=True)
     eq, ineq = _blocks(traj, data, full)
     viol = [jnp.max(jnp.abs(b)) for b in eq.values()]

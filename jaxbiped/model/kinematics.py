@@ -1,6 +1,6 @@
 """Kinematics of the planar 5-link biped, stance foot at the origin.
 
-Notation (FORMULATION.md section 1; zero-based here): ``q = [q1 .. q5]`` is
+Notation (docs/formulation.md section 1; zero-based here): ``q = [q1 .. q5]`` is
 ``q[0]`` stance hip, ``q[1]`` swing hip, ``q[2]`` stance knee, ``q[3]`` swing
 knee (all relative), ``q[4]`` torso (absolute, from the upward vertical).
 Absolute link angles ``th = T q`` follow the link order of `BipedParams`

@@ -1,6 +1,6 @@
 """Physical parameters of the planar 5-link biped.
 
-Link order (index 0..4 here, 1..5 in the paper and FORMULATION.md):
+Link order (index 0..4 here, 1..5 in the paper and docs/formulation.md):
 stance femur, swing femur, stance tibia, swing tibia, torso. Links are uniform
 rods: the centre of mass sits at ``com`` metres from the proximal joint (hip
 for femurs and torso, knee for tibias), and ``inertia`` is about the centre of

@@ -3,7 +3,7 @@
 `ReproConfig.full()` is the paper's grid (N = 60, wn = 60..100 in steps of
 5, five mass points per leg sweep); `ReproConfig.quick()` is a reduced grid
 for CI and a first look. `expected_seconds` gives a rough time estimate
-from per-unit costs measured on the project's 2-core VM.
+from per-unit costs measured on a 2-core machine.
 """
 
 from __future__ import annotations
@@ -69,12 +69,12 @@ class ReproConfig:
             _check_total(2 * self.fixed_femur + 2 * m, "tibia_masses")
 
     @classmethod
-    def full(cls) -> "ReproConfig":
+    def full(cls) -> ReproConfig:
         """The paper's grid."""
         return cls()
 
     @classmethod
-    def quick(cls) -> "ReproConfig":
+    def quick(cls) -> ReproConfig:
         """A reduced grid: N = 20, three gains, three mass points per sweep, short walks."""
         return cls(knots=20, exempt=2, gains=(60.0, 80.0, 100.0), energy_gains=(60.0, 100.0),
                    energy_steps=3, warmup_steps=6, push_steps=6, lqr_steps=8,
@@ -111,8 +111,8 @@ def paper_table():
     return {k: (list(PAPER_MASS_SETS[k]), PAPER_COT[k]) for k in SETS}
 
 
-#: Rough per-unit costs (s), fitted to the full run of docs/reproduce_full (the
-#: project's 2-core VM, one other job running): compilations are per process
+#: Rough per-unit costs (s), fitted to the full run of docs/reproduce_full (a
+#: 2-core machine, one other job running): compilations are per process
 #: (the closed loop's once for all sets of one N), solves and walks scale
 #: roughly with N.
 _COST = dict(compile_gait=35.0, gait_per_knot=0.32, compile_closed_loop=120.0,
@@ -121,7 +121,7 @@ _COST = dict(compile_gait=35.0, gait_per_knot=0.32, compile_closed_loop=120.0,
 
 
 def expected_seconds(cfg: ReproConfig) -> float:
-    """A rough wall-time estimate (s) of `reproduce` with this grid on the 2-core VM."""
+    """A rough wall-time estimate (s) of `reproduce` with this grid on a 2-core machine."""
     c, n, s = _COST, cfg.knots, len(SETS)
     gaits = c["compile_gait"] + s * c["gait_per_knot"] * n
     per_gain = c["closed_loop_per_gain_knot"] * n * (cfg.warmup_steps + 3 * cfg.push_steps) / 48

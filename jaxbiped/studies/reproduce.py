@@ -18,6 +18,7 @@ written with its figures in ``out_dir/figures/``.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -56,7 +57,8 @@ def reproduce(out_dir, quick: bool = False, progress: bool = True, config: Repro
     expected = expected_seconds(cfg)
     store.log(f"grid N={cfg.knots}, {len(cfg.gains)} gains, "
               f"{len(cfg.femur_masses) + len(cfg.tibia_masses)} sweep points; expected about "
-              f"{expected / 60:.0f} min on the 2-core VM (less for stages already saved in {out})")
+              f"{expected / 60:.0f} min on a 2-core machine (this one has {os.cpu_count()} cores; "
+              f"less for stages already saved in {out})")
     t0 = time.perf_counter()
     gait_key = cfg.key("knots", "exempt")
 
@@ -105,7 +107,8 @@ def reproduce(out_dir, quick: bool = False, progress: bool = True, config: Repro
     claims = claims_mod.all_claims(gaits, closed, sweeps["femur"], sweeps["tibia"], lqr)
     figures = _figures(out / "figures", gaits, closed, energy, anchor, sweeps)
     timing = dict(total=time.perf_counter() - t0, expected=expected, loaded=", ".join(store.loaded),
-                  stages=dict(store.seconds), quick=quick and config is None)
+                  stages=dict(store.seconds), quick=quick and config is None,
+                  cpus=os.cpu_count())
     spec = stages.gait_spec(cfg).options_summary()
     spec_text = (f"T = {spec['duration']} s, d = {spec['stride']} m, N = {spec['knots']}, "
                  f"{spec['scheme']}, cost {spec['cost']} with eps^2 = {spec['eps2']}, clearance "
