@@ -28,9 +28,9 @@ def test_optimal_cot_gradient_matches_finite_differences(set5_n12):
     fd = np.zeros(5)
     for i in range(5):
         e = jnp.zeros(5).at[i].set(h)
-        (vp, rp), (vm, rm) = f(m5 + e), f(m5 - e)
-        assert bool(rp.converged) and bool(rm.converged)
-        fd[i] = (float(vp) - float(vm)) / (2 * h)
+        (v_plus, r_plus), (v_minus, r_minus) = f(m5 + e), f(m5 - e)
+        assert bool(r_plus.converged) and bool(r_minus.converged)
+        fd[i] = (float(v_plus) - float(v_minus)) / (2 * h)
     # relative 1e-4, component by component
     np.testing.assert_allclose(grad, fd, rtol=1e-4, atol=0)
     assert np.min(np.abs(fd)) > 1e-5  # real slopes, not zeros agreeing

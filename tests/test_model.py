@@ -5,9 +5,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import central_difference, random_states
 
 from jaxbiped import model as m
-from helpers import central_difference, random_states
 
 PARAMS = m.paper_params(5)
 
@@ -17,7 +17,7 @@ def _e(th):
 
 
 def _independent_coms(q, p):
-    """Link COMs written straight from FORMULATION.md's chain, joint by joint."""
+    """Link COMs written straight from docs/formulation.md's chain, joint by joint."""
     L, c = p.lengths, p.com
     th1, th2 = q[4] + q[0], q[4] + q[1]
     th3, th4, th5 = q[4] + q[0] + q[2], q[4] + q[1] + q[3], q[4]
@@ -38,7 +38,7 @@ def _independent_lagrangian(q, dq, p):
 
 
 def test_mass_matrix_spd_and_skew_property(rng):
-    for q, dq in zip(*random_states(rng, 50)):
+    for q, dq in zip(*random_states(rng, 50), strict=True):
         D = np.asarray(m.mass_matrix(q, PARAMS))
         np.testing.assert_allclose(D, D.T, atol=1e-13)
         assert np.linalg.eigvalsh(D).min() > 0
@@ -50,7 +50,7 @@ def test_mass_matrix_spd_and_skew_property(rng):
 
 
 def test_dynamics_match_independent_lagrangian(rng):
-    for q, dq in zip(*random_states(rng, 20)):
+    for q, dq in zip(*random_states(rng, 20), strict=True):
         q, dq = jnp.asarray(q), jnp.asarray(dq)
         ke = lambda qq, vv: _independent_lagrangian(qq, vv, PARAMS)[0]
         pe = lambda qq: _independent_lagrangian(qq, dq, PARAMS)[1]
@@ -66,7 +66,7 @@ def test_dynamics_match_independent_lagrangian(rng):
 
 def test_forward_dynamics_solves_equation(rng):
     B = m.input_matrix()
-    for q, dq in zip(*random_states(rng, 20)):
+    for q, dq in zip(*random_states(rng, 20), strict=True):
         u = rng.normal(size=4) * 30
         ddq = m.forward_dynamics(q, dq, u, PARAMS)
         res = (m.mass_matrix(q, PARAMS) @ ddq + m.coriolis_vector(q, dq, PARAMS)
@@ -76,7 +76,7 @@ def test_forward_dynamics_solves_equation(rng):
 
 def test_forward_dynamics_for_several_inputs_matches_one_at_a_time(rng):
     """The shared-factor form the transcription uses, values and derivatives."""
-    for q, dq in zip(*random_states(rng, 5)):
+    for q, dq in zip(*random_states(rng, 5), strict=True):
         us = rng.normal(size=(3, 4)) * 30
         many = m.forward_dynamics_inputs(q, dq, us, PARAMS)
         one = jnp.stack([m.forward_dynamics(q, dq, u, PARAMS) for u in us])
@@ -93,7 +93,7 @@ def test_forward_dynamics_for_several_inputs_matches_one_at_a_time(rng):
 
 def test_stance_force_matches_com_acceleration(rng):
     """F = M (a_com - g_vec) with a_com from differentiating the independent COMs twice."""
-    for q, dq in zip(*random_states(rng, 10)):
+    for q, dq in zip(*random_states(rng, 10), strict=True):
         u = rng.normal(size=4) * 30
         ddq = m.forward_dynamics(q, dq, u, PARAMS)
         M = float(PARAMS.total_mass)
@@ -148,7 +148,7 @@ def test_unforced_motion_conserves_energy():
 
 def test_impact_physics(rng):
     qs, dqs = random_states(rng, 20)
-    for q, dq in zip(qs, dqs):
+    for q, dq in zip(qs, dqs, strict=True):
         res = m.impact(q, dq, PARAMS)
         # the touching foot is at rest after the impact (extended coordinates)
         v_touch = m.swing_foot_velocity(q, res.dq_plus_unlabelled, PARAMS) + res.liftoff_velocity

@@ -6,11 +6,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import random_states
 
 from jaxbiped import model as m
 from jaxbiped import simulate as sim
 from jaxbiped.control import PFL, S_MATRIX, Passive, Reference
-from helpers import random_states
 
 PARAMS = m.paper_params(5)
 TK = jnp.linspace(0.0, 0.6, 61)
@@ -48,7 +48,7 @@ def test_pfl_linearises_the_outputs(rng):
     ref = _fake_reference(rng)
     ctrl = PFL(ref, wn=70.0)
     S = S_MATRIX
-    for q, dq in zip(*random_states(rng, 5)):
+    for q, dq in zip(*random_states(rng, 5), strict=True):
         k, t = 23, float(ref.t[23])
         u = ctrl(t, k, q, dq, PARAMS)
         ddq = m.forward_dynamics(q, dq, u, PARAMS)
@@ -69,7 +69,7 @@ def test_still_hold_past_nominal_duration(rng):
 
 def test_push_changes_momentum_by_the_impulse(rng):
     q, dq = (x[0] for x in random_states(rng, 1))
-    for point, link_point in (("hip", None), ("torso", None)):
+    for point in ("hip", "torso"):
         push = sim.make_push(point, magnitude=10.0, direction=(1.0, 0.0))
         dv = sim.push_velocity_change(q, push, PARAMS)
         # with the stance foot pinned, angular momentum about it changes by r x F dt

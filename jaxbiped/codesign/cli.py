@@ -83,7 +83,7 @@ def run(args) -> int:
         runs = [codesign(obj, init, bounds, spec=spec, options=opts, print_fn=log)]
 
     front = []
-    for w, r in zip(weights, runs):
+    for w, r in zip(weights, runs, strict=True):
         last = r.rows()[-1]
         front.append(last | {"weight": None if w is None else float(w),
                              "lambda_max": args.lambda_max, "status": r.status,

@@ -123,7 +123,7 @@ class CodesignResult(eqx.Module):
         """The path as JSON-ready dicts."""
         out = []
         for i in range(len(self.objective)):
-            out.append({"iteration": i, **{n: float(v) for n, v in zip(DESIGN_NAMES, self.designs[i])},
+            out.append({"iteration": i, **{n: float(v) for n, v in zip(DESIGN_NAMES, self.designs[i], strict=True)},
                         "torso_mass": float(self.masses[i, 4]), "objective": float(self.objective[i]),
                         "cot_sim": float(self.cot_sim[i]), "lambda": float(self.lam[i]),
                         "cot_opt": float(self.cot_opt[i]), "gap": float(self.gap[i])})
@@ -230,7 +230,7 @@ def codesign(objective: Objective, init, bounds: DesignBounds = DesignBounds(), 
 
 
 def _result(path, trials, status, m, objective, t0):
-    cols = list(zip(*path))
+    cols = list(zip(*path, strict=True))
     return CodesignResult(designs=np.stack(cols[0]), masses=np.stack(cols[1]),
                           objective=np.array(cols[2]), cot_sim=np.array(cols[3]),
                           lam=np.array(cols[4]), cot_opt=np.array(cols[5]), gap=np.array(cols[6]),

@@ -1,7 +1,7 @@
 """Studies: gain studies of a gait (closed_loop), batched gait sweeps (sweep), the paper's
 section IV reproduced with its report (reproduce)."""
 
-from .sweep import GaitSweep as GaitSweep
-from .sweep import sweep_gaits as sweep_gaits
 from .repro_config import ReproConfig as ReproConfig
 from .reproduce import reproduce as reproduce
+from .sweep import GaitSweep as GaitSweep
+from .sweep import sweep_gaits as sweep_gaits

@@ -107,7 +107,7 @@ def pareto_points(closed):
     if not pts:
         return []
     mask = pareto_mask([p[2] for p in pts], [p[3] for p in pts])
-    return [(*p, bool(m)) for p, m in zip(pts, mask)]
+    return [(*p, bool(m)) for p, m in zip(pts, mask, strict=True)]
 
 
 def pareto_sets(closed, expected=(2, 3, 5)) -> Claim:

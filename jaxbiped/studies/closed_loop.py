@@ -97,7 +97,7 @@ def gain_study(params, t, q, dq, u, gains, *, hold="still", warmup_steps=12,
                "early_fraction": early_fraction,
                # steps after a fall carry meaningless numbers
                "walk_from_nominal_cot": [None if f else float(c) for f, c in
-                                         zip(walk_fell, np.asarray(w0.cot[i]))],
+                                         zip(walk_fell, np.asarray(w0.cot[i]), strict=True)],
                "walk_from_nominal_duration_s": np.asarray(w0.duration[i]).tolist()}
         for point, (fell, err) in pushes.items():
             f, e = np.asarray(fell[i]), np.asarray(err[i])

@@ -91,7 +91,7 @@ def energy_traces(cfg: ReproConfig, rec: dict) -> list:
     res = jax.block_until_ready(jax.jit(jax.vmap(one))(jnp.asarray(cfg.energy_gains, float)))
     out = []
     for i, wn in enumerate(cfg.energy_gains):
-        r = jax.tree_util.tree_map(lambda a: a[i], res)
+        r = jax.tree_util.tree_map(lambda a, i=i: a[i], res)
         ts, en, w = _concat_steps(r)
         out.append(dict(wn=float(wn), t=ts.tolist(), energy=en.tolist(), work=w.tolist(),
                         fell=bool(np.any(np.asarray(r.fell))),

@@ -11,8 +11,8 @@ import jax
 import numpy as np
 
 import jaxbiped as jb
-from jaxbiped.model import PAPER_MASS_SETS
 from jaxbiped.gait.optimize import NO_CONTINUATION, Continuation
+from jaxbiped.model import PAPER_MASS_SETS
 from jaxbiped.studies import sweep as sweep_module
 from jaxbiped.studies.sweep import sweep_gaits
 
