@@ -20,9 +20,10 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import optimistix as optx
 
 from .model import BipedParams
+from .poincare import fixed_point_newton, map_jacobian
+from .poincare import spectral_radius as _eigen_radius
 from .simulate import SimOptions, simulate_step
 
 
@@ -47,8 +48,7 @@ def poincare_map(params: BipedParams, controller, x, t_knots, options: SimOption
 
 def spectral_radius(J):
     """Largest eigenvalue modulus of a real square matrix."""
-    ev = jnp.linalg.eigvals(J)
-    return jnp.max(jnp.abs(ev))
+    return _eigen_radius(J)[1]
 
 
 def fixed_point(params: BipedParams, controller, x0, t_knots, *, warmup_steps: int = 0,
@@ -57,7 +57,7 @@ def fixed_point(params: BipedParams, controller, x0, t_knots, *, warmup_steps: i
     """Newton solve of P(x) = x from `x0` (e.g. the nominal gait's first state).
 
     A periodic gait can have several closed-loop orbits (an unstable one near
-    the nominal touchdown and a stable one with late touchdown, FORMULATION.md
+    the nominal touchdown and a stable one with late touchdown, docs/formulation.md
     section 3). Newton finds the one nearest to its start; `warmup_steps` > 0
     first walks that many steps from `x0`, which lands near a stable orbit if
     one attracts x0; if that walk falls, Newton starts from `x0` itself.
@@ -68,21 +68,19 @@ def fixed_point(params: BipedParams, controller, x0, t_knots, *, warmup_steps: i
         w = walk(params, controller, x0, t_knots, warmup_steps, options=options)
         x0 = jnp.where(jnp.any(w.fell), jnp.asarray(x0, dtype=float), w.x_plus[-1])
 
-    def residual(x, args):
+    def step_map(x, args):
         params, controller = args
-        return poincare_map(params, controller, x, t_knots, options) - x
+        return poincare_map(params, controller, x, t_knots, options)
 
-    sol = optx.root_find(residual, optx.Newton(rtol=tol, atol=tol), jnp.asarray(x0, dtype=float),
-                         args=(params, controller), max_steps=max_steps, throw=False)
-    x_star = sol.value
-    J = jax.jacfwd(lambda x: poincare_map(params, controller, x, t_knots, options))(x_star)
+    x_star, successful = fixed_point_newton(step_map, jnp.asarray(x0, dtype=float),
+                                            (params, controller), tol=tol, max_steps=max_steps)
+    J = map_jacobian(lambda x: poincare_map(params, controller, x, t_knots, options), x_star)
     step = simulate_step(params, controller, x_star, t_knots, options=options)
     res = jnp.max(jnp.abs(step.x_plus - x_star))
-    ev = jnp.linalg.eigvals(J)
-    ok = (sol.result == optx.RESULTS.successful) & (res < 1e3 * tol) & ~step.fell
+    ev, radius = _eigen_radius(J)
+    ok = successful & (res < 1e3 * tol) & ~step.fell
     return PoincareResult(fixed_point=x_star, jacobian=J, eigenvalues=ev,
-                          spectral_radius=jnp.max(jnp.abs(ev)), residual=res, converged=ok,
-                          step=step)
+                          spectral_radius=radius, residual=res, converged=ok, step=step)
 
 
 def _flow_to(params: BipedParams, controller, x0, t_knots, t_end, options: SimOptions):

@@ -41,9 +41,11 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import optimistix as optx
 
+from ..poincare import dominant_eigen, fixed_point_newton, map_jacobian
 from ..simulate import SimOptions, simulate_step, walk
+
+__all__ = ["ClosedLoopMetrics", "closed_loop_metrics", "dominant_eigen"]
 
 _sg = jax.lax.stop_gradient
 
@@ -69,30 +71,6 @@ class ClosedLoopMetrics(eqx.Module):
     step_duration: jax.Array
     step_length: jax.Array
     converged: jax.Array
-
-
-def dominant_eigen(J):
-    """Dominant eigenvalue of a real (n, n) matrix with its right/left eigenvectors.
-
-    **Returns:** `(lam1, u, v, gap, eigenvalues)`: lam1 complex (the member
-    with Im >= 0 of a conjugate pair), J u = lam1 u, v^T J = lam1 v^T,
-    `gap` = (|lam1| - |next|) / |lam1| with the conjugate partner excluded,
-    `eigenvalues` sorted by decreasing modulus.
-    """
-    w, vr = jnp.linalg.eig(J)
-    order = jnp.argsort(-jnp.abs(w))
-    w, vr = w[order], vr[:, order]
-    # of the leading pair (if any) take the member with Im >= 0
-    i = jnp.where((jnp.imag(w[0]) < 0) & (jnp.abs(w[1] - jnp.conj(w[0])) < 1e-12 * jnp.abs(w[0])),
-                  1, 0)
-    lam1, u = w[i], vr[:, i]
-    wl, vl = jnp.linalg.eig(J.T)
-    v = vl[:, jnp.argmin(jnp.abs(wl - lam1))]
-    mod = jnp.abs(w)
-    is_pair = jnp.abs(jnp.imag(lam1)) > 1e-10 * jnp.abs(lam1)
-    nxt = jnp.where(is_pair, mod[2] if w.shape[0] > 2 else 0.0, mod[1])
-    gap = (mod[0] - nxt) / mod[0]
-    return lam1, u, v, gap, w
 
 
 def _stop(tree):
@@ -123,16 +101,11 @@ def closed_loop_metrics(params, controller, x_guess, t_knots, *, warmup_steps: i
 
     if warmup_steps > 0:
         x0 = walk(p0, c0, x0, t_knots, warmup_steps, options=options).x_plus[-1]
-    def residual(x, _):
-        r = step_at(p0, c0, x)[0] - x
-        # a failed simulation (NaN) must not reach the linear solver, which raises on it
-        return jnp.where(jnp.isfinite(r), r, 1e3)
-
-    sol = optx.root_find(residual, optx.Newton(rtol=tol, atol=tol), x0, max_steps=max_steps,
-                         throw=False)
-    xs = _sg(jnp.where(jnp.all(jnp.isfinite(sol.value)), sol.value, x0))
+    x_new, successful = fixed_point_newton(lambda x, _: step_at(p0, c0, x)[0], x0, tol=tol,
+                                           max_steps=max_steps)
+    xs = _sg(jnp.where(jnp.all(jnp.isfinite(x_new)), x_new, x0))
     # J = dP/dx and cot_x at x*, constants of the surrogates
-    J, cot_x = jax.jacfwd(lambda x: step_at(p0, c0, x))(xs)
+    J, cot_x = map_jacobian(lambda x: step_at(p0, c0, x), xs)
     lam1, u, v, gap, eigenvalues = dominant_eigen(J)
 
     step = simulate_step(params, controller, xs, t_knots, options=options)
@@ -149,7 +122,7 @@ def closed_loop_metrics(params, controller, x_guess, t_knots, *, warmup_steps: i
     lam = jnp.abs(jnp.dot(v, Ju) / jnp.dot(v, u))
 
     residual = jnp.max(jnp.abs(_sg(step.x_plus) - xs))
-    ok = ((sol.result == optx.RESULTS.successful) & (residual < 1e3 * tol) & ~step.fell
+    ok = (successful & (residual < 1e3 * tol) & ~step.fell
           & (step.step_length > 0))
     return ClosedLoopMetrics(lam=lam, cot=cot, fixed_point=x, eigenvalues=eigenvalues, gap=gap,
                              residual=residual, step_duration=_sg(step.duration),
