@@ -50,10 +50,11 @@ def spectral_radius(J):
 def dominant_eigen(J):
     """Dominant eigenvalue of a real (n, n) matrix with its right/left eigenvectors.
 
-    **Returns:** `(lam1, u, v, gap, eigenvalues)`: lam1 complex (the member
-    with Im >= 0 of a conjugate pair), J u = lam1 u, v^T J = lam1 v^T,
-    `gap` = (|lam1| - |next|) / |lam1| with the conjugate partner excluded,
-    `eigenvalues` sorted by decreasing modulus.
+    Returns:
+        `(lam1, u, v, gap, eigenvalues)`: lam1 complex (the member
+        with Im >= 0 of a conjugate pair), J u = lam1 u, v^T J = lam1 v^T,
+        `gap` = (|lam1| - |next|) / |lam1| with the conjugate partner excluded,
+        `eigenvalues` sorted by decreasing modulus.
     """
     w, vr = jnp.linalg.eig(J)
     order = jnp.argsort(-jnp.abs(w))

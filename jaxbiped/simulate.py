@@ -96,13 +96,19 @@ def push_velocity_change(q, push: Push, params: BipedParams):
 class StepResult(eqx.Module):
     """One simulated step (batched along a leading axis by `walk`).
 
-    **Fields:** `x_start` (10,) state after the previous impact; `x_minus` (10,) just
-    before touchdown; `x_plus` (10,) after impact and relabelling; `duration` (s);
-    `step_length` (m, swing-foot x at touchdown); `work` (J, integral of
-    sum |u dq|); `cot` (work / (M g step_length)); `impulse` (2,) N s;
-    `touchdown`, `fell` (bool); `ts` (2N,) and `xs` (2N, 10) samples at the knot
-    grid (NaN after the step ended); `energy` (2N,) mechanical energy (J) and
-    `work_samples` (2N,) actuator work done since the step began (J) at the samples.
+    Attributes:
+        x_start: (10,) state after the previous impact.
+        x_minus: (10,) just before touchdown.
+        x_plus: (10,) after impact and relabelling.
+        duration: s.
+        step_length: m, swing-foot x at touchdown.
+        work: J, integral of sum |u dq|.
+        cot: work / (M g step_length).
+        impulse: (2,) N s.
+        touchdown, fell: bool.
+        ts, xs: (2N,) and (2N, 10) samples at the knot grid (NaN after the step ended).
+        energy: (2N,) mechanical energy (J) at the samples.
+        work_samples: (2N,) actuator work done since the step began (J) at the samples.
     """
 
     x_start: jax.Array

@@ -53,13 +53,17 @@ _sg = jax.lax.stop_gradient
 class ClosedLoopMetrics(eqx.Module):
     """Metrics at the Poincare fixed point.
 
-    **Fields:** `lam` spectral radius of dP/dx (differentiable); `cot` simulated
-    COT of one step from x* (differentiable); `fixed_point` x* (10,)
-    (differentiable, by the IFT); `eigenvalues` (10,) complex, by decreasing
-    modulus; `gap` relative modulus gap of the dominant eigenvalue (pair);
-    `residual` |P(x*) - x*|_inf; `step_duration` s; `step_length` m;
-    `converged` (Newton converged, residual small, no fall, and a forward
-    step: Newton can also land on orbits that walk backwards).
+    Attributes:
+        lam: spectral radius of dP/dx (differentiable).
+        cot: simulated COT of one step from x* (differentiable).
+        fixed_point: x* (10,) (differentiable, by the IFT).
+        eigenvalues: (10,) complex, by decreasing modulus.
+        gap: relative modulus gap of the dominant eigenvalue (pair).
+        residual: |P(x*) - x*|_inf.
+        step_duration: s.
+        step_length: m.
+        converged: Newton converged, residual small, no fall, and a forward
+            step (Newton can also land on orbits that walk backwards).
     """
 
     lam: jax.Array
@@ -82,14 +86,19 @@ def closed_loop_metrics(params, controller, x_guess, t_knots, *, warmup_steps: i
                         options: SimOptions = SimOptions()) -> ClosedLoopMetrics:
     """lambda and the simulated COT at the fixed point of the closed-loop step map.
 
-    **Arguments:** `params` (`BipedParams`), `controller` (e.g. `PFL`), `x_guess`
-    (10,) start of the Newton solve (e.g. the nominal post-impact state),
-    `t_knots` (N+1,) s; `warmup_steps` > 0 first walks that many steps from
-    `x_guess` (lands near an attracting orbit if there is one); Newton `tol`
-    and `max_steps`; simulator `options`.
+    Args:
+        params: the biped (`BipedParams`).
+        controller: the feedback law (e.g. `PFL`).
+        x_guess: (10,) start of the Newton solve (e.g. the nominal post-impact state).
+        t_knots: (N+1,) s, the reference's knot times.
+        warmup_steps: > 0 first walks that many steps from `x_guess` (lands
+            near an attracting orbit if there is one).
+        tol, max_steps: Newton's tolerance and step limit.
+        options: simulator options (`SimOptions`).
 
-    **Returns:** `ClosedLoopMetrics`; `lam`, `cot` and `fixed_point` carry first
-    derivatives in `params` and `controller` (module docstring).
+    Returns:
+        `ClosedLoopMetrics`; `lam`, `cot` and `fixed_point` carry first
+        derivatives in `params` and `controller` (module docstring).
     """
     t_knots = jnp.asarray(t_knots, float)
     p0, c0 = _stop(params), _stop(controller)

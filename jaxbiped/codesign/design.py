@@ -123,10 +123,16 @@ class GaitState(eqx.Module):
 class DesignMetrics(eqx.Module):
     """Metrics of one design with their gradients (3,) in (femur, tibia, wn).
 
-    **Fields:** `design` (3,), `masses` (5,) kg; `cot_opt` optimal (regularised)
-    COT of the re-solved gait and `grad_cot_opt`; `lam`, `grad_lam`; `cot_sim`,
-    `grad_cot_sim`; `closed_loop` (`ClosedLoopMetrics`); `gait` (`GaitState` of
-    the re-solve, the next warm start); `gait_converged`, `gait_iterations`.
+    Attributes:
+        design: (3,) femur kg, tibia kg, wn rad/s.
+        masses: (5,) kg.
+        cot_opt, grad_cot_opt: optimal (regularised) COT of the re-solved gait
+            and its gradient.
+        lam, grad_lam: the spectral radius and its gradient.
+        cot_sim, grad_cot_sim: the simulated COT and its gradient.
+        closed_loop: `ClosedLoopMetrics`.
+        gait: `GaitState` of the re-solve (the next warm start).
+        gait_converged, gait_iterations: the re-solve's outcome.
     """
 
     design: jax.Array

@@ -47,8 +47,9 @@ def optimal_cot(masses, warm: GaitSolution, *, options: nlp.SolverOptions | None
     `masses (5,)` kg, re-solved from `warm`; differentiable in `masses`
     (`jax.grad`, `jax.jacfwd`) by implicit differentiation.
 
-    **Returns:** `(value, result)`: use `jax.value_and_grad(optimal_cot,
-    has_aux=True)`; `result` is the `nlp.Result` of the re-solve.
+    Returns:
+        `(value, result)`: use `jax.value_and_grad(optimal_cot,
+        has_aux=True)`; `result` is the `nlp.Result` of the re-solve.
     """
     if not isinstance(warm, GaitSolution):
         raise ValueError(f"warm must be a GaitSolution, got {type(warm).__name__}")

@@ -92,13 +92,18 @@ class CodesignOptions(eqx.Module):
 class CodesignResult(eqx.Module):
     """Path of accepted outer iterates (index 0 = the start).
 
-    **Fields:** `designs` (K, 3) (femur kg, tibia kg, wn rad/s), `masses` (K, 5) kg,
-    `objective` (K,), `cot_sim` (K,), `lam` (K,), `cot_opt` (K,), `gap` (K,)
-    dominant-eigenvalue gap, `grad` (K, 3) objective gradient; `trials`
-    (evaluations, rejected included), `status` (``"converged"``,
-    ``"max_iterations"``, ``"line_search_failed"``, ``"start_failed"``),
-    `final` (`DesignMetrics` of the last accepted design), `objective_name`,
-    `seconds`.
+    Attributes:
+        designs: (K, 3) femur kg, tibia kg, wn rad/s.
+        masses: (K, 5) kg.
+        objective, cot_sim, lam, cot_opt: (K,) each.
+        gap: (K,) dominant-eigenvalue gap.
+        grad: (K, 3) objective gradient.
+        trials: evaluations, rejected ones included.
+        status: `"converged"`, `"max_iterations"`, `"line_search_failed"` or
+            `"start_failed"`.
+        final: `DesignMetrics` of the last accepted design.
+        objective_name: the objective's name.
+        seconds: wall time.
     """
 
     designs: np.ndarray

@@ -32,21 +32,20 @@ from .spec import GaitSpec
 class Continuation(eqx.Module):
     """Stage schedule of `optimize` and `sweep_gaits`.
 
-    **Fields:**
-
-    - `eps2`: the eps^2 values of the COT stages, ending at the spec's eps^2
-      (values below it are dropped; it is appended if missing).
-    - `start_with_u2`: solve the u^2 cost first (ignored when the spec's cost is u^2).
-    - `warm_mu`: the barrier parameter a warm-started stage starts from.
-    - `warm_push`: the relative bound push of the first attempt's warm-started
-      stages (None: `SolverOptions.warm_start_bound_push`; fallback attempts
-      always use that).
-    - `fallback_warm_mu`: if the final stage fails, the whole schedule is run
-      again from the same start with each of these `warm_mu` values in turn,
-      until one ends converged. Every attempt's stages are reported and their
-      iterations count. (A more interior restart of each stage takes another
-      path past the near-feasible stalls of `docs/design.md`; retrying only
-      the final stage from its failed iterate did not help.)
+    Attributes:
+        eps2: the eps^2 values of the COT stages, ending at the spec's eps^2
+            (values below it are dropped; it is appended if missing).
+        start_with_u2: solve the u^2 cost first (ignored when the spec's cost is u^2).
+        warm_mu: the barrier parameter a warm-started stage starts from.
+        warm_push: the relative bound push of the first attempt's warm-started
+            stages (None: `SolverOptions.warm_start_bound_push`; fallback attempts
+            always use that).
+        fallback_warm_mu: if the final stage fails, the whole schedule is run
+            again from the same start with each of these `warm_mu` values in turn,
+            until one ends converged. Every attempt's stages are reported and their
+            iterations count. (A more interior restart of each stage takes another
+            path past the near-feasible stalls of `docs/design.md`; retrying only
+            the final stage from its failed iterate did not help.)
     """
 
     eps2: tuple = eqx.field(default=(1.0, 0.3, 0.1, 0.03), static=True)

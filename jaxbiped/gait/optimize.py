@@ -232,28 +232,29 @@ def optimize(
 ) -> GaitSolution:
     """Optimize one periodic walking step.
 
-    **Arguments:**
+    Args:
+        params: the biped (`BipedParams`).
+        spec: the problem (`GaitSpec`).
+        init: initial guess (a `Trajectory`, or a `GaitSolution` to warm-start from,
+            multipliers included); default `default_guess(params, spec)`.
+        continuation: stage schedule; default `Continuation()` from a cold guess and
+            a single stage when warm-starting from a `GaitSolution`.
+        options: `SolverOptions` (its `mu_init` / `bound_push` start a cold first
+            stage; warm-started stages use `continuation.warm_mu` and
+            `options.warm_start_bound_push`).
+        verbose: print the solver's iteration table.
+        progress: report the work as it goes, one line before each one-off
+            preparation (finding the sparsity pattern, compiling the stage solve:
+            tens of seconds on a small CPU the first time), one after it with its
+            duration, and one after each stage with its status, iterations,
+            objective and time. True prints the lines on stderr; a callable is
+            called with each line (a `str`, no newline); False (default): silent.
 
-    - `params`: the biped (`BipedParams`).
-    - `spec`: the problem (`GaitSpec`).
-    - `init`: initial guess (a `Trajectory`, or a `GaitSolution` to warm-start from,
-      multipliers included); default `default_guess(params, spec)`.
-    - `continuation`: stage schedule; default `Continuation()` from a cold guess and
-      a single stage when warm-starting from a `GaitSolution`.
-    - `options`: `SolverOptions` (its `mu_init` / `bound_push` start a cold first
-      stage; warm-started stages use `continuation.warm_mu` and
-      `options.warm_start_bound_push`).
-    - `verbose`: print the solver's iteration table.
-    - `progress`: report the work as it goes, one line before each one-off
-      preparation (finding the sparsity pattern, compiling the stage solve:
-      tens of seconds on a small CPU the first time), one after it with its
-      duration, and one after each stage with its status, iterations,
-      objective and time. True prints the lines on stderr; a callable is
-      called with each line (a `str`, no newline); False (default): silent.
+    Returns:
+        a `GaitSolution` (check `.converged` / `.status`).
 
-    **Returns:** a `GaitSolution` (check `.converged` / `.status`).
-
-    **Raises:** `ValueError` for a malformed `init` or `params`.
+    Raises:
+        ValueError: for a malformed `init` or `params`.
     """
     from .guess import default_guess
 

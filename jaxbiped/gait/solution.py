@@ -30,11 +30,15 @@ class StageInfo:
 class ConstraintReport:
     """How well the solution meets the spec (all constraints, redundant ones included).
 
-    **Fields:** `max_violation` (scaled units: forces / M g, metres, rad, rad/s),
-    `min_clearance` (m, swing-foot height minus the required one, minimum over
-    knots 1..N-1), `min_normal_force` (N), `periodicity_error` (max abs over
-    q, dq), `normal_impulse` (N s), `liftoff_velocity` (m/s, vertical),
-    `worst` (the five largest violations as (label, value)).
+    Attributes:
+        max_violation: scaled units (forces / M g, metres, rad, rad/s).
+        min_clearance: m, swing-foot height minus the required one, minimum
+            over knots 1..N-1.
+        min_normal_force: N.
+        periodicity_error: max abs over q, dq.
+        normal_impulse: N s.
+        liftoff_velocity: m/s, vertical.
+        worst: the five largest violations as (label, value).
     """
 
     max_violation: float
@@ -123,11 +127,18 @@ def report_from_numbers(numbers: dict, spec: GaitSpec) -> ConstraintReport:
 class GaitSolution:
     """An optimized walking step.
 
-    **Fields:** `t` (N+1,) s, `q` (N+1, 5) rad, `dq` (N+1, 5) rad/s, `u` (N, 4) N m;
-    `cot` (regularised, the optimized value) and `cot_unregularised`; `result` (the
-    last stage's `nlp.Result`, multipliers included, for warm starts); `iterations`
-    (all stages); `stages`; `report` (`ConstraintReport`); `solve_seconds` and
-    `compile_seconds`; `params`, `spec`.
+    Attributes:
+        t: (N+1,) s.
+        q, dq: (N+1, 5) rad and rad/s.
+        u: (N, 4) N m.
+        cot: regularised, the optimized value.
+        cot_unregularised: the COT without the regularisation.
+        result: the last stage's `nlp.Result`, multipliers included, for warm starts.
+        iterations: all stages.
+        stages: one `StageInfo` per stage solve.
+        report: `ConstraintReport`.
+        solve_seconds, compile_seconds: wall times.
+        params, spec: the problem solved.
     """
 
     params: BipedParams

@@ -121,8 +121,12 @@ class GaitSpec(eqx.Module):
 class Trajectory(eqx.Module):
     """Decision variables: knot states and torques.
 
-    **Fields:** `q` (N+1, 5) rad, `dq` (N+1, 5) rad/s, `u` (N, 4) N m (N+1 rows with
-    first-order hold). Flattened with `jax.flatten_util.ravel_pytree` the order is
+    Attributes:
+        q: (N+1, 5) rad.
+        dq: (N+1, 5) rad/s.
+        u: (N, 4) N m (N+1 rows with first-order hold).
+
+    Flattened with `jax.flatten_util.ravel_pytree` the order is
     q_0..q_N, dq_0..dq_N, u_0.. (row-major), the order the CasADi baseline uses too.
     """
 

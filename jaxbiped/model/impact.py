@@ -27,13 +27,12 @@ from .params import BipedParams
 class ImpactResult(eqx.Module):
     """Outcome of `impact`.
 
-    **Fields:**
-
-    - `q_plus`, `dq_plus`: (5,) state after impact, legs relabelled.
-    - `impulse`: (2,) N s, impulse on the touching foot (tangential, normal).
-    - `liftoff_velocity`: (2,) m/s, velocity of the old stance foot just after impact
-      (its y component must be >= 0 for a physical impact).
-    - `dq_plus_unlabelled`: (5,) velocities after impact, before relabelling.
+    Attributes:
+        q_plus, dq_plus: (5,) state after impact, legs relabelled.
+        impulse: (2,) N s, impulse on the touching foot (tangential, normal).
+        liftoff_velocity: (2,) m/s, velocity of the old stance foot just after impact
+            (its y component must be >= 0 for a physical impact).
+        dq_plus_unlabelled: (5,) velocities after impact, before relabelling.
     """
 
     q_plus: jax.Array

@@ -41,13 +41,12 @@ def _is_concrete(x) -> bool:
 class BipedParams(eqx.Module):
     """Masses, geometry and gravity of the biped; a pytree of arrays.
 
-    **Fields:**
-
-    - `masses`: (5,) kg.
-    - `lengths`: (5,) m.
-    - `com`: (5,) m, centre of mass distance from the proximal joint.
-    - `inertia`: (5,) kg m^2, about each link's centre of mass.
-    - `g`: () m/s^2, gravity acting along -y.
+    Attributes:
+        masses: (5,) kg.
+        lengths: (5,) m.
+        com: (5,) m, centre of mass distance from the proximal joint.
+        inertia: (5,) kg m^2, about each link's centre of mass.
+        g: () m/s^2, gravity acting along -y.
 
     All fields are leaves, so the dynamics can be differentiated and vmapped
     with respect to them. Concrete values are validated at construction:

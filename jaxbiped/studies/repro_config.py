@@ -23,17 +23,19 @@ TOTAL_MASS = 70.0
 class ReproConfig:
     """The grid of one reproduction run.
 
-    **Fields:**
-
-    - `knots`: gait intervals N (paper 60); `exempt`: clearance-exempt knots at each end.
-    - `gains`: PFL natural frequencies wn (rad/s) for Figs. 7, 9, 10.
-    - `energy_gains`: the wn values of Fig. 8; `energy_steps`: steps walked there.
-    - `warmup_steps`, `push_steps`: steps before the fixed-point solve and after a push.
-    - `lqr_steps`: steps the TVLQR walk is given (falls are counted within them).
-    - `femur_masses`: femur masses (kg) of Fig. 12 top, tibia at `fixed_tibia`;
-      `tibia_masses`: tibia masses (kg) of Fig. 12 bottom, femur at `fixed_femur`.
-      The torso takes the rest of the 70 kg.
-    - `sweep_anchor`: the paper set whose optimum warm-starts the mass sweeps.
+    Attributes:
+        knots: gait intervals N (paper 60).
+        exempt: clearance-exempt knots at each end.
+        gains: PFL natural frequencies wn (rad/s) for Figs. 7, 9, 10.
+        energy_gains: the wn values of Fig. 8.
+        energy_steps: steps walked for Fig. 8.
+        warmup_steps, push_steps: steps before the fixed-point solve and after a push.
+        lqr_steps: steps the TVLQR walk is given (falls are counted within them).
+        femur_masses: femur masses (kg) of Fig. 12 top, tibia at `fixed_tibia`
+            (the torso takes the rest of the 70 kg).
+        tibia_masses: tibia masses (kg) of Fig. 12 bottom, femur at `fixed_femur`
+            (the torso takes the rest).
+        sweep_anchor: the paper set whose optimum warm-starts the mass sweeps.
     """
 
     knots: int = 60

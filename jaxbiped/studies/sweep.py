@@ -220,32 +220,32 @@ def sweep_gaits(
 ) -> GaitSweep:
     """Optimize the gait for each mass distribution, batched under `vmap`.
 
-    **Arguments:**
+    Args:
+        masses: `(P, 5)` link masses in kg (paper order: stance tibia, stance
+            femur, swing femur, swing tibia, torso); lengths are the paper's.
+        spec: the gait problem, shared by all points.
+        init: a `GaitSolution` to warm-start every point from (one stage at
+            the spec's cost, its primal and dual values); default: the default
+            guess of each point and the full `continuation`.
+        chunk: points per batched solve (default: all, rounded up to a
+            multiple of the device count). Smaller chunks save finished points
+            sooner. A batch runs in lockstep until its slowest point is done, so
+            on a CPU host, where a batch adds no parallel width, `chunk=1` per
+            device is usually much faster (`benchmarks/sweep_throughput.py`);
+            one large batch is the form for accelerators.
+        out_dir: directory for point-by-point results; a rerun with the
+            same arguments loads the finished points and solves only the rest.
+        devices: devices to shard each chunk over (default `jax.devices()`).
+        vectorize: solve a device's points as one `vmap`ped batch (True),
+            or, with one point per device, run the unbatched solve on each
+            device (False: under `vmap` every iteration of the batch pays for its
+            slowest point's loops, about twice the unbatched cost even for a
+            batch of one). Default: False when the chunk holds one point per
+            device, else True.
+        progress: show a progress bar on stderr.
 
-    - `masses`: `(P, 5)` link masses in kg (paper order: stance tibia, stance
-      femur, swing femur, swing tibia, torso); lengths are the paper's.
-    - `spec`: the gait problem, shared by all points.
-    - `init`: a `GaitSolution` to warm-start every point from (one stage at
-      the spec's cost, its primal and dual values); default: the default
-      guess of each point and the full `continuation`.
-    - `chunk`: points per batched solve (default: all, rounded up to a
-      multiple of the device count). Smaller chunks save finished points
-      sooner. A batch runs in lockstep until its slowest point is done, so
-      on a CPU host, where a batch adds no parallel width, `chunk=1` per
-      device is usually much faster (`benchmarks/sweep_throughput.py`);
-      one large batch is the form for accelerators.
-    - `out_dir`: directory for point-by-point results; a rerun with the
-      same arguments loads the finished points and solves only the rest.
-    - `devices`: devices to shard each chunk over (default `jax.devices()`).
-    - `vectorize`: solve a device's points as one `vmap`ped batch (True),
-      or, with one point per device, run the unbatched solve on each
-      device (False: under `vmap` every iteration of the batch pays for its
-      slowest point's loops, about twice the unbatched cost even for a
-      batch of one). Default: False when the chunk holds one point per
-      device, else True.
-    - `progress`: show a progress bar on stderr.
-
-    **Returns:** a `GaitSweep`.
+    Returns:
+        a `GaitSweep`.
     """
     m = _check_masses(masses)
     if not isinstance(spec, GaitSpec):
