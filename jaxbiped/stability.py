@@ -20,9 +20,10 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import optimistix as optx
 
 from .model import BipedParams
+from .poincare import fixed_point_newton, map_jacobian
+from .poincare import spectral_radius as _eigen_radius
 from .simulate import SimOptions, simulate_step
 
 
@@ -47,8 +48,7 @@ def poincare_map(params: BipedParams, controller, x, t_knots, options: SimOption
 
 def spectral_radius(J):
     """Largest eigenvalue modulus of a real square matrix."""
-    ev = jnp.linalg.eigvals(J)
-    return jnp.max(jnp.abs(ev))
+    return _eigen_radius(J)[1]
 
 
 def fixed_point(params: BipedParams, controller, x0, t_knots, *, warmup_steps: int = 0,
@@ -57,7 +57,7 @@ def fixed_point(params: BipedParams, controller, x0, t_knots, *, warmup_steps: i
     """Newton solve of P(x) = x from `x0` (e.g. the nominal gait's first state).
 
     A periodic gait can have several closed-loop orbits (an unstable one near
-    the nominal touchdown and a stable one with late touchdown, FORMULATION.md
+    the nominal touchdown and a stable one with late touchdown, docs/formulation.md
     section 3). Newton finds the one nearest to its start; `warmup_steps` > 0
     first walks that many steps from `x0`, which lands near a stable orbit if
     one attracts x0; if that walk falls, Newton starts from `x0` itself.
@@ -68,26 +68,24 @@ def fixed_point(params: BipedParams, controller, x0, t_knots, *, warmup_steps: i
         w = walk(params, controller, x0, t_knots, warmup_steps, options=options)
         x0 = jnp.where(jnp.any(w.fell), jnp.asarray(x0, dtype=float), w.x_plus[-1])
 
-    def residual(x, args):
+    def step_map(x, args):
         params, controller = args
-        return poincare_map(params, controller, x, t_knots, options) - x
+        return poincare_map(params, controller, x, t_knots, options)
 
-    sol = optx.root_find(residual, optx.Newton(rtol=tol, atol=tol), jnp.asarray(x0, dtype=float),
-                         args=(params, controller), max_steps=max_steps, throw=False)
-    x_star = sol.value
-    J = jax.jacfwd(lambda x: poincare_map(params, controller, x, t_knots, options))(x_star)
+    x_star, successful = fixed_point_newton(step_map, jnp.asarray(x0, dtype=float),
+                                            (params, controller), tol=tol, max_steps=max_steps)
+    J = map_jacobian(lambda x: poincare_map(params, controller, x, t_knots, options), x_star)
     step = simulate_step(params, controller, x_star, t_knots, options=options)
     res = jnp.max(jnp.abs(step.x_plus - x_star))
-    ev = jnp.linalg.eigvals(J)
-    ok = (sol.result == optx.RESULTS.successful) & (res < 1e3 * tol) & ~step.fell
+    ev, radius = _eigen_radius(J)
+    ok = successful & (res < 1e3 * tol) & ~step.fell
     return PoincareResult(fixed_point=x_star, jacobian=J, eigenvalues=ev,
-                          spectral_radius=jnp.max(jnp.abs(ev)), residual=res, converged=ok,
-                          step=step)
+                          spectral_radius=radius, residual=res, converged=ok, step=step)
 
 
 def _flow_to(params: BipedParams, controller, x0, t_knots, t_end, options: SimOptions):
     """State (10,) at time t_end <= T of single support from x0, no touchdown event."""
-    from .simulate import _solve_segment
+    from .simulate import solve_segment
 
     n = t_knots.shape[0] - 1
     y0 = jnp.concatenate([jnp.asarray(x0, dtype=float), jnp.zeros(1)])
@@ -96,7 +94,7 @@ def _flow_to(params: BipedParams, controller, x0, t_knots, t_end, options: SimOp
         t0, t1 = t_knots[k], jnp.minimum(t_knots[k + 1], t_end)
 
         def run(y):
-            sol, _, _ = _solve_segment(controller, params, y, t0, t1, k, jnp.array(False), options)
+            sol, _, _ = solve_segment(controller, params, y, t0, t1, k, jnp.array(False), options)
             return sol.ys[0][-1]
 
         return jax.lax.cond(t0 < t_end, run, lambda y: y, y), None
@@ -118,7 +116,7 @@ def saltation_jacobian(params: BipedParams, controller, x, t_knots,
     Valid when touchdown happens before T (the step's last interval).
     """
     from . import model
-    from .simulate import _vector_field
+    from .simulate import vector_field
 
     step = simulate_step(params, controller, x, t_knots, options=options)
     t_star = step.duration
@@ -126,7 +124,7 @@ def saltation_jacobian(params: BipedParams, controller, x, t_knots,
     x_minus = step.x_minus
     n = t_knots.shape[0] - 1
     k = jnp.clip(jnp.searchsorted(t_knots, t_star, side="left") - 1, 0, n - 1)
-    f_minus = _vector_field(t_star, jnp.concatenate([x_minus, jnp.zeros(1)]), (controller, params, k))[:10]
+    f_minus = vector_field(t_star, jnp.concatenate([x_minus, jnp.zeros(1)]), (controller, params, k))[:10]
     grad_g = jnp.concatenate([model.swing_foot_jacobian(x_minus[:5], params)[1], jnp.zeros(5)])
     S = jnp.eye(10) - jnp.outer(f_minus, grad_g) / (grad_g @ f_minus)
     dDelta = jax.jacfwd(lambda xm: jnp.concatenate(model.impact_map(xm[:5], xm[5:], params)))(x_minus)

@@ -15,10 +15,10 @@ from jaxbiped.model import PAPER_MASS_SETS
 SPEC = jb.GaitSpec(knots=12, exempt=1)  # the CLI's exempt for N = 12
 
 
-def test_optimal_cot_gradient_matches_finite_differences():
+def test_optimal_cot_gradient_matches_finite_differences(set5_n12):
     m5 = jnp.array(PAPER_MASS_SETS[5], float)
-    base = jb.optimize(jb.from_masses(m5), SPEC)
-    assert base.converged, base.message()
+    base = set5_n12
+    assert base.spec == SPEC
 
     def f(m):
         return optimal_cot(m, base)
@@ -28,9 +28,9 @@ def test_optimal_cot_gradient_matches_finite_differences():
     fd = np.zeros(5)
     for i in range(5):
         e = jnp.zeros(5).at[i].set(h)
-        (vp, rp), (vm, rm) = f(m5 + e), f(m5 - e)
-        assert bool(rp.converged) and bool(rm.converged)
-        fd[i] = (float(vp) - float(vm)) / (2 * h)
+        (v_plus, r_plus), (v_minus, r_minus) = f(m5 + e), f(m5 - e)
+        assert bool(r_plus.converged) and bool(r_minus.converged)
+        fd[i] = (float(v_plus) - float(v_minus)) / (2 * h)
     # relative 1e-4, component by component
     np.testing.assert_allclose(grad, fd, rtol=1e-4, atol=0)
     assert np.min(np.abs(fd)) > 1e-5  # real slopes, not zeros agreeing

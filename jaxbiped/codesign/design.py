@@ -28,13 +28,14 @@ import numpy as np
 from .. import nlp
 from ..control import PFL, Reference
 from ..gait import transcription as tr
-from ..gait.optimize import Continuation, solver_options
+from ..gait.continuation import Continuation
+from ..gait.optimize import solver_options
 from ..gait.solution import GaitSolution
 from ..gait.spec import GaitSpec
 from ..model import from_masses
 from ..simulate import SimOptions
 from .closed_loop import ClosedLoopMetrics, closed_loop_metrics
-from .gradients import _solve
+from .gradients import warm_solve
 
 DESIGN_NAMES = ("femur_mass", "tibia_mass", "wn")
 
@@ -112,7 +113,7 @@ class GaitState(eqx.Module):
     spec: GaitSpec = eqx.field(static=True)
 
     @classmethod
-    def from_solution(cls, sol: GaitSolution) -> "GaitState":
+    def from_solution(cls, sol: GaitSolution) -> GaitState:
         if not isinstance(sol, GaitSolution):
             raise ValueError(f"warm must be a GaitSolution or GaitState, got {type(sol).__name__}")
         return cls(z=tr.flatten(sol.trajectory), multipliers=sol.result.multipliers,
@@ -122,10 +123,16 @@ class GaitState(eqx.Module):
 class DesignMetrics(eqx.Module):
     """Metrics of one design with their gradients (3,) in (femur, tibia, wn).
 
-    **Fields:** `design` (3,), `masses` (5,) kg; `cot_opt` optimal (regularised)
-    COT of the re-solved gait and `grad_cot_opt`; `lam`, `grad_lam`; `cot_sim`,
-    `grad_cot_sim`; `closed_loop` (`ClosedLoopMetrics`); `gait` (`GaitState` of
-    the re-solve, the next warm start); `gait_converged`, `gait_iterations`.
+    Attributes:
+        design: (3,) femur kg, tibia kg, wn rad/s.
+        masses: (5,) kg.
+        cot_opt, grad_cot_opt: optimal (regularised) COT of the re-solved gait
+            and its gradient.
+        lam, grad_lam: the spectral radius and its gradient.
+        cot_sim, grad_cot_sim: the simulated COT and its gradient.
+        closed_loop: `ClosedLoopMetrics`.
+        gait: `GaitState` of the re-solve (the next warm start).
+        gait_converged, gait_iterations: the re-solve's outcome.
     """
 
     design: jax.Array
@@ -151,8 +158,8 @@ def _gait_sensitivity(design, z0, mult, *, spec, options, warm_mu, bounds):
     """Re-solved optimum z* and d(z*, COT*)/d(femur, tibia) (n, 2), (2,)."""
 
     def f(mm):
-        fun, res = _solve(bounds.masses(jnp.concatenate([mm, design[2:]])), z0, mult,
-                          spec=spec, options=options, warm_mu=warm_mu)
+        fun, res = warm_solve(bounds.masses(jnp.concatenate([mm, design[2:]])), z0, mult,
+                              spec=spec, options=options, warm_mu=warm_mu)
         return (res.x, fun), res
 
     (dz, dcot), res = jax.jacfwd(f, has_aux=True)(design[:2])

@@ -1,6 +1,6 @@
 """Physical parameters of the planar 5-link biped.
 
-Link order (index 0..4 here, 1..5 in the paper and FORMULATION.md):
+Link order (index 0..4 here, 1..5 in the paper and docs/formulation.md):
 stance femur, swing femur, stance tibia, swing tibia, torso. Links are uniform
 rods: the centre of mass sits at ``com`` metres from the proximal joint (hip
 for femurs and torso, knee for tibias), and ``inertia`` is about the centre of
@@ -41,13 +41,12 @@ def _is_concrete(x) -> bool:
 class BipedParams(eqx.Module):
     """Masses, geometry and gravity of the biped; a pytree of arrays.
 
-    **Fields:**
-
-    - `masses`: (5,) kg.
-    - `lengths`: (5,) m.
-    - `com`: (5,) m, centre of mass distance from the proximal joint.
-    - `inertia`: (5,) kg m^2, about each link's centre of mass.
-    - `g`: () m/s^2, gravity acting along -y.
+    Attributes:
+        masses: (5,) kg.
+        lengths: (5,) m.
+        com: (5,) m, centre of mass distance from the proximal joint.
+        inertia: (5,) kg m^2, about each link's centre of mass.
+        g: () m/s^2, gravity acting along -y.
 
     All fields are leaves, so the dynamics can be differentiated and vmapped
     with respect to them. Concrete values are validated at construction:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import hashlib
 import sys
 import time
@@ -30,13 +31,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
+from tqdm import tqdm
 
 from .. import io, nlp
 from ..cache import ProgramCache
 from ..gait import transcription as tr
+from ..gait.continuation import NO_CONTINUATION, Continuation, run_continuation
 from ..gait.guess import default_guess
-from ..gait.optimize import (Continuation, NO_CONTINUATION, _static_key, neutral_multipliers,
-                             solve_stage, solver_options)
+from ..gait.optimize import neutral_multipliers, solve_stage, solver_options, static_key
 from ..gait.solution import GaitSolution
 from ..gait.spec import GaitSpec
 from ..model import from_masses
@@ -101,13 +103,6 @@ def _stack(trees):
     return jax.tree_util.tree_map(lambda *a: jnp.stack(a), *trees)
 
 
-def _where_points(mask, new, old):
-    """Per point (leading axis), `new` where `mask` (P,) holds, else `old` (pytrees)."""
-    sel = jnp.asarray(mask)
-    return jax.tree_util.tree_map(
-        lambda a, b: jnp.where(sel.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), new, old)
-
-
 def _sweep_key(masses_row, spec: GaitSpec, warm: bool) -> str:
     h = hashlib.sha1()
     h.update(np.asarray(masses_row, float).tobytes())
@@ -117,52 +112,49 @@ def _sweep_key(masses_row, spec: GaitSpec, warm: bool) -> str:
 
 
 class _Progress:
-    """A one-line progress bar on stderr: points done, failures, time left.
+    """The sweep's progress bar (tqdm, on stderr): points done, failed, time left.
 
-    The time left is estimated from the solving time alone: time spent
-    compiling (`compiling`) is shown as such and left out of the rate."""
+    Time spent compiling (`compiling`) is shown as such and left out of the
+    elapsed solving time, hence out of the rate and the time left."""
 
-    def __init__(self, total, done=0, enabled=True):
-        self.total, self.done, self.failed = total, done, 0
-        self.t0, self.start_done, self.enabled = time.perf_counter(), done, enabled
-        self.compile_seconds, self.width = 0.0, 0
-        self.show()
+    def __init__(self, total, done=0, failed=0, enabled=True):
+        self.failed, self.compile_seconds = failed, 0.0
+        self.bar = tqdm(total=total, initial=done, unit="point", disable=not enabled, smoothing=0,
+                        file=sys.stderr, dynamic_ncols=True, postfix=self._note(),
+                        bar_format="{n_fmt}/{total_fmt} points |{bar}| {elapsed} solving, "
+                                   "{remaining} left{postfix}")
+        if done >= total:
+            self.bar.close()
+
+    def _note(self):
+        done = f", compiled in {self.compile_seconds:.0f} s" if self.compile_seconds else ""
+        return f"{self.failed} failed{done}"
 
     def update(self, n_done, n_failed):
-        self.done += n_done
         self.failed += n_failed
-        self.show()
+        self.bar.set_postfix_str(self._note(), refresh=False)
+        self.bar.update(n_done)
+        if self.bar.n >= self.bar.total:
+            self.bar.close()
 
     @contextlib.contextmanager
     def compiling(self):
         """Shows "compiling" while the block runs; its time is not solving time."""
-        self.show("compiling the batched solve (once per process)")
+        self.bar.set_postfix_str("compiling the batched solve (once per process)")
         t0 = time.perf_counter()
         try:
             yield
         finally:
-            self.compile_seconds += time.perf_counter() - t0
-            self.show()
+            seconds = time.perf_counter() - t0
+            self.compile_seconds += seconds
+            if not self.bar.disable:
+                # tqdm's own way to leave a pause out of its clock (`tqdm.unpause`)
+                self.bar.start_t += seconds
+                self.bar.last_print_t += seconds
+            self.bar.set_postfix_str(self._note())
 
-    def show(self, note=None):
-        if not self.enabled:
-            return
-        el = time.perf_counter() - self.t0
-        new = self.done - self.start_done
-        solving = el - self.compile_seconds
-        left = solving / new * (self.total - self.done) if new else float("nan")
-        w = 30
-        fill = int(w * self.done / max(self.total, 1))
-        if note is None:
-            note = f"{left:6.0f} s left" if np.isfinite(left) else "  ...   "
-        line = (f"[{'#' * fill}{'.' * (w - fill)}] {self.done}/{self.total} points, "
-                f"{self.failed} failed, {el:6.0f} s, {note}")
-        # pad over the rest of a longer previous line
-        sys.stderr.write("\r" + line.ljust(self.width))
-        self.width = len(line)
-        if self.done >= self.total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+    def close(self):
+        self.bar.close()
 
 
 def _batched_solve(spec: GaitSpec, options, mesh=None):
@@ -193,6 +185,20 @@ _BATCHED: dict = {}
 _COMPILED = ProgramCache(maxsize=4)  # compiled batched solves by (problem, options, chunk, devices)
 
 
+def _chunk_program(fn, ckey, pb, bar):
+    """`run_continuation`'s `program` for one chunk with parameters `pb`: the
+    compiled batched solve of `ckey`, compiled on first use (timed by `bar`)."""
+    def program(z, w, mult, mu, push):
+        prog = _COMPILED.get(ckey)
+        if prog is None:
+            with bar.compiling():  # which also times it, shown or not
+                prog = fn.lower(pb, z, w, mult, mu, push).compile()
+            _COMPILED.put(ckey, prog)
+        return functools.partial(prog, pb)
+
+    return program
+
+
 def _point_summary(spec, params, x):
     traj = tr.unflatten(x, spec)
     data = tr.GaitData.make(params, spec)
@@ -214,32 +220,32 @@ def sweep_gaits(
 ) -> GaitSweep:
     """Optimize the gait for each mass distribution, batched under `vmap`.
 
-    **Arguments:**
+    Args:
+        masses: `(P, 5)` link masses in kg (paper order: stance tibia, stance
+            femur, swing femur, swing tibia, torso); lengths are the paper's.
+        spec: the gait problem, shared by all points.
+        init: a `GaitSolution` to warm-start every point from (one stage at
+            the spec's cost, its primal and dual values); default: the default
+            guess of each point and the full `continuation`.
+        chunk: points per batched solve (default: all, rounded up to a
+            multiple of the device count). Smaller chunks save finished points
+            sooner. A batch runs in lockstep until its slowest point is done, so
+            on a CPU host, where a batch adds no parallel width, `chunk=1` per
+            device is usually much faster (`benchmarks/sweep_throughput.py`);
+            one large batch is the form for accelerators.
+        out_dir: directory for point-by-point results; a rerun with the
+            same arguments loads the finished points and solves only the rest.
+        devices: devices to shard each chunk over (default `jax.devices()`).
+        vectorize: solve a device's points as one `vmap`ped batch (True),
+            or, with one point per device, run the unbatched solve on each
+            device (False: under `vmap` every iteration of the batch pays for its
+            slowest point's loops, about twice the unbatched cost even for a
+            batch of one). Default: False when the chunk holds one point per
+            device, else True.
+        progress: show a progress bar on stderr.
 
-    - `masses`: `(P, 5)` link masses in kg (paper order: stance tibia, stance
-      femur, swing femur, swing tibia, torso); lengths are the paper's.
-    - `spec`: the gait problem, shared by all points.
-    - `init`: a `GaitSolution` to warm-start every point from (one stage at
-      the spec's cost, its primal and dual values); default: the default
-      guess of each point and the full `continuation`.
-    - `chunk`: points per batched solve (default: all, rounded up to a
-      multiple of the device count). Smaller chunks save finished points
-      sooner. A batch runs in lockstep until its slowest point is done, so
-      on a CPU host, where a batch adds no parallel width, `chunk=1` per
-      device is usually much faster (`benchmarks/sweep_throughput.py`);
-      one large batch is the form for accelerators.
-    - `out_dir`: directory for point-by-point results; a rerun with the
-      same arguments loads the finished points and solves only the rest.
-    - `devices`: devices to shard each chunk over (default `jax.devices()`).
-    - `vectorize`: solve a device's points as one `vmap`ped batch (True),
-      or, with one point per device, run the unbatched solve on each
-      device (False: under `vmap` every iteration of the batch pays for its
-      slowest point's loops, about twice the unbatched cost even for a
-      batch of one). Default: False when the chunk holds one point per
-      device, else True.
-    - `progress`: show a progress bar on stderr.
-
-    **Returns:** a `GaitSweep`.
+    Returns:
+        a `GaitSweep`.
     """
     m = _check_masses(masses)
     if not isinstance(spec, GaitSpec):
@@ -297,18 +303,21 @@ def sweep_gaits(
                     continue
         todo.append(i)
 
-    bar = _Progress(P, P - len(todo), enabled=progress)
-    bar.failed = int(sum(1 for i in range(P) if out["status"][i] is not None
-                         and not out["converged"][i]))
+    bar = _Progress(P, P - len(todo), enabled=progress,
+                    failed=int(sum(1 for i in range(P) if out["status"][i] is not None
+                                   and not out["converged"][i])))
     mesh = Mesh(np.array(devices), ("points",))
     shard = NamedSharding(mesh, PartitionSpec("points"))
     rep = NamedSharding(mesh, PartitionSpec())
-    key = (_static_key(spec), options, None if vectorize else tuple(devices))
+    key = (static_key(spec), options, None if vectorize else tuple(devices))
     fn = _BATCHED.get(key)
     if fn is None:
         fn = _BATCHED[key] = _batched_solve(spec, options, None if vectorize else mesh)
     wall = 0.0
     ckey = (key, chunk, tuple(devices), warm)
+
+    def place(tree, per_point):
+        return jax.device_put(tree, shard if per_point else rep)
 
     for c0 in range(0, len(todo), chunk):
         idx = todo[c0:c0 + chunk]
@@ -323,50 +332,12 @@ def sweep_gaits(
         pb = jax.device_put(_stack(params), shard)
         z0 = jax.device_put(jnp.stack(z), shard)
         mult0 = jax.device_put(_stack(mult), shard)
-        iters, tries = np.zeros(chunk, int), np.zeros(chunk, int)
-        res = None
-        attempts = continuation.attempts(options)
-        # `optimize`'s fallback: the points whose final stage failed take the
-        # result of the schedule rerun with the next warm_mu. A one-stage
-        # schedule parks the converged points at their own optimum (with the
-        # first attempt's barrier and push, so they stop at once) and the
-        # batch runs only as long as its failed points; a longer schedule's
-        # stages differ from its last, so there the whole batch reruns from
-        # the start and the converged points keep their first result.
-        for attempt, (warm_mu, warm_push) in enumerate(attempts):
-            failed = None if res is None else ~np.asarray(res.converged)
-            if failed is not None and not failed.any():
-                break
-            z, mult, n_it = z0, mult0, np.zeros(chunk, int)
-            park = failed is not None and len(stages) == 1
-            if park:
-                z, mult = jax.device_put(
-                    _where_points(failed, (z0, mult0), (res.x, res.multipliers)), shard)
-            for s, (a, b, e2) in enumerate(stages):
-                cold = s == 0 and not warm
-                w = jax.device_put(jnp.array([a, b, e2], float), rep)
-                mu = np.full(chunk, options.mu_init if cold else warm_mu, float)
-                push = np.full(chunk, options.bound_push if cold else warm_push, float)
-                if park:
-                    mu = np.where(failed, mu, attempts[0][0])
-                    push = np.where(failed, push, attempts[0][1])
-                mu, push = jax.device_put((jnp.asarray(mu), jnp.asarray(push)), shard)
-                program = _COMPILED.get(ckey)
-                if program is None:
-                    with bar.compiling():  # which also times it, shown or not
-                        program = fn.lower(pb, z, w, mult, mu, push).compile()
-                    _COMPILED.put(ckey, program)
-                t0 = time.perf_counter()
-                r = jax.block_until_ready(program(pb, z, w, mult, mu, push))
-                wall += time.perf_counter() - t0
-                n_it += np.asarray(r.iterations)
-                z, mult = r.x, r.multipliers
-            if failed is None:
-                res, iters, tries = r, n_it, np.ones(chunk, int)
-            else:
-                res = _where_points(failed, r, res)
-                iters = iters + np.where(failed, n_it, 0)
-                tries = np.where(failed, attempt + 1, tries)
+        run = run_continuation(_chunk_program(fn, ckey, pb, bar), z0, mult0, stages,
+                               continuation.attempts(options),
+                               cold=not warm, cold_start=(options.mu_init, options.bound_push),
+                               points=(chunk,), place=place)
+        wall += run.wall_seconds
+        res, iters, tries = run.result, run.iterations, run.attempts
         status = nlp.status_name(res.status)
         conv = np.asarray(res.converged)
         viol = np.asarray(res.max_violation)
@@ -386,6 +357,7 @@ def sweep_gaits(
                 io.atomic_savez(path(i), key=np.array(_sweep_key(m[i], spec, warm)),
                                 masses=m[i], **{k: np.asarray(v) for k, v in row.items()})
         bar.update(len(idx), n_fail)
+    bar.close()
 
     return GaitSweep(masses=m, status=tuple(out["status"]), converged=out["converged"],
                      iterations=out["iterations"], attempts=out["attempts"], cot=out["cot"],
