@@ -26,7 +26,7 @@ import numpy as np
 
 import jaxbiped  # noqa: F401
 from jaxbiped import model
-from jaxbiped.codesign.gradients import _solve
+from jaxbiped.codesign.gradients import warm_solve
 from jaxbiped.gait import GaitSpec, optimize
 from jaxbiped.gait import transcription as tr
 from jaxbiped.gait.optimize import solver_options
@@ -53,7 +53,7 @@ def run(knots, repeat, h, warm_mu):
     m0 = jnp.asarray(model.PAPER_MASS_SETS[5], float)
 
     def xstar(opts):
-        return lambda m: _solve(m, z0, mult, spec=spec, options=opts, warm_mu=warm_mu)[1].x
+        return lambda m: warm_solve(m, z0, mult, spec=spec, options=opts, warm_mu=warm_mu)[1].x
 
     rows, jac = {}, {}
     for method in ("kkt", "pinv"):

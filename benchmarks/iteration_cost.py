@@ -62,9 +62,9 @@ def _jaxbiped(repeat, knots):
     opts = _opt.solver_options(spec)
     D, K = opts.derivatives, opts.kkt_solver
     S = D.structure
-    key = _opt._static_key(spec)
-    _, fun, _, _ = _opt._problem(key)
-    pair = _opt._constraints(key)  # what the solver differentiates
+    key = _opt.static_key(spec)
+    _, fun, _, _ = _opt.problem_functions(key)
+    pair = _opt.constraint_function(key)  # what the solver differentiates
     data = tr.GaitData.make(params, spec)
     w = jnp.array([0.0, 1.0, 0.01])
     x = tr.flatten(traj)

@@ -129,7 +129,7 @@ def run(mass_set, wn, knots, repeat, gains):
             lambda x: sim.simulate_step(params, ctrl, x, ref.t, options=tight).x_plus))(x0))
 
     # --- scipy
-    rhs_j = jax.jit(lambda t, x, k: sim._vector_field(t, jnp.concatenate([x, jnp.zeros(1)]),
+    rhs_j = jax.jit(lambda t, x, k: sim.vector_field(t, jnp.concatenate([x, jnp.zeros(1)]),
                                                      (ctrl, params, k))[:10])
     rhs_j(0.0, np.asarray(x0), 0).block_until_ready()
     x_minus_sp, t_sp = scipy_step(rhs_j, np.asarray(x0), np.asarray(t), arm_from)
