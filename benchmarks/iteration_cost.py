@@ -89,12 +89,18 @@ def _jaxbiped(repeat, knots):
         return f
 
     put("constraints c", c, z)
-    jac = {jb_: put(f"jacobian (jvp_batch={jb_})",
-                    lambda z, D2=dataclasses.replace(D, jvp_batch=jb_): D2.jacobian(c, z), z)
+    def jacobian_with(jb_):
+        D2 = dataclasses.replace(D, jvp_batch=jb_)
+        return lambda z: D2.jacobian(c, z)
+
+    def hessian_with(hb):
+        D2 = dataclasses.replace(D, hvp_batch=hb)
+        return lambda z: D2.hessian(lag, z)
+
+    jac = {jb_: put(f"jacobian (jvp_batch={jb_})", jacobian_with(jb_), z)
            for jb_ in (None, D.jvp_batch)}
     J = jac[D.jvp_batch](z)
-    hess = {hb: put(f"hessian (hvp_batch={hb})",
-                    lambda z, D2=dataclasses.replace(D, hvp_batch=hb): D2.hessian(lag, z), z)
+    hess = {hb: put(f"hessian (hvp_batch={hb})", hessian_with(hb), z)
             for hb in (None, D.hvp_batch)}
     H = hess[D.hvp_batch](z)
     sigma = jnp.ones(S.n + S.m_in)

@@ -78,7 +78,7 @@ def scipy_step(rhs, x0, t_knots, arm_from):
     for k in range(n + 1):
         t0 = t_knots[min(k, n)]
         t1 = t_knots[k + 1] if k < n else 2 * t_knots[-1]
-        sol = solve_ivp(lambda t, x: np.asarray(rhs(t, x, k)), (t0, t1), x, method="DOP853",
+        sol = solve_ivp(lambda t, x, k=k: np.asarray(rhs(t, x, k)), (t0, t1), x, method="DOP853",
                         rtol=1e-9, atol=1e-9, events=event if k >= arm_from else None)
         x = sol.y[:, -1]
         if sol.status == 1:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import types
-from typing import Callable, Optional
+from collections.abc import Callable
 
 import jax.numpy as jnp
 import numpy as np
@@ -25,14 +25,14 @@ INF = math.inf
 S3, S2 = math.sqrt(3.0), math.sqrt(2.0)
 
 JNP = types.SimpleNamespace(sin=jnp.sin, cos=jnp.cos, exp=jnp.exp, log=jnp.log,
-                            sqrt=jnp.sqrt, vec=lambda l: jnp.stack([jnp.asarray(v) for v in l]))
+                            sqrt=jnp.sqrt, vec=lambda items: jnp.stack([jnp.asarray(v) for v in items]))
 
 
 def casadi_namespace():
     import casadi as ca
 
     return types.SimpleNamespace(sin=ca.sin, cos=ca.cos, exp=ca.exp, log=ca.log,
-                                 sqrt=ca.sqrt, vec=lambda l: ca.vertcat(*l))
+                                 sqrt=ca.sqrt, vec=lambda items: ca.vertcat(*items))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,10 +42,10 @@ class HS:
     f: Callable
     x0: tuple
     f_star: float
-    eq: Optional[Callable] = None
-    ineq: Optional[Callable] = None
-    lower: Optional[tuple] = None
-    upper: Optional[tuple] = None
+    eq: Callable | None = None
+    ineq: Callable | None = None
+    lower: tuple | None = None
+    upper: tuple | None = None
 
     @property
     def n(self):
@@ -53,7 +53,8 @@ class HS:
 
     def jax_fns(self):
         """(fun, eq, ineq) as JAX callables ``g(x)``."""
-        wrap = lambda g: None if g is None else (lambda x, _g=g: _g(x, JNP))
+        def wrap(g):
+            return None if g is None else (lambda x, _g=g: _g(x, JNP))
         return wrap(self.f), wrap(self.eq), wrap(self.ineq)
 
     def bounds(self):

@@ -65,7 +65,7 @@ def lqr_walks(params, t, traj, steps, weights=LQR_WEIGHTS, hold="still"):
                     "touchdown": np.asarray(r.touchdown).tolist(),
                     "duration_s": np.asarray(r.duration).tolist(),
                     "step_length_m": np.asarray(r.step_length).tolist(),
-                    "cot": [None if f else float(c) for f, c in zip(fell, np.asarray(r.cot))]})
+                    "cot": [None if f else float(c) for f, c in zip(fell, np.asarray(r.cot), strict=False)]})
     return out
 
 
@@ -95,7 +95,7 @@ def table(res):
     out = [f"Gait: {res['gait']}, optimizer COT {res['cot_optimized']:.5f}; the optimizer's own "
            f"trajectory does {100 * res['nominal_early_work_fraction']:.0f} % of its work in the "
            "first 10 % of T."]
-    for hold, st in res["studies"].items():
+    for _hold, st in res["studies"].items():
         out.append(markdown_table(st["rows"], res["cot_optimized"]).rstrip())
     rows = [(f"{r['q_weight']:g}", f"{r['dq_weight']:g}", f"{r['r_weight']:g}",
              "no fall" if r["fell_at_step"] is None else f"fell in step {r['fell_at_step']} (from 0)",
