@@ -3,22 +3,26 @@ method (one jitted ``lax.while_loop``, exact autodiff derivatives, pluggable
 KKT linear algebra, implicit differentiation of the solution).
 
 Public API: :func:`minimize`, :class:`SolverOptions`, :class:`Result`,
-:class:`Multipliers`, :func:`status_name`, the strategy classes
-:class:`DenseKKTSolver` / :class:`DenseDerivatives` (see :mod:`.linalg` for
-the interfaces a structured solver implements) and the status codes.
+:class:`Multipliers`, the :class:`Status` enumeration (its codes also as
+``CONVERGED``, ...; :func:`status_name`, :data:`STATUS_NAMES`), and the
+strategy classes: the bases :class:`AbstractKKTSolver` /
+:class:`AbstractDerivatives` and the dense :class:`DenseKKTSolver` /
+:class:`DenseDerivatives` (structured ones in :mod:`.structured`).  The
+algorithm's parts live in :mod:`.ipm`.
 """
 
 from ._minimize import minimize
 from ._options import SolverOptions
 from ._results import (CONVERGED, DIVERGING, INFEASIBLE, LINE_SEARCH_FAILED,
                        LINEAR_SOLVER_FAILED, MAX_ITERATIONS, NONFINITE,
-                       RESTORATION_FAILED, STATUS_NAMES, Multipliers, Result,
+                       RESTORATION_FAILED, STATUS_NAMES, Multipliers, Result, Status,
                        status_name)
-from .linalg import DenseDerivatives, DenseKKTSolver
+from .linalg import AbstractDerivatives, AbstractKKTSolver, DenseDerivatives, DenseKKTSolver
 
 __all__ = [
     "minimize", "SolverOptions", "Result", "Multipliers", "status_name", "STATUS_NAMES",
-    "DenseKKTSolver", "DenseDerivatives", "CONVERGED", "MAX_ITERATIONS", "INFEASIBLE",
+    "Status", "AbstractKKTSolver", "AbstractDerivatives", "DenseKKTSolver",
+    "DenseDerivatives", "CONVERGED", "MAX_ITERATIONS", "INFEASIBLE",
     "NONFINITE", "LINE_SEARCH_FAILED", "RESTORATION_FAILED", "LINEAR_SOLVER_FAILED",
     "DIVERGING",
 ]

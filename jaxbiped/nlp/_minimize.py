@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from . import interior_point
+from . import ipm
 from ._options import SolverOptions
 from ._results import Result
 from .implicit import implicit_layer
@@ -210,11 +210,11 @@ def _scaled_spec(spec: _Spec) -> _Spec:
 def _minimize_jit(spec, options, x0, lower, upper, init, args, mu_init=None,
                   bound_push=None):
     sg = lax.stop_gradient
-    res = interior_point.solve(spec, options, sg(x0), sg(lower), sg(upper),
-                               jax.tree_util.tree_map(sg, init),
-                               jax.tree_util.tree_map(sg, args),
-                               mu_init=None if mu_init is None else sg(mu_init),
-                               bound_push=None if bound_push is None else sg(bound_push))
+    res = ipm.solve(spec, options, sg(x0), sg(lower), sg(upper),
+                    jax.tree_util.tree_map(sg, init),
+                    jax.tree_util.tree_map(sg, args),
+                    mu_init=None if mu_init is None else sg(mu_init),
+                    bound_push=None if bound_push is None else sg(bound_push))
     x, f, mult = implicit_layer(spec, options, res.x, res.multipliers, sg(res.mu), args, lower,
                                 upper)
     return eqx.tree_at(lambda r: (r.x, r.fun, r.multipliers), res, (x, f, mult))

@@ -9,7 +9,12 @@ from __future__ import annotations
 
 import dataclasses
 
-from .linalg import DenseDerivatives, DenseKKTSolver
+from .linalg import (
+    AbstractDerivatives,
+    AbstractKKTSolver,
+    DenseDerivatives,
+    DenseKKTSolver,
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,8 +46,10 @@ class SolverOptions:
         the objective's factor from the gradient at x0 as given, the
         constraints' from the first iteration's Jacobian).
       verbose: print an IPOPT-like iteration table from inside the jit.
-      kkt_solver: strategy that factors/solves the regularised KKT system.
-      derivatives: strategy that evaluates gradient, Jacobian and Hessian.
+      kkt_solver: an :class:`~.linalg.AbstractKKTSolver`: factors and
+        solves the regularised KKT system.
+      derivatives: an :class:`~.linalg.AbstractDerivatives`: evaluates
+        gradient, Jacobian and Hessian.
       implicit_diff: how tangents of the solution are solved for
         (:mod:`.implicit`): "pinv" (dense active-set pseudo-inverse),
         "kkt" (the barrier KKT system through ``kkt_solver``) or "auto"
@@ -75,8 +82,8 @@ class SolverOptions:
     delta_c_base: float = 1e-8  # jacobian_regularization_value (always on)
     kappa_c: float = 0.25  # jacobian_regularization_exponent
     max_filter: int = 100  # filter buffer size (oldest entries overwritten)
-    kkt_solver: object = dataclasses.field(default_factory=DenseKKTSolver)
-    derivatives: object = dataclasses.field(default_factory=DenseDerivatives)
+    kkt_solver: AbstractKKTSolver = dataclasses.field(default_factory=DenseKKTSolver)
+    derivatives: AbstractDerivatives = dataclasses.field(default_factory=DenseDerivatives)
     implicit_diff: str = "auto"
     implicit_gmres_iter: int = 10  # GMRES steps per restart of the "kkt" tangent solve
 
@@ -89,5 +96,10 @@ class SolverOptions:
                              f"got {self.implicit_diff!r}")
         if int(self.max_iter) < 0:
             raise ValueError("SolverOptions.max_iter must be >= 0")
+        for name, base in (("kkt_solver", AbstractKKTSolver),
+                           ("derivatives", AbstractDerivatives)):
+            if not isinstance(getattr(self, name), base):
+                raise ValueError(f"SolverOptions.{name} must be an instance of a subclass of "
+                                 f"{base.__name__}, got {type(getattr(self, name)).__name__}")
         if not (isinstance(self.max_soc, int) and self.max_soc >= 0):
             raise ValueError(f"SolverOptions.max_soc must be an int >= 0, got {self.max_soc!r}")

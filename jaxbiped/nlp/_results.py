@@ -2,41 +2,66 @@
 
 from __future__ import annotations
 
+import enum
+
 import equinox as eqx
 import jax
 
-# Status codes (int32 in ``Result.status``).  -1 only appears inside the loop.
-#   converged            scaled KKT error <= tol and all unscaled tolerances met
-#   max_iterations       iteration limit reached
-#   infeasible           restoration stalled at a point of positive violation
-#                        (local minimiser of infeasibility; see max_violation)
-#   nonfinite            NaN/inf in f, c or their derivatives at an iterate,
-#                        or every line-search trial point was non-finite
-#   line_search_failed   feasible point where no trial step is acceptable
-#   restoration_failed   restoration exceeded max_resto_iter
-#   linear_solver_failed inertia correction exceeded delta_w_max
-#   diverging            |x| > 1e20
-RUNNING = -1
-CONVERGED = 0
-MAX_ITERATIONS = 1
-INFEASIBLE = 2
-NONFINITE = 3
-LINE_SEARCH_FAILED = 4
-RESTORATION_FAILED = 5
-LINEAR_SOLVER_FAILED = 6
-DIVERGING = 7
 
-STATUS_NAMES = {
-    RUNNING: "running",
-    CONVERGED: "converged",
-    MAX_ITERATIONS: "max_iterations",
-    INFEASIBLE: "infeasible",
-    NONFINITE: "nonfinite",
-    LINE_SEARCH_FAILED: "line_search_failed",
-    RESTORATION_FAILED: "restoration_failed",
-    LINEAR_SOLVER_FAILED: "linear_solver_failed",
-    DIVERGING: "diverging",
+class Status(enum.IntEnum):
+    """Outcome of a solve, stored as its int32 code in ``Result.status``.
+
+    ``RUNNING`` (-1) only appears inside the loop.  ``Status(code).message``
+    says what the code means.
+    """
+
+    RUNNING = -1
+    CONVERGED = 0
+    MAX_ITERATIONS = 1
+    INFEASIBLE = 2
+    NONFINITE = 3
+    LINE_SEARCH_FAILED = 4
+    RESTORATION_FAILED = 5
+    LINEAR_SOLVER_FAILED = 6
+    DIVERGING = 7
+
+    @property
+    def label(self) -> str:
+        """The lower-case name (``"converged"``, ...), as in :data:`STATUS_NAMES`."""
+        return self.name.lower()
+
+    @property
+    def message(self) -> str:
+        """One sentence saying what the status means."""
+        return _MESSAGES[self]
+
+
+_MESSAGES = {
+    Status.RUNNING: "the solve has not finished",
+    Status.CONVERGED: "scaled KKT error <= tol and every unscaled tolerance met",
+    Status.MAX_ITERATIONS: "iteration limit (max_iter) reached",
+    Status.INFEASIBLE: ("restoration stalled at a point of positive constraint violation "
+                        "(a local minimiser of infeasibility; see max_violation)"),
+    Status.NONFINITE: ("NaN or inf in f, c or their derivatives at an iterate, or at every "
+                       "line-search trial point"),
+    Status.LINE_SEARCH_FAILED: "feasible point at which no trial step is acceptable",
+    Status.RESTORATION_FAILED: "restoration phase exceeded max_resto_iter",
+    Status.LINEAR_SOLVER_FAILED: "inertia correction exceeded delta_w_max",
+    Status.DIVERGING: "|x| exceeded 1e20",
 }
+
+RUNNING = Status.RUNNING
+CONVERGED = Status.CONVERGED
+MAX_ITERATIONS = Status.MAX_ITERATIONS
+INFEASIBLE = Status.INFEASIBLE
+NONFINITE = Status.NONFINITE
+LINE_SEARCH_FAILED = Status.LINE_SEARCH_FAILED
+RESTORATION_FAILED = Status.RESTORATION_FAILED
+LINEAR_SOLVER_FAILED = Status.LINEAR_SOLVER_FAILED
+DIVERGING = Status.DIVERGING
+
+#: code -> name, e.g. ``STATUS_NAMES[0] == "converged"``
+STATUS_NAMES = {int(s): s.label for s in Status}
 
 
 def status_name(status) -> str | list:
@@ -71,7 +96,7 @@ class Result(eqx.Module):
       x: solution estimate, shape ``(n,)``.
       fun: objective at ``x`` (unscaled).
       converged: bool, True only if KKT tolerance and feasibility are met.
-      status: int32 code; see :data:`STATUS_NAMES` / :attr:`status_name`.
+      status: int32 code of a :class:`Status`; see :attr:`status_name`.
       iterations: interior-point iterations taken (restoration included).
       max_violation: largest violation of ``eq``, ``ineq`` and bounds at
         ``x`` (absolute, unscaled); the local infeasibility measure when

@@ -13,8 +13,8 @@ import functools
 
 import jax
 
-#: The names `part` accepts, for tools that group operations by part (the
-#: nested functions of `interior_point.solve` are decorated only when it
+#: The names `part` accepts, for tools that group operations by part (some
+#: decorated functions are nested in others and exist only while the solver
 #: traces, so the list is fixed here rather than collected).
 PARTS = frozenset({
     "iterate", "scaling", "gradient", "jacobian", "hessian",  # derivatives at an iterate

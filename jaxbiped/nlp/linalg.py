@@ -1,26 +1,15 @@
 """Pluggable linear algebra and derivative evaluation of the NLP solver.
 
 The interior-point loop never touches a matrix itself: it asks a
-*derivative evaluator* for the Jacobian ``J`` and the Lagrangian Hessian
-``H`` (in whatever format the evaluator likes) and hands them, unchanged, to
-a *KKT solver*.  A structured pair (e.g. block-tridiagonal for collocation)
-plugs in by implementing both protocols and passing instances via
-``SolverOptions(kkt_solver=..., derivatives=...)``.  Both must be hashable
-(frozen dataclasses), since they are static arguments of the jit.
-
-KKT solver protocol
--------------------
-``factor(H, J, sigma, delta_w, delta_c) -> (fac, inertia_ok)`` factors the
-regularised quasi-definite matrix::
-
-    K = [[H + diag(sigma) + delta_w I,  J^T      ],
-         [J,                            -delta_c I]]
-
-with ``H (n, n)`` or ``None`` (meaning zero; used by restoration and the
-multiplier estimate), ``J (m, n)``, ``sigma (n,)`` >= 0, scalars
-``delta_w >= 0`` and ``delta_c > 0``.  ``inertia_ok`` (bool scalar) must be
-True iff ``K`` has inertia ``(n, m, 0)``; ``fac`` is any pytree.
-``solve(fac, r_x, r_c) -> (dx, dy)`` returns ``K^{-1} [r_x; r_c]``.
+*derivative evaluator* (:class:`AbstractDerivatives`) for the Jacobian ``J``
+and the Lagrangian Hessian ``H``, in whatever format the evaluator likes,
+and hands them, unchanged, to a *KKT solver* (:class:`AbstractKKTSolver`).
+A structured pair (e.g. block-tridiagonal for collocation,
+:mod:`.structured`) plugs in by subclassing both and passing instances via
+``SolverOptions(kkt_solver=..., derivatives=...)``.  They are equinox
+Modules whose fields are static configuration: they are static arguments
+of the jit, so they must be hashable, and equal instances share the
+compiled solver.
 
 Why the inertia test is a Cholesky: for ``delta_c > 0``, ``K`` is congruent
 to ``blockdiag(W + J^T J / delta_c, -delta_c I)`` with ``W = H + diag(sigma)
@@ -32,24 +21,14 @@ holds for rank-deficient ``J`` (duplicated constraints) because ``delta_c > 0``
 always.  The condensed solve is ill-conditioned when ``delta_c`` is tiny, so
 ``solve`` applies iterative refinement on the *unreduced* system, which
 converges while ``eps * cond(condensed)`` << 1.
-
-Derivative evaluator protocol
------------------------------
-``gradient(f, x) -> (n,)``, ``jacobian(c, x) -> J`` (format consumed by the
-KKT solver; dense ``(m, n)`` here), ``hessian(lag, x) -> H`` where ``lag``
-is the scalar Lagrangian ``x -> f(x) + y . c(x)``;
-``value_and_gradient(f, x) -> (f(x), g)`` and ``value_and_jacobian(c, x)
--> (c(x), J)`` also return the value, which the forward or reverse pass
-computes anyway (the interior-point loop takes its start values from them,
-so no separate copy of ``f`` and ``c`` is compiled).  The loop forms
-``J^T y`` and ``J v`` only through ``jac_t_vec`` / ``jac_vec`` so that
-structured formats do not need to densify.
 """
 
 from __future__ import annotations
 
+import abc
 import dataclasses
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jax import lax
@@ -57,8 +36,93 @@ from jax import lax
 from ._scope import part
 
 
-@dataclasses.dataclass(frozen=True)
-class DenseDerivatives:
+class _Strategy(eqx.Module):
+    """Common base: a one-line repr of the configuration fields."""
+
+    def __repr__(self):
+        fields = ", ".join(f"{f.name}={getattr(self, f.name)!r}"
+                           for f in dataclasses.fields(self))
+        return f"{type(self).__name__}({fields})"
+
+
+class AbstractDerivatives(_Strategy):
+    """Evaluates the derivatives the interior-point loop needs.
+
+    ``z`` is the solver's variable ``(x, s)`` (slacks last), shape ``(N,)``.
+    ``J`` and ``H`` may be any pytree the paired :class:`AbstractKKTSolver`
+    consumes; the loop forms ``J^T w`` and ``J v`` only through
+    :meth:`jac_t_vec` / :meth:`jac_vec`, so a structured format never needs
+    to be densified.  The ``value_and_*`` methods also return the value,
+    which the forward or reverse pass computes anyway: the loop takes its
+    function values from them, so no separate copy of ``f`` and ``c`` is
+    compiled.
+    """
+
+    def gradient(self, f, z):
+        """``grad f(z)``, shape ``(N,)``."""
+        return self.value_and_gradient(f, z)[1]
+
+    @abc.abstractmethod
+    def value_and_gradient(self, f, z):
+        """``(f(z), grad f(z))``: a scalar and an ``(N,)`` array."""
+
+    def jacobian(self, c, z):
+        """The Jacobian ``J`` of ``c`` at ``z`` (``(m, N)`` rows, any format)."""
+        return self.value_and_jacobian(c, z)[1]
+
+    @abc.abstractmethod
+    def value_and_jacobian(self, c, z):
+        """``(c(z), J)`` with ``c(z)`` of shape ``(m,)``."""
+
+    @abc.abstractmethod
+    def hessian(self, lag, z):
+        """Hessian ``H`` of the scalar Lagrangian ``lag(z) = f(z) + y . c(z)``."""
+
+    @abc.abstractmethod
+    def hess_vec(self, H, v):
+        """``H v``, shape ``(N,)``."""
+
+    @abc.abstractmethod
+    def jac_vec(self, J, v):
+        """``J v``, shape ``(m,)``."""
+
+    @abc.abstractmethod
+    def jac_t_vec(self, J, w):
+        """``J^T w``, shape ``(N,)``."""
+
+    @abc.abstractmethod
+    def jac_row_max_abs(self, J):
+        """``max_j |J_ij|`` per row, shape ``(m,)`` (gradient-based scaling)."""
+
+
+class AbstractKKTSolver(_Strategy):
+    """Factors and solves the regularised quasi-definite KKT matrix::
+
+        K = [[H + diag(sigma) + delta_w I,  J^T      ],
+             [J,                            -delta_c I]]
+
+    with ``H`` in the paired evaluator's format or ``None`` (zero; used by
+    restoration and the multiplier estimate), ``J`` ``(m, N)``, ``sigma
+    (N,) >= 0`` and scalars ``delta_w >= 0``, ``delta_c > 0``.
+    """
+
+    @abc.abstractmethod
+    def factor(self, H, J, sigma, delta_w, delta_c):
+        """``(fac, inertia_ok)``: ``fac`` any pytree, kept finite even when the
+        factorisation fails; ``inertia_ok`` a bool scalar, True iff ``K`` has
+        inertia ``(N, m, 0)``."""
+
+    @abc.abstractmethod
+    def solve(self, fac, r_x, r_c):
+        """``(dx, dy) = K^{-1} [r_x; r_c]``."""
+
+    def factor_and_solve(self, H, J, sigma, delta_w, delta_c, r_x, r_c):
+        """``(solve(factor(...)[0], r_x, r_c), inertia_ok)``."""
+        fac, ok = self.factor(H, J, sigma, delta_w, delta_c)
+        return self.solve(fac, r_x, r_c), ok
+
+
+class DenseDerivatives(AbstractDerivatives):
     """Dense derivatives by JAX autodiff (``jax.grad/jacfwd/hessian``)."""
 
     @part("gradient")
@@ -98,14 +162,13 @@ class DenseDerivatives:
         return jnp.max(jnp.abs(J), axis=1, initial=0.0)
 
 
-@dataclasses.dataclass(frozen=True)
-class DenseKKTSolver:
+class DenseKKTSolver(AbstractKKTSolver):
     """Dense Cholesky of the condensed matrix plus iterative refinement.
 
     Cost per factorisation ``O(n^3 + m n^2)``; fine up to ~10^3 variables.
     """
 
-    refinement_steps: int = 3
+    refinement_steps: int = eqx.field(default=3, static=True)
 
     @part("kkt_factor")
     def factor(self, H, J, sigma, delta_w, delta_c):
@@ -142,10 +205,6 @@ class DenseKKTSolver:
 
         d = self._condensed_solve(fac, r_x, r_c)
         return jax.lax.fori_loop(0, self.refinement_steps, refine, d)
-
-    def factor_and_solve(self, H, J, sigma, delta_w, delta_c, r_x, r_c):
-        fac, ok = self.factor(H, J, sigma, delta_w, delta_c)
-        return self.solve(fac, r_x, r_c), ok
 
 
 @part("gmres")

@@ -63,16 +63,16 @@ b n_B^2) + n_B^3)``.
 
 from __future__ import annotations
 
-import dataclasses
 import numbers
 
 import jax
 import jax.numpy as jnp
+import equinox as eqx
 import numpy as np
 from jax import lax
 from jax.scipy.linalg import solve_triangular
 
-from .linalg import gmres
+from .linalg import AbstractDerivatives, AbstractKKTSolver, gmres
 from ._scope import part
 from ._structured_pattern import (BlockStructure, SparsityPattern, block_structure,
                                   detect_sparsity, greedy_column_coloring,
@@ -313,8 +313,7 @@ def _jac_t_vec(J, w):
     return jnp.concatenate([_x_from_blocks(S, xb, xB), (J.d * w)[S.m_eq:]])
 
 
-@dataclasses.dataclass(frozen=True)
-class StructuredDerivatives:
+class StructuredDerivatives(AbstractDerivatives):
     """Colored-AD derivative evaluator for a :class:`BlockStructure`.
 
     ``jacobian(c, z)`` costs one batched JVP of ``c`` with
@@ -329,9 +328,9 @@ class StructuredDerivatives:
     a loop avoids that, at the price of compiling it.
     """
 
-    structure: BlockStructure
-    jvp_batch: int | None = None
-    hvp_batch: int | None = None
+    structure: BlockStructure = eqx.field(static=True)
+    jvp_batch: int | None = eqx.field(default=None, static=True)
+    hvp_batch: int | None = eqx.field(default=None, static=True)
 
     @staticmethod
     def _push(f, seeds, batch):
@@ -358,9 +357,6 @@ class StructuredDerivatives:
     @part("gradient")
     def value_and_gradient(self, f, x):
         return jax.value_and_grad(f)(x)
-
-    def jacobian(self, c, z):
-        return self.value_and_jacobian(c, z)[1]
 
     @part("jacobian")
     def value_and_jacobian(self, c, z):
@@ -583,18 +579,17 @@ _ELIMINATIONS = {"sequential": (_sequential_factor, _sequential_solve),
                  "cyclic": (_cyclic_factor, _cyclic_solve)}
 
 
-@dataclasses.dataclass(frozen=True)
-class StructuredKKTSolver:
+class StructuredKKTSolver(AbstractKKTSolver):
     """Block-tridiagonal-plus-border Cholesky of the condensed KKT matrix
     (exact inertia test) with iterative refinement, or GMRES preconditioned
     by the factor (`krylov_steps`), on the unreduced system.
     Consumes :class:`StructuredJacobian` / :class:`StructuredHessian`."""
 
-    refinement_steps: int = 3
+    refinement_steps: int = eqx.field(default=3, static=True)
     #: refinement stops early once the unreduced residual's largest entry is
     #: at most this times the right-hand side's (after at least one step,
     #: like IPOPT's min_refinement_steps = 1); 0 always takes every step
-    refinement_tol: float = 1e-12
+    refinement_tol: float = eqx.field(default=1e-12, static=True)
     #: 0: iterative refinement on the system as given (the class default;
     #: its inertia test is exact). k > 0: the condensed factor is built with
     #: delta_c raised to at least `precond_delta_c` and preconditions GMRES
@@ -603,21 +598,20 @@ class StructuredKKTSolver:
     #: (docs/design.md, "Known solver weakness"). A factor that succeeds with
     #: the raised delta_c still certifies the inertia asked for. The gait
     #: solver's default (`gait.solver_options`) is k = 20, krylov_tol = 1e-12.
-    krylov_steps: int = 0
-    precond_delta_c: float = 1e-8
+    krylov_steps: int = eqx.field(default=0, static=True)
+    precond_delta_c: float = eqx.field(default=1e-8, static=True)
     #: GMRES stops once ||residual||_2 <= krylov_tol ||rhs||_2 (0: every step)
-    krylov_tol: float = 0.0
+    krylov_tol: float = eqx.field(default=0.0, static=True)
     #: order of the block elimination along the chain: "sequential" (one
     #: block after another, a K-step scan; the default) or "cyclic" (odd-even
     #: reduction: log2(K) levels of batched block operations, for hardware
     #: where a long scan of tiny steps is what costs). Both are a Cholesky
     #: factorisation of a symmetric permutation of the condensed matrix, so
-    #: both test its definiteness exactly. On the 2-core CPU the cyclic
-    #: solve is faster, its factor not, and it compiles longer
-    #: (docs/design.md, session 8).
-    elimination: str = "sequential"
+    #: both test its definiteness exactly. The cyclic order compiles longer
+    #: (docs/design.md).
+    elimination: str = eqx.field(default="sequential", static=True)
 
-    def __post_init__(self):
+    def __check_init__(self):
         def count(v):
             return isinstance(v, numbers.Integral) and not isinstance(v, bool) and v >= 0
 
@@ -773,7 +767,3 @@ class StructuredKKTSolver:
         dxb, dxB, ds, dy = sol
         dx = jnp.concatenate([_x_from_blocks(S, dxb, dxB), ds[me:]])
         return dx, dy
-
-    def factor_and_solve(self, H, J, sigma, delta_w, delta_c, r_x, r_c):
-        fac, ok = self.factor(H, J, sigma, delta_w, delta_c)
-        return self.solve(fac, r_x, r_c), ok
