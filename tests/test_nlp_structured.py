@@ -122,7 +122,7 @@ def z_functions(fun, eq, ineq, n, mi, rng):
 
 
 # --------------------------------------------------------------------------
-# Cached cases (each structure / shape compiles once per session)
+# Cached cases (each structure / shape compiles once per test run)
 # --------------------------------------------------------------------------
 PROBLEMS = {
     # neg: negative curvature; dup_row: rank-deficient J

@@ -1,5 +1,5 @@
 """Monotone (Fiacco-McCormick) barrier update (Waechter & Biegler 2006,
-eq. 7).
+section 2.1).
 
 While the barrier problem's scaled error ``E_mu <= kappa_eps * mu``,
 

@@ -4,7 +4,7 @@ Three modes share one KKT solver, one factorisation site and one solve (a
 copy of each per mode would be compiled otherwise):
 
 * normal: the primal-dual Newton step of the barrier problem (Waechter &
-  Biegler 2006, eq. 13), ``H + Sigma`` with ``Sigma = Z_L/(z - zl) +
+  Biegler 2006, section 2.1), ``H + Sigma`` with ``Sigma = Z_L/(z - zl) +
   Z_U/(zu - z)``;
 * restoration: a Levenberg-Marquardt step on ``0.5 ||c||^2 + mu_r *
   log-barrier`` (``H = 0``, ``delta_c = 1``, ``delta_w`` from

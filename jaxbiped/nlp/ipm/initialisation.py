@@ -15,12 +15,12 @@
   inequality multipliers raised to ``warm_start_mult_floor * mu_init``;
   ``y`` is estimated as for a cold start if the given ``eq`` multipliers
   are all zero.
-* The least-squares estimate of ``y`` (IPOPT's ``bound_mult_init`` /
-  ``constr_mult_init``) is an iteration of its own (``estimate_y``), made
-  with the Newton step's factorisation and solve (:mod:`.direction`): a
+* The least-squares estimate of ``y`` is, as in IPOPT, discarded (``y =
+  0``) when ``max |y| > 1e3`` (``constr_mult_init_max``) or not finite.
+  Departure: it is an iteration of its own (``estimate_y``), made with the
+  Newton step's factorisation and solve (:mod:`.direction`), since a
   separate copy would compile the Jacobian, the factorisation and the
-  solve once more.  Departure: an implausible estimate (``max |y| > 1e3``,
-  IPOPT's ``constr_mult_init_max``) is replaced by zero, not clipped.
+  solve once more; it is also made on leaving restoration.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """One iteration's step: direction, line search, and the new iterate.
 
 Normal mode: the filter line search; on success the primal-dual update of
-Waechter & Biegler 2006 (eqs. 14-16): the bound multipliers' step from the
+Waechter & Biegler 2006 (section 2): the bound multipliers' step from the
 primal one, their own fraction-to-the-boundary step, and the safeguard
 ``z_i in [mu / (kappa_sigma d_i), kappa_sigma mu / d_i]``; the filter is
 augmented unless the step was f-type.  On failure, restoration

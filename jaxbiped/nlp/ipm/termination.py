@@ -1,15 +1,15 @@
 """Optimality measures and the termination tests.
 
-The scaled optimality error is IPOPT's (Waechter & Biegler 2006, eq. 5)::
+The scaled optimality error is IPOPT's (Waechter & Biegler 2006, section 2.1)::
 
     E_mu = max(||grad L||_inf / s_d, ||c||_inf, ||Z X e - mu e||_inf / s_c)
 
 with ``s_d``, ``s_c`` the multiplier-size scalings (``s_max`` of the
-options).  ``converged`` needs ``E_0 <= tol`` and, unlike IPOPT, which
-tests the unscaled measures only against ``acceptable`` levels, all
-unscaled tolerances: the original constraints' violation ``<= feas_tol``
-(absolute, bounds included), dual infeasibility ``<= dual_inf_tol`` and
-complementarity ``<= compl_inf_tol``.  No "acceptable" termination level.
+options).  As in IPOPT, ``converged`` needs ``E_0 <= tol`` and the unscaled
+tolerances: dual infeasibility ``<= dual_inf_tol``, complementarity ``<=
+compl_inf_tol`` and, in place of IPOPT's ``constr_viol_tol``, the largest
+violation of the original constraints *and bounds* ``<= feas_tol``
+(absolute).  Departure: no "acceptable" termination level.
 """
 
 from __future__ import annotations

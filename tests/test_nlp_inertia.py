@@ -1,0 +1,75 @@
+"""Inertia correction of the Newton system (jaxbiped.nlp.ipm.direction)."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxbiped.nlp import DenseKKTSolver, SolverOptions
+from jaxbiped.nlp.ipm.direction import inertia_correction
+
+OPT = SolverOptions()
+
+
+def _inertia(H, J, sigma, dw, dc):
+    m = J.shape[0]
+    K = np.block([[H + np.diag(sigma + dw), J.T], [J, -dc * np.eye(m)]])
+    ev = np.linalg.eigvalsh(K)
+    tol = 1e-10 * np.max(np.abs(ev))
+    return int(np.sum(ev > tol)), int(np.sum(ev < -tol)), int(np.sum(np.abs(ev) <= tol))
+
+
+def _indefinite(seed, n=6, m=2, neg=2.0):
+    rng = np.random.default_rng(seed)
+    Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    ev = np.concatenate([[-neg], rng.uniform(0.1, 3.0, n - 1)])
+    H = Q @ np.diag(ev) @ Q.T
+    J = rng.normal(size=(m, n))
+    return H, J
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("dw_last", [0.0, 1e-3])
+def test_correction_yields_the_wanted_inertia(seed, dw_last):
+    H, J = _indefinite(seed)
+    n, m = H.shape[0], J.shape[0]
+    sigma, dc = np.zeros(n), 1e-8
+    # the matrix as given lacks the wanted inertia (n, m, 0) ...
+    assert _inertia(H, J, sigma, 0.0, dc) != (n, m, 0)
+    dw, _, ok = inertia_correction(DenseKKTSolver(), OPT, jnp.asarray(H), jnp.asarray(J),
+                                   jnp.asarray(sigma), dc, jnp.asarray(0.0),
+                                   jnp.asarray(dw_last), jnp.asarray(False))
+    # ... and the corrected one has it
+    assert bool(ok) and float(dw) > 0
+    assert _inertia(H, J, sigma, float(dw), dc) == (n, m, 0)
+    # the first perturbation tried: delta_w_0, or a third of the last one
+    first = OPT.delta_w_0 if dw_last == 0 else max(OPT.delta_w_min, dw_last / 3)
+    growth = 100.0 if dw_last == 0 else 8.0
+    k = np.log(float(dw) / first) / np.log(growth)
+    assert k == pytest.approx(round(k), abs=1e-9) and round(k) >= 0
+
+
+def test_no_perturbation_when_the_inertia_is_right():
+    rng = np.random.default_rng(7)
+    A = rng.normal(size=(5, 5))
+    H, J = A @ A.T + np.eye(5), rng.normal(size=(3, 5))
+    dw, _, ok = inertia_correction(DenseKKTSolver(), OPT, jnp.asarray(H), jnp.asarray(J),
+                                   jnp.zeros(5), 1e-8, jnp.asarray(0.0), jnp.asarray(0.0),
+                                   jnp.asarray(False))
+    assert bool(ok) and float(dw) == 0.0
+
+
+def test_gives_up_beyond_delta_w_max():
+    H, J = _indefinite(0, neg=1e6)
+    opt = SolverOptions(delta_w_max=1.0)
+    dw, _, ok = inertia_correction(DenseKKTSolver(), opt, jnp.asarray(H), jnp.asarray(J),
+                                   jnp.zeros(6), 1e-8, jnp.asarray(0.0), jnp.asarray(0.0),
+                                   jnp.asarray(False))
+    assert not bool(ok) and float(dw) > opt.delta_w_max
+
+
+def test_idle_factors_once():
+    H, J = _indefinite(1)
+    dw, _, ok = inertia_correction(DenseKKTSolver(), OPT, jnp.asarray(H), jnp.asarray(J),
+                                   jnp.zeros(6), 1e-8, jnp.asarray(0.0), jnp.asarray(0.0),
+                                   jnp.asarray(True))
+    assert float(dw) == 0.0 and not bool(ok)
