@@ -6,7 +6,7 @@ All solves start from `gait.initial_guess` and run the continuation
 strong build's optima, primal and dual, are written to
 ``benchmarks/results/ipopt_solutions/set{k}.npz`` (t, q, dq, u, cot,
 cot_unregularised, masses, and IPOPT's x, lam_x, lam_g) in the full run.
-`strong_redundant` adds the two redundant constraints of FORMULATION.md to
+`strong_redundant` adds the two redundant constraints of docs/formulation.md to
 the NLP (LICQ fails), `strong_redundant_cd` the same with IPOPT's
 ``perturb_always_cd=yes``.
 
@@ -60,7 +60,7 @@ def _record(sol):
 
 def run_variant(variant, sets, budget=None, lift=1.0):
     """variant: "strong", "naive", "strong_redundant" (strong with the two redundant
-    constraints of FORMULATION.md in the NLP, so LICQ fails everywhere) or
+    constraints of docs/formulation.md in the NLP, so LICQ fails everywhere) or
     "strong_redundant_cd" (the same with IPOPT's perturb_always_cd=yes)."""
     t0 = time.perf_counter()
     if variant == "strong_redundant":

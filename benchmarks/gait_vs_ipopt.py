@@ -1,4 +1,4 @@
-"""The walking problem (FORMULATION.md section 2) solved by jaxbiped and by IPOPT.
+"""The walking problem (docs/formulation.md section 2) solved by jaxbiped and by IPOPT.
 
 For each paper mass set, in one run and from the same initial guess
 (`jaxbiped.gait.default_guess`, identical to `support.casadi_biped.gait.initial_guess`)
@@ -37,7 +37,7 @@ from jaxbiped.gait.optimize import solver_options
 from .tables import fmt, md_table
 
 NAME = "gait_vs_ipopt"
-COMPARES = ("The walking NLP of FORMULATION.md (N = 60) for each paper mass set: "
+COMPARES = ("The walking NLP of docs/formulation.md (N = 60) for each paper mass set: "
             "`jaxbiped.gait.optimize` against IPOPT strong (mapped SX, exact Hessian, generated C, "
             "MUMPS) from the same guess and continuation: cold solve (COT, iterations, solve time "
             "after compilation, compile time) and a warm re-solve with the torso 0.5 kg heavier from "

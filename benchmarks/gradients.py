@@ -16,7 +16,7 @@ In one run, for paper set 5 at N knots (default 60, the paper's problem):
   optimum (`benchmarks/results/ipopt_solutions/set5.npz` at N = 60; solved
   here otherwise).
 
-The two solvers sit at different local optima (FORMULATION.md), so their
+The two solvers sit at different local optima (docs/formulation.md), so their
 gradients differ; each is checked against its own finite differences.
 Times are medians of `repeat` runs after compilation (compile reported
 separately).

@@ -190,7 +190,7 @@ def run(repeat, knots):
     ours = _jaxbiped(repeat, knots)
     print("IPOPT strong (same problem, warm re-solve):")
     ipopt = _ipopt(repeat, knots)
-    return {"problem": f"paper set 5, N = {knots}, FORMULATION.md defaults", "repeat": repeat,
+    return {"problem": f"paper set 5, N = {knots}, the defaults of docs/formulation.md", "repeat": repeat,
             "jaxbiped": ours, "ipopt_strong": ipopt,
             "ms_per_iteration_ratio_jaxbiped_over_ipopt":
                 ours["warm_resolve"]["ms_per_iteration"] / ipopt["ms_per_iteration"]}

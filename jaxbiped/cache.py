@@ -2,7 +2,7 @@
 gait problem's sparsity patterns kept beside it.
 
 The gait stage solve takes tens of seconds to compile on a small CPU
-(docs/design.md, "What an iteration and a compilation cost"); with the cache
+(docs/solver.md, "Compile cost"); with the cache
 on, a later process loads the compiled program from disk instead (the
 set-5 solve: 4.5 s, tracing and lowering included, against 30 s).
 The CLI turns it on for every command; Python users call

@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 
 import jaxbiped  # noqa: F401  (float64)
-from jaxbiped.nlp import (SolverOptions, minimize, status_name,
-                          STATUS_NAMES)
+from jaxbiped.nlp import STATUS_NAMES, SolverOptions, minimize, status_name
 
 
 # ---------------------------------------------------------------- statuses
@@ -91,7 +90,7 @@ def test_any_cond_runs_the_branch_only_when_a_member_needs_it():
     batched = jax.jit(jax.vmap(f, in_axes=(0, 0, None)))
     for p in ([True, False, True], [False, True, False]):
         out = batched(jnp.array(p), x, 2.0)
-        np.testing.assert_allclose(out, [f(pi, xi, 2.0) for pi, xi in zip(p, x)], atol=0)
+        np.testing.assert_allclose(out, [f(pi, xi, 2.0) for pi, xi in zip(p, x, strict=False)], atol=0)
         np.testing.assert_allclose(out, np.where(p, np.sin(x) * 2.0, -x), atol=1e-15)
     calls.clear()
     out = batched(jnp.array([False, False, False]), x, 2.0)

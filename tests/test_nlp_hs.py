@@ -6,7 +6,6 @@ import pytest
 
 import jaxbiped  # noqa: F401  (float64)
 from jaxbiped.nlp import minimize
-
 from support.hock_schittkowski import PROBLEMS
 
 # A fast default set covering bound-only, equality, inequality, mixed and

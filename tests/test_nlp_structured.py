@@ -9,11 +9,18 @@ import pytest
 
 import jaxbiped  # noqa: F401  (float64)
 from jaxbiped.nlp.linalg import DenseDerivatives, DenseKKTSolver, gmres
-from jaxbiped.nlp.structured import (BlockStructure, SparsityPattern,
-                                     StructuredDerivatives, StructuredKKTSolver,
-                                     block_structure, detect_sparsity,
-                                     greedy_column_coloring, greedy_star_coloring,
-                                     stacked_var_block, symmetric_recovery)
+from jaxbiped.nlp.structured import (
+    BlockStructure,
+    SparsityPattern,
+    StructuredDerivatives,
+    StructuredKKTSolver,
+    block_structure,
+    detect_sparsity,
+    greedy_column_coloring,
+    greedy_star_coloring,
+    stacked_var_block,
+    symmetric_recovery,
+)
 
 
 # --------------------------------------------------------------------------
@@ -132,7 +139,7 @@ PROBLEMS = {
 }
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def case(kind):
     fun, eq, ineq, x0, vb = PROBLEMS[kind]()
     S = block_structure(fun, eq, ineq, x0, vb, n_points=2)
@@ -195,7 +202,7 @@ def test_star_coloring_recovers_symmetric_matrices(rng, density):
     off = pat & ~np.eye(n, dtype=bool)
     i, j = np.nonzero(off)
     assert np.all(col[i] != col[j])
-    for a, b in zip(i, j):  # paths a-b-c-d with col[a] == col[c], col[b] == col[d]
+    for a, b in zip(i, j, strict=False):  # paths a-b-c-d with col[a] == col[c], col[b] == col[d]
         for c in np.flatnonzero(off[b]):
             if c == a or col[c] != col[a]:
                 continue

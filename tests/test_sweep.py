@@ -51,7 +51,7 @@ def test_batched_sweep_solves_each_points_own_problem(batched):
     batched and the single program round differently, and from the same warm
     start the two paths can end at different local optima (seen here: 0.7 %
     apart in COT in one run; 22 % and 0.63 rad in q in another, while the
-    other point agreed to 1e-10; docs/design.md, "Sweeps").
+    other point agreed to 1e-10; docs/solver.md, "Batches under vmap").
     `test_sharded_sweep_equals_unsharded` checks that the device layout of a
     batch changes nothing.
     """

@@ -1,4 +1,4 @@
-"""Why a gait solve stalls near feasibility (docs/design.md, "Known solver weakness").
+"""Why a gait solve stalls near feasibility (docs/solver.md, "Near-feasible stalls and the GMRES solve").
 
 Solves the set without the fallback schedule, then, at its final iterate:
 the smallest singular values of the constraint Jacobian, the residual's

@@ -44,7 +44,7 @@ class Continuation(eqx.Module):
             again from the same start with each of these `warm_mu` values in turn,
             until one ends converged. Every attempt's stages are reported and their
             iterations count. (A more interior restart of each stage takes another
-            path past the near-feasible stalls of `docs/design.md`; retrying only
+            path past the near-feasible stalls of `docs/solver.md`; retrying only
             the final stage from its failed iterate did not help.)
     """
 

@@ -138,7 +138,7 @@ def solver_options(spec: GaitSpec, *, structured: bool = True, krylov_steps: int
         # against 1.8-1.9 ms (each 0.3-0.6 s more compile time); the warm
         # re-solve 0.031-0.033 s against 0.053-0.054 s with all seeds vmapped.
         # GMRES on the unreduced system, preconditioned by the condensed factor
-        # (docs/design.md, "Known solver weakness"): with the plain refinement
+        # (docs/solver.md, "Near-feasible stalls and the GMRES solve"): with the plain refinement
         # some stage of some paper set stalls near feasibility at every change
         # of round-off; with it every stage of sets 1-5 converges, and its
         # solve costs 1.9 ms against 1.5 ms (benchmarks/iteration_cost.py).

@@ -36,7 +36,7 @@ class GaitSpec(eqx.Module):
       They change no feasible point but make the constraint Jacobian rank deficient.
     - `torque_scale`: the solver works in u / `torque_scale` (N m), the problem is
       unchanged (`nlp.minimize(x_scale=)`); default 1 (unscaled). It changes which
-      local optimum a solve reaches: docs/design.md, "Scaled torques". Static: each
+      local optimum a solve reaches: docs/solver.md, "Variable scaling of the torques". Static: each
       value compiles its own program.
 
     Shapes and the integration scheme are static (they change the compiled program);

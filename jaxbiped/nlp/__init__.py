@@ -2,21 +2,32 @@
 method (one jitted ``lax.while_loop``, exact autodiff derivatives, pluggable
 KKT linear algebra, implicit differentiation of the solution).
 
-Public API: :func:`minimize`, :class:`SolverOptions`, :class:`Result`,
-:class:`Multipliers`, the :class:`Status` enumeration (its codes also as
-``CONVERGED``, ...; :func:`status_name`, :data:`STATUS_NAMES`), and the
-strategy classes: the bases :class:`AbstractKKTSolver` /
-:class:`AbstractDerivatives` and the dense :class:`DenseKKTSolver` /
-:class:`DenseDerivatives` (structured ones in :mod:`.structured`).  The
-algorithm's parts live in :mod:`.ipm`.
+Public API: `minimize`, `SolverOptions`, `Result`,
+`Multipliers`, the `Status` enumeration (its codes also as
+``CONVERGED``, ...; `status_name`, `STATUS_NAMES`), and the
+strategy classes: the bases `AbstractKKTSolver` /
+`AbstractDerivatives` and the dense `DenseKKTSolver` /
+`DenseDerivatives` (structured ones in `structured`).  The
+algorithm's parts live in `ipm`.
 """
 
 from ._minimize import minimize
 from ._options import SolverOptions
-from ._results import (CONVERGED, DIVERGING, INFEASIBLE, LINE_SEARCH_FAILED,
-                       LINEAR_SOLVER_FAILED, MAX_ITERATIONS, NONFINITE,
-                       RESTORATION_FAILED, STATUS_NAMES, Multipliers, Result, Status,
-                       status_name)
+from ._results import (
+                       CONVERGED,
+                       DIVERGING,
+                       INFEASIBLE,
+                       LINE_SEARCH_FAILED,
+                       LINEAR_SOLVER_FAILED,
+                       MAX_ITERATIONS,
+                       NONFINITE,
+                       RESTORATION_FAILED,
+                       STATUS_NAMES,
+                       Multipliers,
+                       Result,
+                       Status,
+                       status_name,
+)
 from .linalg import AbstractDerivatives, AbstractKKTSolver, DenseDerivatives, DenseKKTSolver
 
 __all__ = [

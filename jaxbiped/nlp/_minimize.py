@@ -1,10 +1,10 @@
-"""Public entry point :func:`minimize` (argument checking + jit)."""
+"""Public entry point `minimize` (argument checking + jit)."""
 
 from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import Callable, Optional
+from collections.abc import Callable
 
 import equinox as eqx
 import jax
@@ -23,15 +23,15 @@ class _Spec:
     """Static problem description (hashable: functions compare by identity).
 
     Either ``eq`` / ``ineq`` or ``both`` (one function returning the pair) is
-    set; the solver reads the constraints only through :meth:`constraints`."""
+    set; the solver reads the constraints only through `constraints`."""
 
     fun: Callable
-    eq: Optional[Callable]
-    ineq: Optional[Callable]
+    eq: Callable | None
+    ineq: Callable | None
     n: int
     m_eq: int
     m_in: int
-    both: Optional[Callable] = None
+    both: Callable | None = None
 
     def constraints(self, x, *args):
         """``(eq(x), ineq(x))`` as flat float64 arrays ``(m_eq,)``, ``(m_in,)``."""
@@ -83,7 +83,7 @@ def _pair_sizes(f, x0, args):
     if not (isinstance(shp, (tuple, list)) and len(shp) == 2):
         raise ValueError("constraints(x, *args) must return a pair (eq values, ineq values)")
     return tuple(_vector_size(f"constraints(x, *args)[{name!r}]", s)
-                 for name, s in zip(("eq", "ineq"), shp))
+                 for name, s in zip(("eq", "ineq"), shp, strict=False))
 
 
 def minimize(fun, x0, *, eq=None, ineq=None, lower=None, upper=None, args=(),
@@ -104,8 +104,8 @@ def minimize(fun, x0, *, eq=None, ineq=None, lower=None, upper=None, args=(),
       args: tuple of arrays passed to all functions; ``res.x``, ``res.fun``
         and ``res.multipliers`` are differentiable w.r.t. ``args`` (and the
         bounds) by implicit differentiation of the active-set KKT system.
-      options: :class:`SolverOptions`.
-      init_multipliers: :class:`Multipliers` of a previous solve (warm start;
+      options: `SolverOptions`.
+      init_multipliers: `Multipliers` of a previous solve (warm start;
         combine with a small ``mu_init``).
       mu_init, bound_push: initial barrier parameter and the relative push of
         ``x0`` into the interior, as (traceable) scalars overriding
@@ -121,7 +121,7 @@ def minimize(fun, x0, *, eq=None, ineq=None, lower=None, upper=None, args=(),
         ``max_violation`` refer to ``y``.
 
     Returns:
-      :class:`Result`.  Works under ``jit``/``vmap``/``grad``.  Derivatives
+      `Result`.  Works under ``jit``/``vmap``/``grad``.  Derivatives
       are those of the KKT point reached; they are meaningful only where
       ``res.converged`` (and strict complementarity) holds.  The compiled
       solver is cached per (function objects, shapes, options): define

@@ -1,4 +1,4 @@
-"""Solver options for :func:`jaxbiped.nlp.minimize`.
+"""Solver options for `jaxbiped.nlp.minimize`.
 
 ``SolverOptions`` is a frozen (hashable) dataclass: it is a *static* argument
 of the jitted solve, so changing an option recompiles; reusing the same
@@ -46,12 +46,12 @@ class SolverOptions:
         the objective's factor from the gradient at x0 as given, the
         constraints' from the first iteration's Jacobian).
       verbose: print an IPOPT-like iteration table from inside the jit.
-      kkt_solver: an :class:`~.linalg.AbstractKKTSolver`: factors and
+      kkt_solver: an `AbstractKKTSolver`: factors and
         solves the regularised KKT system.
-      derivatives: an :class:`~.linalg.AbstractDerivatives`: evaluates
+      derivatives: an `AbstractDerivatives`: evaluates
         gradient, Jacobian and Hessian.
       implicit_diff: how tangents of the solution are solved for
-        (:mod:`.implicit`): "pinv" (dense active-set pseudo-inverse),
+        (`implicit`): "pinv" (dense active-set pseudo-inverse),
         "kkt" (the barrier KKT system through ``kkt_solver``) or "auto"
         ("kkt" with the structured solver, else "pinv").
     """

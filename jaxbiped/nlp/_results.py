@@ -1,4 +1,4 @@
-"""Result container and status codes of :func:`jaxbiped.nlp.minimize`."""
+"""Result container and status codes of `jaxbiped.nlp.minimize`."""
 
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ class Status(enum.IntEnum):
 
     @property
     def label(self) -> str:
-        """The lower-case name (``"converged"``, ...), as in :data:`STATUS_NAMES`."""
+        """The lower-case name (``"converged"``, ...), as in `STATUS_NAMES`."""
         return self.name.lower()
 
     @property
@@ -96,7 +96,7 @@ class Result(eqx.Module):
       x: solution estimate, shape ``(n,)``.
       fun: objective at ``x`` (unscaled).
       converged: bool, True only if KKT tolerance and feasibility are met.
-      status: int32 code of a :class:`Status`; see :attr:`status_name`.
+      status: int32 code of a `Status`; see `status_name`.
       iterations: interior-point iterations taken (restoration included).
       max_violation: largest violation of ``eq``, ``ineq`` and bounds at
         ``x`` (absolute, unscaled); the local infeasibility measure when
@@ -104,7 +104,7 @@ class Result(eqx.Module):
       kkt_residual: IPOPT-style scaled optimality error ``E_0`` at ``x``.
       dual_infeasibility: unscaled ``||grad L||_inf`` at ``x``.
       mu: final barrier parameter.
-      multipliers: :class:`Multipliers`.
+      multipliers: `Multipliers`.
     """
 
     x: jax.Array

@@ -1,7 +1,7 @@
 """Sparsity detection, block structure and colouring (numpy, outside jit).
 
 Everything here runs once, before the solve, on concrete arrays.  The result
-is a :class:`BlockStructure`: an ordering of the variables ``x`` into a chain
+is a `BlockStructure`: an ordering of the variables ``x`` into a chain
 of blocks ``0..K-1`` plus a small dense *border*, and of the constraint rows
 ``[eq; ineq]`` into the same blocks, such that
 
@@ -139,7 +139,7 @@ def greedy_column_coloring(pattern: np.ndarray) -> np.ndarray:
     pattern: two columns that share a nonzero row get different colours, so
     ``A @ (sum of unit vectors of one colour)`` recovers every entry of those
     columns directly (``A[i, j] = (A s_{color[j]})[i]``).  Used for the
-    Jacobian; the symmetric Hessian takes :func:`greedy_star_coloring`,
+    Jacobian; the symmetric Hessian takes `greedy_star_coloring`,
     which needs fewer colours.
     Columns are visited in natural order, which for block-banded patterns
     gives about ``(2 * bandwidth + 1) * block size`` colours, independent of
@@ -293,11 +293,11 @@ class BlockStructure:
     @classmethod
     def from_patterns(cls, pattern: SparsityPattern, var_block, *, border="auto",
                       max_border=128):
-        """Build the structure from a :class:`SparsityPattern` and the block
+        """Build the structure from a `SparsityPattern` and the block
         index of every variable.
 
         Args:
-          pattern: x-space patterns (see :func:`detect_sparsity`).
+          pattern: x-space patterns (see `detect_sparsity`).
           var_block: ``(n,)`` ints, block (e.g. knot) of every variable,
             ``0..K-1``; ``-1`` puts a variable into the border explicitly.
           border: ``"auto"``: variables involved in couplings between chain
@@ -348,12 +348,12 @@ class BlockStructure:
                 bad_rows.append(r)
                 diff = np.abs(bs[:, None] - bs[None, :]) >= 2
                 ii, jj = np.nonzero(np.triu(diff))
-                edges.extend(zip(vs[ii].tolist(), vs[jj].tolist()))
+                edges.extend(zip(vs[ii].tolist(), vs[jj].tolist(), strict=False))
             hi, hj = np.nonzero(np.triu(hp, 1))
             keep = chain[hi] & chain[hj] & (np.abs(vb_[hi] - vb_[hj]) >= 2)
             hi, hj = hi[keep], hj[keep]
-            edges.extend(zip(hi.tolist(), hj.tolist()))
-            return edges, bad_rows, list(zip(hi.tolist(), hj.tolist()))
+            edges.extend(zip(hi.tolist(), hj.tolist(), strict=False))
+            return edges, bad_rows, list(zip(hi.tolist(), hj.tolist(), strict=False))
 
         edges, bad_rows, bad_h = violations(vb)
         if edges and border is None:
@@ -439,7 +439,7 @@ class BlockStructure:
 
 def block_structure(fun, eq, ineq, x0, var_block, args=(), *, border="auto",
                     max_border=128, **detect_kw) -> BlockStructure:
-    """:func:`detect_sparsity` followed by :meth:`BlockStructure.from_patterns`."""
+    """`detect_sparsity` followed by `BlockStructure.from_patterns`."""
     pat = detect_sparsity(fun, eq, ineq, x0, args, **detect_kw)
     return BlockStructure.from_patterns(pat, var_block, border=border,
                                         max_border=max_border)

@@ -181,8 +181,9 @@ def _pinv_tangent(spec, x, mult, args, lower, upper, dargs, dl, du):
     def F(x_, nu_, args_, l_, u_):
         # Masking nu here makes M = dF/d(x, nu) symmetric (inactive columns
         # vanish), so the cheaper Hermitian (eigh-based) pseudo-inverse applies.
-        lag = lambda xx: spec.fun(xx, *args_) + jnp.dot(jnp.where(mask, nu_, 0.0),
-                                                        G(xx, args_, l_, u_))
+        def lag(xx):
+            return spec.fun(xx, *args_) + jnp.dot(jnp.where(mask, nu_, 0.0),
+                                                                G(xx, args_, l_, u_))
         return jnp.concatenate([jax.grad(lag)(x_), jnp.where(mask, G(x_, args_, l_, u_), nu_)])
 
     M = jax.jacobian(lambda v: F(v[:n], v[n:], args, lower, upper))(

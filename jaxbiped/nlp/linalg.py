@@ -1,11 +1,11 @@
 """Pluggable linear algebra and derivative evaluation of the NLP solver.
 
 The interior-point loop never touches a matrix itself: it asks a
-*derivative evaluator* (:class:`AbstractDerivatives`) for the Jacobian ``J``
+*derivative evaluator* (`AbstractDerivatives`) for the Jacobian ``J``
 and the Lagrangian Hessian ``H``, in whatever format the evaluator likes,
-and hands them, unchanged, to a *KKT solver* (:class:`AbstractKKTSolver`).
+and hands them, unchanged, to a *KKT solver* (`AbstractKKTSolver`).
 A structured pair (e.g. block-tridiagonal for collocation,
-:mod:`.structured`) plugs in by subclassing both and passing instances via
+`structured`) plugs in by subclassing both and passing instances via
 ``SolverOptions(kkt_solver=..., derivatives=...)``.  They are equinox
 Modules whose fields are static configuration: they are static arguments
 of the jit, so they must be hashable, and equal instances share the
@@ -49,9 +49,9 @@ class AbstractDerivatives(_Strategy):
     """Evaluates the derivatives the interior-point loop needs.
 
     ``z`` is the solver's variable ``(x, s)`` (slacks last), shape ``(N,)``.
-    ``J`` and ``H`` may be any pytree the paired :class:`AbstractKKTSolver`
+    ``J`` and ``H`` may be any pytree the paired `AbstractKKTSolver`
     consumes; the loop forms ``J^T w`` and ``J v`` only through
-    :meth:`jac_t_vec` / :meth:`jac_vec`, so a structured format never needs
+    `jac_t_vec` / `jac_vec`, so a structured format never needs
     to be densified.  The ``value_and_*`` methods also return the value,
     which the forward or reverse pass computes anyway: the loop takes its
     function values from them, so no separate copy of ``f`` and ``c`` is

@@ -1,7 +1,7 @@
 """Structured (block-tridiagonal plus border) derivatives and KKT solver.
 
-Drop-in replacements for :class:`~jaxbiped.nlp.linalg.DenseDerivatives` and
-:class:`~jaxbiped.nlp.linalg.DenseKKTSolver` whose cost grows linearly with
+Drop-in replacements for `DenseDerivatives` and
+`DenseKKTSolver` whose cost grows linearly with
 the number of blocks (collocation knots)::
 
     from jaxbiped.nlp import minimize, SolverOptions
@@ -28,16 +28,16 @@ The interior-point loop works on ``z = (x, s)`` with one slack per
 inequality and ``c(z) = [eq(x); ineq(x) - s]`` (each row scaled by a
 positive factor).  So ``J = [J_x, D]`` where ``D`` has one nonzero per
 inequality row (the slack column, ``-scale``) and the slack part of the
-Lagrangian Hessian is zero.  :class:`StructuredJacobian` stores ``J_x`` in
+Lagrangian Hessian is zero.  `StructuredJacobian` stores ``J_x`` in
 row blocks (``Ja`` on the row's own variable block ``k``, ``Jb`` on block
 ``k + 1``, ``JB`` on the border variables) and ``D`` as a vector ``d (m,)``
-(zero on equality rows).  :class:`StructuredHessian` stores the diagonal
+(zero on equality rows).  `StructuredHessian` stores the diagonal
 blocks, the super-diagonal blocks and the border columns of ``H_xx``.
 
 Derivatives: the Jacobian by colored forward-mode seeds (one batched JVP
 per colour plus one for the slack column), the Hessian by colored
 forward-over-reverse Hessian-vector products; colours come from greedy
-colourings of the patterns (:mod:`._structured_pattern`: distance-2 for the
+colourings of the patterns (`_structured_pattern`: distance-2 for the
 Jacobian, star for the symmetric Hessian, whose entries are then read from
 one product or its mirror), so their number does not grow with the number
 of blocks.
@@ -47,7 +47,7 @@ equality rows are then condensed (``delta_c > 0``) into the x-space matrix
 ``C = H + diag(sigma_x) + delta_w I + J_x^T E J_x`` with
 ``E_i = 1/delta_c`` (equality rows) and ``E_i = w_i / (delta_c w_i + d_i^2)``,
 ``w_i = sigma_s,i + delta_w`` (inequality rows).  By the congruence argument
-of :mod:`.linalg` (block elimination of the ``-delta_c I`` block, then of
+of `linalg` (block elimination of the ``-delta_c I`` block, then of
 the diagonal slack block ``w + d^2/delta_c``), ``K`` has inertia ``(n, m, 0)``
 iff every ``w_i + d_i^2/delta_c > 0`` and ``C`` is positive definite.  ``C``
 is block-tridiagonal with a border, and a block Cholesky factorisation
@@ -65,19 +65,25 @@ from __future__ import annotations
 
 import numbers
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
-import equinox as eqx
 import numpy as np
 from jax import lax
 from jax.scipy.linalg import solve_triangular
 
-from .linalg import AbstractDerivatives, AbstractKKTSolver, gmres
 from ._scope import part
-from ._structured_pattern import (BlockStructure, SparsityPattern, block_structure,
-                                  detect_sparsity, greedy_column_coloring,
-                                  greedy_star_coloring, stacked_var_block,
-                                  symmetric_recovery)
+from ._structured_pattern import (
+    BlockStructure,
+    SparsityPattern,
+    block_structure,
+    detect_sparsity,
+    greedy_column_coloring,
+    greedy_star_coloring,
+    stacked_var_block,
+    symmetric_recovery,
+)
+from .linalg import AbstractDerivatives, AbstractKKTSolver, gmres
 
 __all__ = [
     "BlockStructure", "SparsityPattern", "detect_sparsity", "block_structure",
@@ -314,7 +320,7 @@ def _jac_t_vec(J, w):
 
 
 class StructuredDerivatives(AbstractDerivatives):
-    """Colored-AD derivative evaluator for a :class:`BlockStructure`.
+    """Colored-AD derivative evaluator for a `BlockStructure`.
 
     ``jacobian(c, z)`` costs one batched JVP of ``c`` with
     ``S.n_jac_colors + 1`` tangents, ``hessian(lag, z)`` one batched
@@ -567,7 +573,7 @@ def _cyclic_solve(chain, rb, rB):
     y0 = L0inv @ r[0]
     xB = LBBinv.T @ (LBBinv @ (rB - Z0.T @ y0))
     x = (L0inv.T @ (y0 - Z0 @ xB))[None]
-    for lv, y in zip(reversed(levels), reversed(ys)):  # backward: L^T x = y
+    for lv, y in zip(reversed(levels), reversed(ys), strict=False):  # backward: L^T x = y
         t = y - _mv(lv["X"], x) - _mv(lv["Y"], _shift_up(x)) - jnp.sum(lv["Z"] * xB, axis=2)
         xo = _mtv(lv["Linv"], t)
         x = jnp.stack([x, xo], axis=1).reshape(-1, b)
@@ -583,7 +589,7 @@ class StructuredKKTSolver(AbstractKKTSolver):
     """Block-tridiagonal-plus-border Cholesky of the condensed KKT matrix
     (exact inertia test) with iterative refinement, or GMRES preconditioned
     by the factor (`krylov_steps`), on the unreduced system.
-    Consumes :class:`StructuredJacobian` / :class:`StructuredHessian`."""
+    Consumes `StructuredJacobian` / `StructuredHessian`."""
 
     refinement_steps: int = eqx.field(default=3, static=True)
     #: refinement stops early once the unreduced residual's largest entry is
@@ -595,7 +601,7 @@ class StructuredKKTSolver(AbstractKKTSolver):
     #: delta_c raised to at least `precond_delta_c` and preconditions GMRES
     #: (two restarts of at most k steps) on the system with the delta_c asked
     #: for; a tiny delta_c then no longer swamps H in the condensed matrix
-    #: (docs/design.md, "Known solver weakness"). A factor that succeeds with
+    #: (docs/solver.md, "Near-feasible stalls and the GMRES solve"). A factor that succeeds with
     #: the raised delta_c still certifies the inertia asked for. The gait
     #: solver's default (`gait.solver_options`) is k = 20, krylov_tol = 1e-12.
     krylov_steps: int = eqx.field(default=0, static=True)
@@ -608,7 +614,7 @@ class StructuredKKTSolver(AbstractKKTSolver):
     #: where a long scan of tiny steps is what costs). Both are a Cholesky
     #: factorisation of a symmetric permutation of the condensed matrix, so
     #: both test its definiteness exactly. The cyclic order compiles longer
-    #: (docs/design.md).
+    #: (docs/solver.md).
     elimination: str = eqx.field(default="sequential", static=True)
 
     def __check_init__(self):
@@ -738,7 +744,7 @@ class StructuredKKTSolver(AbstractKKTSolver):
 
         def correct(sol, res):
             c = self._reduced_solve(fac, S, *res)
-            return tuple(a + b for a, b in zip(sol, c))
+            return tuple(a + b for a, b in zip(sol, c, strict=False))
 
         zero = (jnp.zeros_like(rxb), jnp.zeros_like(rxB), jnp.zeros_like(rs),
                 jnp.zeros_like(r_c))

@@ -69,7 +69,7 @@ def build(cfg, spec_summary, gaits, closed, energy_set, lqr, femur, tibia, claim
             f"after each push, femur masses {list(cfg.femur_masses)} kg (tibia {cfg.fixed_tibia:g} kg), "
             f"tibia masses {list(cfg.tibia_masses)} kg (femur {cfg.fixed_femur:g} kg).", ""]
     out += [f"Gait problem: {spec_summary}. No torque bound, friction cone or knee limit "
-            "(docs/formulation.md defaults). Every gait starts from `jaxbiped.default_guess` with the "
+            "(the defaults of docs/formulation.md). Every gait starts from `jaxbiped.default_guess` with the "
             "default continuation; the problem has many local optima, so our COT values are those of "
             "the optima our solver reaches, not necessarily the paper's.", ""]
     computed = sum(v for v in timing["stages"].values() if math.isfinite(v))

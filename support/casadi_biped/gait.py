@@ -1,4 +1,4 @@
-"""One-step periodic gait of FORMULATION.md section 2, transcribed for IPOPT.
+"""One-step periodic gait of docs/formulation.md section 2, transcribed for IPOPT.
 
 Decision vector (850 numbers for N = 60), in this order::
 
@@ -7,7 +7,7 @@ Decision vector (850 numbers for N = 60), in this order::
          u_0, ..., u_{N-1}]         # N x 4,     offset 10(N+1)
 
 i.e. ``w = concatenate([q.ravel(), dq.ravel(), u.ravel()])`` with numpy's
-C order; :func:`pack` / :func:`unpack` convert. Solutions are exchanged as
+C order; `pack` / `unpack` convert. Solutions are exchanged as
 ``.npz`` with arrays ``t (N+1,)``, ``q (N+1,5)``, ``dq (N+1,5)``, ``u (N,4)``.
 
 Parameter vector (one compiled problem serves every mass set and every
@@ -30,9 +30,9 @@ Constraints (g, in this order):
     impulse_y    1      normal impulse at touchdown >= 0
     lift_vy      1      old stance foot vertical velocity after impact >= 0
 
-The two redundant constraints of FORMULATION.md (foot_sw(q_0) = (-d, 0);
+The two redundant constraints of docs/formulation.md (foot_sw(q_0) = (-d, 0);
 height >= 0 at knots 0 and N) are left out by default (same feasible set,
-LICQ holds); ``redundant=True`` appends them, and :func:`max_violation`
+LICQ holds); ``redundant=True`` appends them, and `max_violation`
 always reports them.
 
 Two builders of the same problem:
@@ -292,7 +292,7 @@ def constraint_groups(N=N_DEFAULT, redundant=True):
 
 
 def max_violation(w, masses, N=N_DEFAULT, T=T_DEFAULT, d=D_DEFAULT):
-    """Max violation of ALL constraints of FORMULATION.md (redundant ones included).
+    """Max violation of ALL constraints of docs/formulation.md (redundant ones included).
 
     Returns a dict: group name -> max violation, and "max" overall.
     """
@@ -318,7 +318,7 @@ def cot_values(w, masses, eps2=0.01, N=N_DEFAULT, T=T_DEFAULT, d=D_DEFAULT):
 # initial guess
 # --------------------------------------------------------------------------
 def initial_guess(masses=None, N=N_DEFAULT, T=T_DEFAULT, d=D_DEFAULT, lift=1.0, lean=0.0):
-    """Simple interpolated guess (returns w; use :func:`unpack` for arrays).
+    """Simple interpolated guess (returns w; use `unpack` for arrays).
 
     Start posture: both legs straight, hip midway between the feet, swing foot
     at (-d, 0); end posture: its mirror with the swing foot at (d, 0). With
@@ -469,7 +469,7 @@ class GaitSolver:
     - variant: "naive" (plain MX, casadi.solve, no codegen, IPOPT defaults) or
       "strong" (mapped SX, compiled C, tuned IPOPT).
     - epigraph: strong only; slack form of the regularised |P| (exact).
-    - redundant: append the two redundant constraints of FORMULATION.md.
+    - redundant: append the two redundant constraints of docs/formulation.md.
     - ipopt_options: overrides of the IPOPT options.
     - max_wall_time: IPOPT wall-time limit per stage (s).
     """
@@ -558,7 +558,7 @@ class GaitSolver:
         """Run the continuation; stage j > 0 warm-starts primal and dual from stage j-1.
 
         Start from `x0` (internal, with multipliers `lam_x0`, `lam_g0`: a warm
-        re-solve), else from `w0` (850 numbers), else from :func:`initial_guess`.
+        re-solve), else from `w0` (850 numbers), else from `initial_guess`.
         A failed COT stage is retried through intermediate eps2 (`refine` times).
         Every IPOPT call, retries included, is in ``sol.stages``; the solution
         counts as successful when the last call succeeded. `mu_init` is the

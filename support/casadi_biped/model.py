@@ -1,4 +1,4 @@
-"""Planar 5-link biped of FORMULATION.md section 1, in CasADi, as closed form.
+"""Planar 5-link biped of docs/formulation.md section 1, in CasADi, as closed form.
 
 Notation
 --------

@@ -8,20 +8,20 @@ fraction to the boundary, filter line search with second-order
 corrections, monotone barrier update; a restoration phase when the line
 search fails.  The parts, one module each:
 
-* :mod:`.problem` -- the slack formulation, bounds, evaluation, violation;
-* :mod:`.state` -- the loop's state (:class:`~.state.IterateState`);
-* :mod:`.initialisation` -- start point, scaling, warm start, multiplier
+* `problem` -- the slack formulation, bounds, evaluation, violation;
+* `state` -- the loop's state (`IterateState`);
+* `initialisation` -- start point, scaling, warm start, multiplier
   estimate;
-* :mod:`.iterate` -- derivatives and optimality measures at an iterate;
-* :mod:`.termination` -- the scaled optimality error and stopping tests;
-* :mod:`.barrier` -- the monotone barrier update;
-* :mod:`.direction` -- the Newton system and inertia correction;
-* :mod:`.filter` -- the filter and the acceptance test;
-* :mod:`.line_search` -- fraction to the boundary, backtracking, SOC;
-* :mod:`.restoration` -- the restoration phase;
-* :mod:`.step` -- one iteration's step and the primal-dual update;
-* :mod:`.output` -- iteration table and the result;
-* :mod:`.loop` -- :func:`solve`, the outer loop.
+* `iterate` -- derivatives and optimality measures at an iterate;
+* `termination` -- the scaled optimality error and stopping tests;
+* `barrier` -- the monotone barrier update;
+* `direction` -- the Newton system and inertia correction;
+* `filter` -- the filter and the acceptance test;
+* `line_search` -- fraction to the boundary, backtracking, SOC;
+* `restoration` -- the restoration phase;
+* `step` -- one iteration's step and the primal-dual update;
+* `output` -- iteration table and the result;
+* `loop` -- `solve`, the outer loop.
 
 Each module's docstring says where it departs from IPOPT.  All parts trace
 into one program: moving code between them does not change it.

@@ -8,7 +8,7 @@ copy of each per mode would be compiled otherwise):
   Z_U/(zu - z)``;
 * restoration: a Levenberg-Marquardt step on ``0.5 ||c||^2 + mu_r *
   log-barrier`` (``H = 0``, ``delta_c = 1``, ``delta_w`` from
-  ``lam = 1e-10 + 1e-3 min(1, ||c||)``; see :mod:`.restoration`);
+  ``lam = 1e-10 + 1e-3 min(1, ||c||)``; see `restoration`);
 * multiplier estimate: ``(dz, y)`` of the least-squares problem ``min ||g -
   z_lower + z_upper + J^T y||`` (``H = 0``, ``Sigma = 0``, ``delta_w = 1``,
   ``delta_c = 1e-8``).
@@ -18,9 +18,9 @@ first, then ``delta_w_0`` (or a third of the last one), then growth by 100
 (by 8 once a perturbation has been used).  Departure: ``delta_c =
 delta_c_base * mu^kappa_c > 0`` in every factorisation, not only after a
 singular one, so the matrix is always quasi-definite and the Cholesky
-inertia test of :mod:`..linalg` is exact; the perturbation ``delta_c dy``
+inertia test of `linalg` is exact; the perturbation ``delta_c dy``
 vanishes with the step.  The solve itself is the line search's first trial
-(:mod:`.line_search`), so that it is compiled once with the second-order
+(`line_search`), so that it is compiled once with the second-order
 correction's.
 """
 
@@ -91,9 +91,9 @@ def inertia_correction(kkt_solver, opt, H, J, sigma, delta_c, delta_w_first, del
 
 @part("direction")
 def newton_system(problem, opt, st, info, mu, idle) -> NewtonSystem:
-    """The inertia-corrected :class:`NewtonSystem` of ``st``'s mode (normal,
+    """The inertia-corrected `NewtonSystem` of ``st``'s mode (normal,
     restoration, multiplier estimate) at barrier parameter ``mu``.
-    ``idle``: the step will be discarded (see :mod:`.loop`), so one
+    ``idle``: the step will be discarded (see `loop`), so one
     factorisation is enough and the right-hand side is zero."""
     hasL, hasU = problem.has_lower, problem.has_upper
     rs, est = st.in_restoration, st.estimate_y

@@ -8,7 +8,7 @@
   objective by ``min(1, 100 / max|grad f|)``, each constraint row by
   ``min(1, 100 / max_j |J_ij|)``.  As in IPOPT the objective's factor comes
   from the gradient at ``x0`` as given (before the push).  The factors come
-  from the first iteration's derivatives (:func:`scaled_start`), so no
+  from the first iteration's derivatives (`scaled_start`), so no
   separate copy of the Jacobian is compiled for them.
 * Cold start: bound multipliers 1, ``y`` a least-squares estimate.  Warm
   start (``init_multipliers``): the given multipliers, scaled, bound and
@@ -18,7 +18,7 @@
 * The least-squares estimate of ``y`` is, as in IPOPT, discarded (``y =
   0``) when ``max |y| > 1e3`` (``constr_mult_init_max``) or not finite.
   Departure: it is an iteration of its own (``estimate_y``), made with the
-  Newton step's factorisation and solve (:mod:`.direction`), since a
+  Newton step's factorisation and solve (`direction`), since a
   separate copy would compile the Jacobian, the factorisation and the
   solve once more; it is also made on leaving restoration.
 """
@@ -86,7 +86,7 @@ def scaling_factors(start, opt, g_raw, J_raw):
 
 def initial_state(problem, opt, x0, init, mu_init, bound_push):
     """``(start, state)`` before the first iteration.  ``init``: ``None`` or
-    the warm start's :class:`~jaxbiped.nlp.Multipliers` (unscaled; the first
+    the warm start's `Multipliers` (unscaled; the first
     iteration scales them); ``mu_init`` / ``bound_push``: traced overrides
     of the options (``None``: the options' values)."""
     n, mi, m = problem.n, problem.m_in, problem.m

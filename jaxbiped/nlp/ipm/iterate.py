@@ -4,7 +4,7 @@ One pass per iteration evaluates ``f``, ``c``, their gradient and Jacobian
 (the values come from the derivative passes, so no separate copy of ``f``
 and ``c`` is compiled) and, only where a step will be taken, the exact
 Hessian of the Lagrangian.  The first pass also sets the scaling and the
-slacks (:func:`~.initialisation.scaled_start`), from the same derivatives.
+slacks (`scaled_start`), from the same derivatives.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ class IterateInfo(eqx.Module):
       H: Hessian of the scaled Lagrangian (zeros where no step follows).
       JTy: ``J^T y``, shape ``(N,)``.
       finite: ``f``, ``c``, ``g``, ``J`` and ``H`` are all finite.
-      measures: :class:`~.termination.OptimalityMeasures`.
+      measures: `OptimalityMeasures`.
       kkt_error: ``E_0``.
       violation: largest violation of the original constraints and bounds.
       converged: the termination test holds.
@@ -54,7 +54,7 @@ class IterateInfo(eqx.Module):
 def evaluate_iterate(problem, start, opt, st):
     """``(state, info)`` at ``st.z``: the state scaled in the first
     iteration (where ``obj_scale = 1`` and ``con_scale = 1`` so far), and
-    the :class:`IterateInfo`."""
+    the `IterateInfo`."""
     D = opt.derivatives
     fx, g = D.value_and_gradient(lambda z: st.obj_scale * problem.objective(z), st.z)
     cx, J = D.value_and_jacobian(lambda z: st.con_scale * problem.constraints(z), st.z)

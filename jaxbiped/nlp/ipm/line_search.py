@@ -4,7 +4,7 @@ second-order corrections (Waechter & Biegler 2006, sections 2.3-2.4).
 The search is one ``lax.while_loop`` over trial points, so that ``f``, ``c``
 and the KKT solve are compiled once, not once per kind of trial:
 
-* phase 0 solves for the direction (the :class:`~.direction.NewtonSystem`'s
+* phase 0 solves for the direction (the `NewtonSystem`'s
   factor) and tries the full step ``alpha_max`` from the fraction-to-the-
   boundary rule;
 * phase 1 tries a second-order correction when the full step was rejected
@@ -16,7 +16,7 @@ and the KKT solve are compiled once, not once per kind of trial:
   below ``alpha_min`` (normal mode; 60 trials at most) or 50 trials
   (restoration, no minimum step).
 
-Normal mode accepts by the filter (:mod:`.filter`), restoration by an
+Normal mode accepts by the filter (`filter`), restoration by an
 Armijo condition on ``psi = 0.5 ||c||^2 + mu_r * log-barrier``.  A
 multiplier estimate stops after the solve.  Departures: no watchdog; a
 direction that is tiny relative to the iterate (``max |dz_i| / (1 + |z_i|)
@@ -106,7 +106,7 @@ class LineSearchState(eqx.Module):
       phase: next trial: 0 solve and full step, 1 second-order correction,
         2 backtracking.
       dx, dy: the direction (solved in phase 0).
-      geometry: :class:`StepGeometry` of ``dx``.
+      geometry: `StepGeometry` of ``dx``.
       alpha: backtracking step (``alpha_max`` until phase 2).
       full_accepted, soc_accepted, backtrack_accepted: which trial was
         accepted.
@@ -149,7 +149,7 @@ class LineSearchState(eqx.Module):
 
 
 def step_context(problem, opt, st, info, mu, system) -> StepContext:
-    """The :class:`StepContext` of ``st`` at barrier parameter ``mu``."""
+    """The `StepContext` of ``st`` at barrier parameter ``mu``."""
     rs, mu_r = st.in_restoration, st.mu_restoration
     tau = jnp.maximum(opt.tau_min, 1.0 - jnp.where(rs, mu_r, mu))
     theta = jnp.sum(jnp.abs(st.c))
@@ -165,7 +165,7 @@ def step_context(problem, opt, st, info, mu, system) -> StepContext:
 
 def line_search(problem, opt, st, info, mu, system, ctx, idle) -> LineSearchState:
     """Run the line search of ``st``'s mode; see the module docstring.
-    ``idle``: the step will be discarded (see :mod:`.loop`), so the first
+    ``idle``: the step will be discarded (see `loop`), so the first
     trial is accepted as it is."""
     rs, est = st.in_restoration, st.estimate_y
     z = st.z

@@ -1,9 +1,9 @@
-"""The interior-point loop: one ``lax.while_loop`` over :class:`~.state.IterateState`.
+"""The interior-point loop: one ``lax.while_loop`` over `IterateState`.
 
-Each pass evaluates the iterate (:mod:`.iterate`), updates the barrier
-parameter (:mod:`.barrier`, resetting the filter when it changes), tests
-termination (:mod:`.termination`) and, unless the solve stops, takes a
-step (:mod:`.step`).  The loop stops in the pass that evaluated the final
+Each pass evaluates the iterate (`iterate`), updates the barrier
+parameter (`barrier`, resetting the filter when it changes), tests
+termination (`termination`) and, unless the solve stops, takes a
+step (`step`).  The loop stops in the pass that evaluated the final
 iterate, so the reported multipliers and measures belong to it and no
 second copy of the derivative code is compiled for the report.
 
@@ -31,10 +31,10 @@ from .termination import stop_status
 
 
 def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None):
-    """Run the interior-point loop.  Returns a :class:`~jaxbiped.nlp.Result`.
+    """Run the interior-point loop.  Returns a `Result`.
 
     ``spec`` has ``fun, constraints, n, m_eq, m_in``; ``init`` is ``None``
-    or a :class:`~jaxbiped.nlp.Multipliers` (warm start).  ``mu_init`` /
+    or a `Multipliers` (warm start).  ``mu_init`` /
     ``bound_push``: traced overrides of the options' values (None: use the
     options).  No derivatives flow through here.
     """

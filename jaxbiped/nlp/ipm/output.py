@@ -1,4 +1,4 @@
-"""The iteration table and the :class:`~jaxbiped.nlp.Result` of a solve.
+"""The iteration table and the `Result` of a solve.
 
 The table resembles IPOPT's (``iter objective inf_pr inf_du lg(mu) ||d||
 lg(rg) alpha_du alpha_pr``, plus an ``r`` column flagging restoration); it
@@ -31,7 +31,7 @@ def print_row(st, info):
 
 
 def to_result(problem, st) -> R.Result:
-    """The :class:`~jaxbiped.nlp.Result` of the final state, unscaled.  The
+    """The `Result` of the final state, unscaled.  The
     loop stops in the iteration that evaluated the final iterate, so
     ``st.y``, ``st.kkt_error`` and ``st.dual_inf`` belong to ``st.z``."""
     n, me = problem.n, problem.m_eq

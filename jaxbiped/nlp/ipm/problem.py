@@ -9,7 +9,7 @@ works on ``z = (x, s)`` (``N = n + m_in`` entries)::
 upper``) get a relaxation of ``0.1 feas_tol`` on both sides so that the
 barrier is defined: IPOPT's ``bound_relax_factor`` relaxes every bound, here
 only the fixed ones are, so the others hold exactly.  The scaling of ``f``
-and ``c`` (:mod:`.initialisation`) lives in the state, not here.
+and ``c`` (`initialisation`) lives in the state, not here.
 """
 
 from __future__ import annotations
@@ -115,7 +115,7 @@ class Problem(eqx.Module):
 
 
 def make_problem(spec, args, lower, upper, feas_tol) -> Problem:
-    """:class:`Problem` of ``spec`` with the bounds of ``z`` (fixed variables
+    """`Problem` of ``spec`` with the bounds of ``z`` (fixed variables
     relaxed by ``0.1 * feas_tol``, below the tolerance, so that the reported
     bound violation of a fixed variable never blocks convergence)."""
     mi = spec.m_in

@@ -4,8 +4,8 @@ When the filter line search fails, the current point goes into the filter
 and restoration starts.  Departure from IPOPT, whose restoration phase
 solves an l1-penalty NLP: here each restoration iteration is a
 Levenberg-Marquardt step on ``psi = 0.5 ||c||^2 + mu_r * log-barrier``
-(:mod:`.direction`; ``H = 0``, ``delta_c = 1``) with Armijo backtracking on
-``psi`` (:mod:`.line_search`) and a barrier ``mu_r`` that shrinks by 10 per
+(`direction`; ``H = 0``, ``delta_c = 1``) with Armijo backtracking on
+``psi`` (`line_search`) and a barrier ``mu_r`` that shrinks by 10 per
 iteration down to 1e-12.  It exits when ``theta <= kappa_resto *
 theta_entry`` and the filter accepts the point; the bound multipliers are
 then reset to ``mu / distance`` and ``y`` is estimated by least squares.

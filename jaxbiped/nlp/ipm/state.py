@@ -1,4 +1,4 @@
-"""The interior-point loop's state: one :class:`IterateState` is the carry of
+"""The interior-point loop's state: one `IterateState` is the carry of
 the outer ``lax.while_loop``.
 
 Everything the loop knows between iterations is here; what one iteration
@@ -6,7 +6,7 @@ derives from it (derivatives, the Newton system, the line search) lives in
 the types of those parts.  ``f`` and ``c`` are the *scaled* objective and
 constraints at ``z`` (objective times ``obj_scale``, rows times
 ``con_scale``); the multipliers ``y``, ``z_lower``, ``z_upper`` belong to
-the scaled problem too (:mod:`.output` unscales them).
+the scaled problem too (`output` unscales them).
 """
 
 from __future__ import annotations
@@ -28,12 +28,12 @@ class IterateState(eqx.Module):
       f: scaled objective at ``z``.
       c: scaled constraints at ``z``, shape ``(m,)``.
       mu: barrier parameter.
-      filter: the line-search :class:`~.filter.Filter`.
+      filter: the line-search `Filter`.
       delta_w_last: last nonzero Hessian perturbation of the inertia
         correction (0: none yet).
       iteration: iterations taken (restoration included; multiplier
         estimates not).
-      status: int32 :class:`~jaxbiped.nlp.Status` code, ``RUNNING`` until
+      status: int32 `Status` code, ``RUNNING`` until
         the loop stops.
       in_restoration: the restoration phase is active.
       restoration_theta0: ``theta`` when restoration was entered.

@@ -5,8 +5,8 @@ Waechter & Biegler 2006 (section 2): the bound multipliers' step from the
 primal one, their own fraction-to-the-boundary step, and the safeguard
 ``z_i in [mu / (kappa_sigma d_i), kappa_sigma mu / d_i]``; the filter is
 augmented unless the step was f-type.  On failure, restoration
-(:mod:`.restoration`).  Restoration and multiplier-estimate iterations take
-their own updates.  All modes share one line search (:mod:`.line_search`).
+(`restoration`).  Restoration and multiplier-estimate iterations take
+their own updates.  All modes share one line search (`line_search`).
 """
 
 from __future__ import annotations
@@ -75,7 +75,7 @@ def normal_update(problem, opt, st, info, ls, ctx, mu, system):
 def take_step(problem, opt, st, info, mu, idle):
     """The state after one iteration of ``st``'s mode (normal, restoration,
     multiplier estimate) at barrier parameter ``mu``.  ``idle``: the step
-    will be discarded (see :mod:`.loop`): one factorisation and one trial
+    will be discarded (see `loop`): one factorisation and one trial
     are enough."""
     system = newton_system(problem, opt, st, info, mu, idle)
     ctx = step_context(problem, opt, st, info, mu, system)

@@ -55,7 +55,7 @@ class OptimalityMeasures(eqx.Module):
 
 
 def optimality_measures(problem, opt, st, g, JTy, dL, dU) -> OptimalityMeasures:
-    """:class:`OptimalityMeasures` at ``st``, from the scaled gradient ``g``,
+    """`OptimalityMeasures` at ``st``, from the scaled gradient ``g``,
     ``J^T y`` and the bound distances."""
     hasL, hasU = problem.has_lower, problem.has_upper
     y, zl, zu, nb = st.y, st.z_lower, st.z_upper, problem.n_bounds
