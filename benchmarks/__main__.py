@@ -22,14 +22,25 @@ RESULTS = Path(__file__).resolve().parent / "results"
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.split("\n\n")[1],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("names", nargs="*", metavar="NAME", help="benchmarks or studies to run (default: all)")
+    ap = argparse.ArgumentParser(
+        prog="python -m benchmarks",
+        description=__doc__.split("\n\n")[1],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument(
+        "names", nargs="*", metavar="NAME", help="benchmarks or studies to run (default: all)"
+    )
     ap.add_argument("--quick", action="store_true", help="small sizes, into results/quick")
-    ap.add_argument("--list", action="store_true", help="list the benchmarks and studies, then exit")
+    ap.add_argument(
+        "--list", action="store_true", help="list the benchmarks and studies, then exit"
+    )
     ap.add_argument("--tables", action="store_true", help="only regenerate the tables")
-    ap.add_argument("--out", type=Path, default=None, help="results directory (default: results/, "
-                    "or results/quick with --quick)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="results directory (default: results/, or results/quick with --quick)",
+    )
     a = ap.parse_args(argv)
     try:
         mods = [registry.load(n) for n in (a.names or registry.ALL)]

@@ -27,14 +27,28 @@ from support.casadi_biped import model as bm
 from .tables import fmt, md_table
 
 NAME = "casadi_baseline"
-COMPARES = ("The IPOPT baseline alone (`support/casadi_biped`): the strong build (mapped SX, "
-            "exact Hessian, generated C, MUMPS) against the naive one (plain MX, CasADi's virtual "
-            "machine) on the five paper mass sets, from the same guess and continuation, beside "
-            "the paper's COT.")
-FULL = {"sets": [1, 2, 3, 4, 5], "variants": ["strong", "naive", "strong_redundant", "strong_redundant_cd"],
-        "naive_budget": 200.0, "warm": True, "lift": 1.0, "write_solutions": True}
-QUICK = {"sets": [5], "variants": ["strong"], "naive_budget": 60.0, "warm": True, "lift": 1.0,
-         "write_solutions": False}
+COMPARES = (
+    "The IPOPT baseline alone (`support/casadi_biped`): the strong build (mapped SX, "
+    "exact Hessian, generated C, MUMPS) against the naive one (plain MX, CasADi's virtual "
+    "machine) on the five paper mass sets, from the same guess and continuation, beside "
+    "the paper's COT."
+)
+FULL = {
+    "sets": [1, 2, 3, 4, 5],
+    "variants": ["strong", "naive", "strong_redundant", "strong_redundant_cd"],
+    "naive_budget": 200.0,
+    "warm": True,
+    "lift": 1.0,
+    "write_solutions": True,
+}
+QUICK = {
+    "sets": [5],
+    "variants": ["strong"],
+    "naive_budget": 60.0,
+    "warm": True,
+    "lift": 1.0,
+    "write_solutions": False,
+}
 SOLUTIONS = Path(__file__).resolve().parent / "results" / "ipopt_solutions"
 
 
@@ -44,8 +58,14 @@ def _record(sol):
         "success": sol.success,
         "all_calls_succeeded": all(s.success for s in sol.stages),
         "stages": [
-            {"name": s.name, "eps2": s.eps2, "status": s.status, "iters": s.iters, "time_s": round(s.time_s, 4),
-             "objective": s.objective}
+            {
+                "name": s.name,
+                "eps2": s.eps2,
+                "status": s.status,
+                "iters": s.iters,
+                "time_s": round(s.time_s, 4),
+                "objective": s.objective,
+            }
             for s in sol.stages
         ],
         "iters": sol.iters,
@@ -66,10 +86,16 @@ def run_variant(variant, sets, budget=None, lift=1.0):
     if variant == "strong_redundant":
         solver = gait.GaitSolver("strong", redundant=True)
     elif variant == "strong_redundant_cd":
-        solver = gait.GaitSolver("strong", redundant=True, ipopt_options={"perturb_always_cd": "yes"})
+        solver = gait.GaitSolver(
+            "strong", redundant=True, ipopt_options={"perturb_always_cd": "yes"}
+        )
     else:
         solver = gait.GaitSolver(variant)
-    out = {"setup_s": round(time.perf_counter() - t0, 2), "compile_s": round(solver.compile_s, 2), "sets": {}}
+    out = {
+        "setup_s": round(time.perf_counter() - t0, 2),
+        "compile_s": round(solver.compile_s, 2),
+        "sets": {},
+    }
     sols = {}
     for k in sets:
         if budget is None:
@@ -80,9 +106,12 @@ def run_variant(variant, sets, budget=None, lift=1.0):
         rec["paper_cot"] = bm.PAPER_COT[k]
         out["sets"][str(k)] = rec
         sols[k] = sol
-        print(f"[{variant}] set {k}: COT {sol.cot_reg:.4f} (unreg {sol.cot_abs:.4f}, paper {bm.PAPER_COT[k]:.4f}) "
-              f"iters {sol.iters} time {sol.solve_time:.1f}s viol {sol.violation['max']:.1e} "
-              f"{'ok' if sol.success else 'FAILED ' + str(rec['status'])}", flush=True)
+        print(
+            f"[{variant}] set {k}: COT {sol.cot_reg:.4f} (unreg {sol.cot_abs:.4f}, paper {bm.PAPER_COT[k]:.4f}) "
+            f"iters {sol.iters} time {sol.solve_time:.1f}s viol {sol.violation['max']:.1e} "
+            f"{'ok' if sol.success else 'FAILED ' + str(rec['status'])}",
+            flush=True,
+        )
     return out, sols, solver
 
 
@@ -94,14 +123,25 @@ def _solve_with_budget(solver, masses, budget, lift=1.0):
     left = budget
     for name, eps2, wc, wu in gait.DEFAULT_STAGES:
         if left <= 1.0:
-            sol.stages.append(gait.StageResult(name, eps2, "not_run_budget_spent", False, 0, 0.0, float("nan")))
+            sol.stages.append(
+                gait.StageResult(name, eps2, "not_run_budget_spent", False, 0, 0.0, float("nan"))
+            )
             continue
         solver.base["max_wall_time"] = float(left)
         solver._solvers.clear()
         r, st, dt = solver.solve_stage(x, masses, eps2, wc, wu, lx, lg)
         x, lx, lg = (np.array(r[a]).ravel() for a in ("x", "lam_x", "lam_g"))
-        sol.stages.append(gait.StageResult(name, eps2, st["return_status"], st["return_status"] == "Solve_Succeeded",
-                                           int(st["iter_count"]), dt, float(r["f"])))
+        sol.stages.append(
+            gait.StageResult(
+                name,
+                eps2,
+                st["return_status"],
+                st["return_status"] == "Solve_Succeeded",
+                int(st["iter_count"]),
+                dt,
+                float(r["f"]),
+            )
+        )
         left -= dt
     sol.x, sol.lam_x, sol.lam_g, sol.w = x, lx, lg, x[: gait.n_vars()]
     sol.cot_reg, sol.cot_abs, _ = gait.cot_values(sol.w, masses)
@@ -118,16 +158,24 @@ def warm_resolve(solver, sol5, rel=0.01):
     rec = _record(sol)
     rec["masses"] = m.tolist()
     rec["from"] = "set 5 optimum, primal and dual, warm_start_init_point=yes"
-    print(f"[warm re-solve m5*{1 + rel}] iters {sol.iters} time {sol.solve_time:.3f}s COT {sol.cot_reg:.4f} "
-          f"viol {sol.violation['max']:.1e} {sol.stages[0].status}", flush=True)
+    print(
+        f"[warm re-solve m5*{1 + rel}] iters {sol.iters} time {sol.solve_time:.3f}s COT {sol.cot_reg:.4f} "
+        f"viol {sol.violation['max']:.1e} {sol.stages[0].status}",
+        flush=True,
+    )
     return rec
 
 
 def run(sets, variants, naive_budget, warm, lift, write_solutions):
     report = {
-        "problem": {"N": gait.N_DEFAULT, "T": gait.T_DEFAULT, "d": gait.D_DEFAULT, "final_eps2": 0.01,
-                    "options": "no torque bounds, no friction cone, no knee limit; redundant constraints omitted "
-                               "from the NLP, included in max_violation"},
+        "problem": {
+            "N": gait.N_DEFAULT,
+            "T": gait.T_DEFAULT,
+            "d": gait.D_DEFAULT,
+            "final_eps2": 0.01,
+            "options": "no torque bounds, no friction cone, no knee limit; redundant constraints omitted "
+            "from the NLP, included in max_violation",
+        },
         "initial_guess": f"gait.initial_guess(lift={lift}) (straight-leg end postures, swing-knee bump, zero torque)",
         "continuation": [list(s) for s in gait.DEFAULT_STAGES],
         "ipopt_options": gait.STRONG_IPOPT,
@@ -159,26 +207,35 @@ def table(res):
         if r is None:
             return "-"
         cot = fmt(r["cot_reg"])
-        return (f"{cot}, {r['iters']} it, {fmt(r['solve_time_s'])} s" if r["success"]
-                else f"({cot}, {r['status']}), {r['iters']} it, {fmt(r['solve_time_s'])} s")
+        return (
+            f"{cot}, {r['iters']} it, {fmt(r['solve_time_s'])} s"
+            if r["success"]
+            else f"({cot}, {r['status']}), {r['iters']} it, {fmt(r['solve_time_s'])} s"
+        )
 
-    paper = {k: next(out["sets"][k]["paper_cot"] for out in v.values() if k in out["sets"]) for k in sets}
+    paper = {
+        k: next(out["sets"][k]["paper_cot"] for out in v.values() if k in out["sets"]) for k in sets
+    }
     rows = [(k, *(cell(n, k) for n in names), fmt(paper[k])) for k in sets]
-    out = ("COT (regularised, eps^2 = 0.01), IPOPT iterations and IPOPT wall time summed over the "
-           "continuation (setup apart); in parentheses: not `Solve_Succeeded`.\n\n"
-           + md_table(["set", *names, "paper"], rows))
+    out = (
+        "COT (regularised, eps^2 = 0.01), IPOPT iterations and IPOPT wall time summed over the "
+        "continuation (setup apart); in parentheses: not `Solve_Succeeded`.\n\n"
+        + md_table(["set", *names, "paper"], rows)
+    )
     w = res.get("warm_resolve")
     if w:
-        out += (f"\n\nWarm re-solve from the set-5 optimum, primal and dual, torso mass "
-                f"{fmt(w['masses'][4])} kg: {w['iters']} iterations, {fmt(w['solve_time_s'])} s, "
-                f"COT {fmt(w['cot_reg'], 4)} ({w['status']}).")
+        out += (
+            f"\n\nWarm re-solve from the set-5 optimum, primal and dual, torso mass "
+            f"{fmt(w['masses'][4])} kg: {w['iters']} iterations, {fmt(w['solve_time_s'])} s, "
+            f"COT {fmt(w['cot_reg'], 4)} ({w['status']})."
+        )
     return out
 
 
 def headline(res):
     s = res["variants"]["strong"]["sets"]
     ok = sum(r["success"] for r in s.values())
-    return (f"strong build: {ok}/{len(s)} sets solved, "
-            f"{min(r['iters'] for r in s.values())}-{max(r['iters'] for r in s.values())} iterations")
-
-
+    return (
+        f"strong build: {ok}/{len(s)} sets solved, "
+        f"{min(r['iters'] for r in s.values())}-{max(r['iters'] for r in s.values())} iterations"
+    )

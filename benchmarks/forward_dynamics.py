@@ -33,9 +33,11 @@ from jaxbiped import model
 from .tables import fmt, md_table
 
 NAME = "forward_dynamics"
-COMPARES = ("q'' = D^-1 (B u - C q' - G) for paper set 5: `jax.jit(forward_dynamics)` (and "
-            "`vmap` over a batch) against CasADi's SX closed form, on its virtual machine and as "
-            "generated C compiled by gcc -O3 (`Function.map` for the batch).")
+COMPARES = (
+    "q'' = D^-1 (B u - C q' - G) for paper set 5: `jax.jit(forward_dynamics)` (and "
+    "`vmap` over a batch) against CasADi's SX closed form, on its virtual machine and as "
+    "generated C compiled by gcc -O3 (`Function.map` for the batch)."
+)
 FULL = {"batch": 4096, "repeat": 7}
 QUICK = {"batch": 256, "repeat": 3}
 
@@ -110,36 +112,64 @@ def run(batch, repeat):
     res = {
         "batch": B,
         "max_relative_difference": agree,
-        "single_call_seconds": {"jaxbiped_jit": jax_single, "casadi_function": cas_vm_single,
-                                "casadi_codegen_c": cas_c_single},
+        "single_call_seconds": {
+            "jaxbiped_jit": jax_single,
+            "casadi_function": cas_vm_single,
+            "casadi_codegen_c": cas_c_single,
+        },
         "batch_seconds": {"jaxbiped_jit_vmap": jax_batch, "casadi_codegen_c_map": cas_c_batch},
-        "per_state_nanoseconds": {"jaxbiped_jit_vmap": jax_batch / B * 1e9,
-                                  "casadi_codegen_c_map": cas_c_batch / B * 1e9},
+        "per_state_nanoseconds": {
+            "jaxbiped_jit_vmap": jax_batch / B * 1e9,
+            "casadi_codegen_c_map": cas_c_batch / B * 1e9,
+        },
         "ratio_batch_casadi_c_over_jaxbiped": cas_c_batch / jax_batch,
-        "compile_seconds": {"jaxbiped_single": jax_compile_single, "jaxbiped_batch": jax_compile_batch,
-                            "casadi_gcc": cas_compile},
+        "compile_seconds": {
+            "jaxbiped_single": jax_compile_single,
+            "jaxbiped_batch": jax_compile_batch,
+            "casadi_gcc": cas_compile,
+        },
     }
-    print(f"batch {B}: jaxbiped {jax_batch * 1e3:.3f} ms, casadi C {cas_c_batch * 1e3:.3f} ms "
-          f"(ratio {res['ratio_batch_casadi_c_over_jaxbiped']:.2f}); agreement {agree:.1e}")
+    print(
+        f"batch {B}: jaxbiped {jax_batch * 1e3:.3f} ms, casadi C {cas_c_batch * 1e3:.3f} ms "
+        f"(ratio {res['ratio_batch_casadi_c_over_jaxbiped']:.2f}); agreement {agree:.1e}"
+    )
     return res
 
 
 def table(r):
     s, b, c = r["single_call_seconds"], r["batch_seconds"], r["compile_seconds"]
     us = lambda x: f"{fmt(1e6 * x)} us"  # noqa: E731
-    rows = [("one call from Python", f"{us(s['jaxbiped_jit'])} (jit)",
-             f"{us(s['casadi_function'])} (virtual machine), {us(s['casadi_codegen_c'])} (generated C)"),
-            (f"batch of {r['batch']} states", f"{fmt(1e3 * b['jaxbiped_jit_vmap'])} ms (jit + vmap)",
-             f"{fmt(1e3 * b['casadi_codegen_c_map'])} ms (generated C, `map`)"),
-            ("per state", f"{fmt(r['per_state_nanoseconds']['jaxbiped_jit_vmap'])} ns",
-             f"{fmt(r['per_state_nanoseconds']['casadi_codegen_c_map'])} ns"),
-            ("compile", f"{fmt(c['jaxbiped_batch'])} s (XLA, batch)",
-             f"{fmt(c['casadi_gcc'])} s (gcc, 0 when cached)")]
-    return (md_table(["", "jaxbiped", "CasADi"], rows)
-            + f"\n\nBatch ratio CasADi C / jaxbiped: {fmt(r['ratio_batch_casadi_c_over_jaxbiped'])}; "
-            f"largest relative difference of the results {fmt(r['max_relative_difference'], 2)}.")
+    rows = [
+        (
+            "one call from Python",
+            f"{us(s['jaxbiped_jit'])} (jit)",
+            f"{us(s['casadi_function'])} (virtual machine), {us(s['casadi_codegen_c'])} (generated C)",
+        ),
+        (
+            f"batch of {r['batch']} states",
+            f"{fmt(1e3 * b['jaxbiped_jit_vmap'])} ms (jit + vmap)",
+            f"{fmt(1e3 * b['casadi_codegen_c_map'])} ms (generated C, `map`)",
+        ),
+        (
+            "per state",
+            f"{fmt(r['per_state_nanoseconds']['jaxbiped_jit_vmap'])} ns",
+            f"{fmt(r['per_state_nanoseconds']['casadi_codegen_c_map'])} ns",
+        ),
+        (
+            "compile",
+            f"{fmt(c['jaxbiped_batch'])} s (XLA, batch)",
+            f"{fmt(c['casadi_gcc'])} s (gcc, 0 when cached)",
+        ),
+    ]
+    return (
+        md_table(["", "jaxbiped", "CasADi"], rows)
+        + f"\n\nBatch ratio CasADi C / jaxbiped: {fmt(r['ratio_batch_casadi_c_over_jaxbiped'])}; "
+        f"largest relative difference of the results {fmt(r['max_relative_difference'], 2)}."
+    )
 
 
 def headline(r):
-    return (f"batch of {r['batch']}: CasADi's generated C / jaxbiped = "
-            f"{fmt(r['ratio_batch_casadi_c_over_jaxbiped'])}")
+    return (
+        f"batch of {r['batch']}: CasADi's generated C / jaxbiped = "
+        f"{fmt(r['ratio_batch_casadi_c_over_jaxbiped'])}"
+    )

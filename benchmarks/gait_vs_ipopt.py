@@ -37,11 +37,13 @@ from jaxbiped.gait.optimize import solver_options
 from .tables import fmt, md_table
 
 NAME = "gait_vs_ipopt"
-COMPARES = ("The walking NLP of docs/formulation.md (N = 60) for each paper mass set: "
-            "`jaxbiped.gait.optimize` against IPOPT strong (mapped SX, exact Hessian, generated C, "
-            "MUMPS) from the same guess and continuation: cold solve (COT, iterations, solve time "
-            "after compilation, compile time) and a warm re-solve with the torso 0.5 kg heavier from "
-            "each solver's own optimum, primal and dual.")
+COMPARES = (
+    "The walking NLP of docs/formulation.md (N = 60) for each paper mass set: "
+    "`jaxbiped.gait.optimize` against IPOPT strong (mapped SX, exact Hessian, generated C, "
+    "MUMPS) from the same guess and continuation: cold solve (COT, iterations, solve time "
+    "after compilation, compile time) and a warm re-solve with the torso 0.5 kg heavier from "
+    "each solver's own optimum, primal and dual."
+)
 FULL = {"sets": [1, 2, 3, 4, 5], "repeat": 5, "knots": 60, "naive": False}
 QUICK = {"sets": [5], "repeat": 1, "knots": 20, "naive": False}
 
@@ -73,17 +75,25 @@ def _jaxbiped(k, repeat, knots):
         times.append(optimize(p, spec, options=opts).solve_seconds)
     heavier = model.from_masses(np.asarray(p.masses) + np.array([0, 0, 0, 0, 0.5]))
     warm, calls = _timed_calls(lambda: optimize(heavier, spec, init=sol, options=opts), repeat)
-    return sol, {"status": sol.status, "converged": sol.converged, "iterations": sol.iterations,
-                 "warm_torso_plus_0.5kg": {
-                     "status": warm[0].status, "iterations": warm[0].iterations,
-                     "cot": warm[0].cot, "stages": [s.__dict__ for s in warm[0].stages],
-                     "solve_seconds_median": statistics.median(w.solve_seconds for w in warm),
-                     "call_seconds_median": statistics.median(calls)},
-                 "cot": sol.cot, "cot_unregularised": sol.cot_unregularised,
-                 "max_violation": sol.report.max_violation,
-                 "solve_seconds_median": statistics.median(times),
-                 "compile_seconds_first_call": sol.compile_seconds,
-                 "stages": [s.__dict__ for s in sol.stages]}
+    return sol, {
+        "status": sol.status,
+        "converged": sol.converged,
+        "iterations": sol.iterations,
+        "warm_torso_plus_0.5kg": {
+            "status": warm[0].status,
+            "iterations": warm[0].iterations,
+            "cot": warm[0].cot,
+            "stages": [s.__dict__ for s in warm[0].stages],
+            "solve_seconds_median": statistics.median(w.solve_seconds for w in warm),
+            "call_seconds_median": statistics.median(calls),
+        },
+        "cot": sol.cot,
+        "cot_unregularised": sol.cot_unregularised,
+        "max_violation": sol.report.max_violation,
+        "solve_seconds_median": statistics.median(times),
+        "compile_seconds_first_call": sol.compile_seconds,
+        "stages": [s.__dict__ for s in sol.stages],
+    }
 
 
 def _ipopt(solver, k, repeat, knots):
@@ -99,18 +109,34 @@ def _ipopt(solver, k, repeat, knots):
     # and the same start barrier as jaxbiped's (1e-8)
     heavier = masses + np.array([0, 0, 0, 0, 0.5])
     warm, calls = _timed_calls(
-        lambda: solver.solve(heavier, stages=cg.DEFAULT_STAGES[-1:], x0=sol.x, lam_x0=sol.lam_x,
-                             lam_g0=sol.lam_g, refine=0, mu_init=cg.RESOLVE_MU_INIT), repeat)
-    return sol, {"status": "converged" if sol.success else "failed", "converged": bool(sol.success),
-                 "warm_torso_plus_0.5kg": {
-                     "status": "converged" if warm[0].success else "failed",
-                     "iterations": int(warm[0].iters), "cot": float(warm[0].cot_reg),
-                     "solve_seconds_median": statistics.median(w.solve_time for w in warm),
-                     "call_seconds_median": statistics.median(calls)},
-                 "iterations": int(sol.iters), "cot": float(sol.cot_reg),
-                 "cot_unregularised": float(sol.cot_abs), "max_violation": float(sol.violation["max"]),
-                 "solve_seconds_median": statistics.median(r.solve_time for r in runs),
-                 "setup_seconds": float(solver.setup_s)}
+        lambda: solver.solve(
+            heavier,
+            stages=cg.DEFAULT_STAGES[-1:],
+            x0=sol.x,
+            lam_x0=sol.lam_x,
+            lam_g0=sol.lam_g,
+            refine=0,
+            mu_init=cg.RESOLVE_MU_INIT,
+        ),
+        repeat,
+    )
+    return sol, {
+        "status": "converged" if sol.success else "failed",
+        "converged": bool(sol.success),
+        "warm_torso_plus_0.5kg": {
+            "status": "converged" if warm[0].success else "failed",
+            "iterations": int(warm[0].iters),
+            "cot": float(warm[0].cot_reg),
+            "solve_seconds_median": statistics.median(w.solve_time for w in warm),
+            "call_seconds_median": statistics.median(calls),
+        },
+        "iterations": int(sol.iters),
+        "cot": float(sol.cot_reg),
+        "cot_unregularised": float(sol.cot_abs),
+        "max_violation": float(sol.violation["max"]),
+        "solve_seconds_median": statistics.median(r.solve_time for r in runs),
+        "setup_seconds": float(solver.setup_s),
+    }
 
 
 def run(sets, repeat, knots, naive):
@@ -126,19 +152,27 @@ def run(sets, repeat, knots, naive):
         if slow is not None:
             row["ipopt_naive"] = _ipopt(slow, k, 1, knots)[1]
         row["cot_relative_difference"] = abs(jrow["cot"] - irow["cot"]) / irow["cot"]
-        row["speed_ratio_ipopt_over_jaxbiped"] = irow["solve_seconds_median"] / jrow["solve_seconds_median"]
+        row["speed_ratio_ipopt_over_jaxbiped"] = (
+            irow["solve_seconds_median"] / jrow["solve_seconds_median"]
+        )
         rows.append(row)
         jw, iw = jrow["warm_torso_plus_0.5kg"], irow["warm_torso_plus_0.5kg"]
-        print(f"set {k}: jaxbiped {jrow['status']} {jrow['iterations']} it COT {jrow['cot']:.5f} "
-              f"{jrow['solve_seconds_median']:.2f} s (compile {jrow['compile_seconds_first_call']:.1f} s; "
-              f"warm {jw['iterations']} it {jw['solve_seconds_median']:.3f} s) | "
-              f"IPOPT {irow['status']} {irow['iterations']} it COT {irow['cot']:.5f} "
-              f"{irow['solve_seconds_median']:.2f} s (warm {iw['iterations']} it "
-              f"{iw['solve_seconds_median']:.3f} s)", flush=True)
+        print(
+            f"set {k}: jaxbiped {jrow['status']} {jrow['iterations']} it COT {jrow['cot']:.5f} "
+            f"{jrow['solve_seconds_median']:.2f} s (compile {jrow['compile_seconds_first_call']:.1f} s; "
+            f"warm {jw['iterations']} it {jw['solve_seconds_median']:.3f} s) | "
+            f"IPOPT {irow['status']} {irow['iterations']} it COT {irow['cot']:.5f} "
+            f"{irow['solve_seconds_median']:.2f} s (warm {iw['iterations']} it "
+            f"{iw['solve_seconds_median']:.3f} s)",
+            flush=True,
+        )
     spec = _spec(knots)
-    return {"initial_guess": "jaxbiped.gait.default_guess (lift=1, lean=0)",
-            "jaxbiped_kkt": repr(solver_options(spec).kkt_solver),
-            "options": spec.options_summary(), "sets": rows}
+    return {
+        "initial_guess": "jaxbiped.gait.default_guess (lift=1, lean=0)",
+        "jaxbiped_kkt": repr(solver_options(spec).kkt_solver),
+        "options": spec.options_summary(),
+        "sets": rows,
+    }
 
 
 def table(res):
@@ -146,28 +180,54 @@ def table(res):
     for r in res["sets"]:
         j, i = r["jaxbiped"], r["ipopt_strong"]
         jw, iw = j["warm_torso_plus_0.5kg"], i["warm_torso_plus_0.5kg"]
-        rows.append((r["set"], f"{fmt(j['cot'], 4)} / {fmt(i['cot'], 4)}", fmt(r["paper_cot"]),
-                     f"{j['iterations']} / {i['iterations']}",
-                     f"{fmt(j['solve_seconds_median'])} / {fmt(i['solve_seconds_median'])}",
-                     fmt(r["speed_ratio_ipopt_over_jaxbiped"]),
-                     f"{fmt(j['compile_seconds_first_call'])} / {fmt(i['setup_seconds'])}",
-                     f"{jw['iterations']} / {iw['iterations']}",
-                     f"{fmt(jw['solve_seconds_median'])} / {fmt(iw['solve_seconds_median'])}",
-                     fmt(iw["solve_seconds_median"] / jw["solve_seconds_median"]),
-                     f"{j['status']} / {i['status']}"))
-    return ("Each cell: jaxbiped / IPOPT strong. Cold: from the default guess through the "
-            "continuation; warm: the torso 0.5 kg heavier, from the solver's own optimum. "
-            "Ratios: IPOPT's solve time / jaxbiped's. Compile: jaxbiped's first call (tracing and "
-            "XLA) / IPOPT's setup (CasADi's build, the generated C cached).\n\n"
-            + md_table(["set", "COT", "paper", "cold iterations", "cold solve (s)", "cold ratio",
-                        "compile / setup (s)", "warm iterations", "warm solve (s)", "warm ratio",
-                        "status"], rows))
+        rows.append(
+            (
+                r["set"],
+                f"{fmt(j['cot'], 4)} / {fmt(i['cot'], 4)}",
+                fmt(r["paper_cot"]),
+                f"{j['iterations']} / {i['iterations']}",
+                f"{fmt(j['solve_seconds_median'])} / {fmt(i['solve_seconds_median'])}",
+                fmt(r["speed_ratio_ipopt_over_jaxbiped"]),
+                f"{fmt(j['compile_seconds_first_call'])} / {fmt(i['setup_seconds'])}",
+                f"{jw['iterations']} / {iw['iterations']}",
+                f"{fmt(jw['solve_seconds_median'])} / {fmt(iw['solve_seconds_median'])}",
+                fmt(iw["solve_seconds_median"] / jw["solve_seconds_median"]),
+                f"{j['status']} / {i['status']}",
+            )
+        )
+    return (
+        "Each cell: jaxbiped / IPOPT strong. Cold: from the default guess through the "
+        "continuation; warm: the torso 0.5 kg heavier, from the solver's own optimum. "
+        "Ratios: IPOPT's solve time / jaxbiped's. Compile: jaxbiped's first call (tracing and "
+        "XLA) / IPOPT's setup (CasADi's build, the generated C cached).\n\n"
+        + md_table(
+            [
+                "set",
+                "COT",
+                "paper",
+                "cold iterations",
+                "cold solve (s)",
+                "cold ratio",
+                "compile / setup (s)",
+                "warm iterations",
+                "warm solve (s)",
+                "warm ratio",
+                "status",
+            ],
+            rows,
+        )
+    )
 
 
 def headline(res):
     r = res["sets"]
     cold = statistics.median(x["speed_ratio_ipopt_over_jaxbiped"] for x in r)
-    warm = statistics.median(x["ipopt_strong"]["warm_torso_plus_0.5kg"]["solve_seconds_median"]
-                             / x["jaxbiped"]["warm_torso_plus_0.5kg"]["solve_seconds_median"] for x in r)
-    return (f"{len(r)} sets: IPOPT / jaxbiped solve time, median cold {fmt(cold)}, "
-            f"warm re-solve {fmt(warm)}")
+    warm = statistics.median(
+        x["ipopt_strong"]["warm_torso_plus_0.5kg"]["solve_seconds_median"]
+        / x["jaxbiped"]["warm_torso_plus_0.5kg"]["solve_seconds_median"]
+        for x in r
+    )
+    return (
+        f"{len(r)} sets: IPOPT / jaxbiped solve time, median cold {fmt(cold)}, "
+        f"warm re-solve {fmt(warm)}"
+    )

@@ -42,10 +42,12 @@ from jaxbiped.gait import GaitSpec, optimize
 from .tables import fmt, md_table
 
 NAME = "gradients"
-COMPARES = ("dCOT*/dm, the gradient of the optimal COT with respect to the five link masses at "
-            "set 5: jaxbiped's envelope gradient (KKT multipliers) and implicit differentiation "
-            "(warm re-solve plus one KKT solve) against central differences of 10 warm IPOPT "
-            "strong re-solves; each solver checked against its own finite differences.")
+COMPARES = (
+    "dCOT*/dm, the gradient of the optimal COT with respect to the five link masses at "
+    "set 5: jaxbiped's envelope gradient (KKT multipliers) and implicit differentiation "
+    "(warm re-solve plus one KKT solve) against central differences of 10 warm IPOPT "
+    "strong re-solves; each solver checked against its own finite differences."
+)
 FULL = {"knots": 60, "repeat": 5, "h": 1e-3, "jaxbiped_fd": False}
 QUICK = {"knots": 20, "repeat": 1, "h": 1e-3, "jaxbiped_fd": False}
 
@@ -66,8 +68,15 @@ def _jaxbiped(N, repeat, h, with_fd):
     exempt = 5 if N >= 60 else max(1, round(5 * N / 60))
     spec = GaitSpec(knots=N, exempt=exempt)
     sol = optimize(model.from_masses(masses), spec)
-    out = {"optimum": {"status": sol.status, "cot": sol.cot, "iterations": sol.iterations,
-                       "compile_s": sol.compile_seconds, "solve_s": sol.solve_seconds}}
+    out = {
+        "optimum": {
+            "status": sol.status,
+            "cot": sol.cot,
+            "iterations": sol.iterations,
+            "compile_s": sol.compile_seconds,
+            "solve_s": sol.solve_seconds,
+        }
+    }
     m = jnp.asarray(masses)
 
     t0 = time.perf_counter()
@@ -82,8 +91,16 @@ def _jaxbiped(N, repeat, h, with_fd):
     g_imp, t_imp, _ = _timed(lambda: jac(m), repeat)
 
     out |= {
-        "envelope": {"gradient": np.asarray(g_env).tolist(), "median_s": t_env, "compile_s": env_compile},
-        "implicit": {"gradient": np.asarray(g_imp).tolist(), "median_s": t_imp, "compile_s": imp_compile},
+        "envelope": {
+            "gradient": np.asarray(g_env).tolist(),
+            "median_s": t_env,
+            "compile_s": env_compile,
+        },
+        "implicit": {
+            "gradient": np.asarray(g_imp).tolist(),
+            "median_s": t_imp,
+            "compile_s": imp_compile,
+        },
     }
     if not with_fd:
         return out
@@ -113,7 +130,12 @@ def _ipopt(N, repeat, h):
     path = RESULTS / "ipopt_solutions" / "set5.npz"
     if N == 60 and path.exists():
         z = dict(np.load(path))
-        x, lx, lg, source = z["x"], z["lam_x"], z["lam_g"], str(path.relative_to(RESULTS.parent.parent))
+        x, lx, lg, source = (
+            z["x"],
+            z["lam_x"],
+            z["lam_g"],
+            str(path.relative_to(RESULTS.parent.parent)),
+        )
     else:
         sol = solver.solve(masses)
         x, lx, lg, source = sol.x, sol.lam_x, sol.lam_g, "solved in this run"
@@ -137,9 +159,17 @@ def _ipopt(N, repeat, h):
         return g, ok, iters
 
     (g, ok, iters), t_fd, _ = _timed(fd, repeat)
-    return {"source": source, "setup_s": solver.setup_s, "cot": float(r["f"]) / w_cot,
-            "fd_ipopt": {"gradient": g.tolist(), "median_s": t_fd, "all_succeeded": ok,
-                         "iterations_per_resolve": iters}}
+    return {
+        "source": source,
+        "setup_s": solver.setup_s,
+        "cot": float(r["f"]) / w_cot,
+        "fd_ipopt": {
+            "gradient": g.tolist(),
+            "median_s": t_fd,
+            "all_succeeded": ok,
+            "iterations_per_resolve": iters,
+        },
+    }
 
 
 def run(knots, repeat, h, jaxbiped_fd):
@@ -147,30 +177,54 @@ def run(knots, repeat, h, jaxbiped_fd):
     jb = _jaxbiped(knots, repeat, h, jaxbiped_fd)
     ip = _ipopt(knots, repeat, h)
     t_ip = ip["fd_ipopt"]["median_s"]
-    return {"knots": knots, "mass_set": 5, "h_kg": h, "repeat": repeat,
-            "jaxbiped": jb, "ipopt": ip,
-            "speedup_vs_ipopt_fd": {"envelope": t_ip / jb["envelope"]["median_s"],
-                                    "implicit": t_ip / jb["implicit"]["median_s"]},
-            "wall_s": time.time() - t0}
+    return {
+        "knots": knots,
+        "mass_set": 5,
+        "h_kg": h,
+        "repeat": repeat,
+        "jaxbiped": jb,
+        "ipopt": ip,
+        "speedup_vs_ipopt_fd": {
+            "envelope": t_ip / jb["envelope"]["median_s"],
+            "implicit": t_ip / jb["implicit"]["median_s"],
+        },
+        "wall_s": time.time() - t0,
+    }
 
 
 def table(res):
     jb, ip = res["jaxbiped"], res["ipopt"]
     t_ip = ip["fd_ipopt"]["median_s"]
-    rows = [("jaxbiped envelope (multipliers)", jb["envelope"], jb["envelope"].get("compile_s")),
-            ("jaxbiped implicit (re-solve + KKT)", jb["implicit"], jb["implicit"].get("compile_s"))]
+    rows = [
+        ("jaxbiped envelope (multipliers)", jb["envelope"], jb["envelope"].get("compile_s")),
+        ("jaxbiped implicit (re-solve + KKT)", jb["implicit"], jb["implicit"].get("compile_s")),
+    ]
     if "fd_jaxbiped" in jb:
         rows.append(("jaxbiped FD, 10 warm re-solves", jb["fd_jaxbiped"], None))
     rows.append(("IPOPT FD, 10 warm re-solves", ip["fd_ipopt"], None))
-    body = [(name, fmt(r["median_s"]), fmt(t_ip / r["median_s"]), "-" if c is None else fmt(c),
-             " ".join(f"{v:+.5f}" for v in r["gradient"])) for name, r, c in rows]
-    return (f"Paper set 5, N = {res['knots']}, FD step {fmt(res['h_kg'])} kg, medians of "
-            f"{res['repeat']}. jaxbiped's optimum: COT {fmt(jb['optimum']['cot'], 4)}; IPOPT's: "
-            f"{fmt(ip['cot'], 4)} (different local optima, so the gradients differ).\n\n"
-            + md_table(["method", "time (s)", "IPOPT FD / this", "compile (s)", "gradient (per kg)"], body))
+    body = [
+        (
+            name,
+            fmt(r["median_s"]),
+            fmt(t_ip / r["median_s"]),
+            "-" if c is None else fmt(c),
+            " ".join(f"{v:+.5f}" for v in r["gradient"]),
+        )
+        for name, r, c in rows
+    ]
+    return (
+        f"Paper set 5, N = {res['knots']}, FD step {fmt(res['h_kg'])} kg, medians of "
+        f"{res['repeat']}. jaxbiped's optimum: COT {fmt(jb['optimum']['cot'], 4)}; IPOPT's: "
+        f"{fmt(ip['cot'], 4)} (different local optima, so the gradients differ).\n\n"
+        + md_table(
+            ["method", "time (s)", "IPOPT FD / this", "compile (s)", "gradient (per kg)"], body
+        )
+    )
 
 
 def headline(res):
     s = res["speedup_vs_ipopt_fd"]
-    return (f"IPOPT finite differences / jaxbiped: envelope {fmt(s['envelope'])}x, "
-            f"implicit {fmt(s['implicit'])}x")
+    return (
+        f"IPOPT finite differences / jaxbiped: envelope {fmt(s['envelope'])}x, "
+        f"implicit {fmt(s['implicit'])}x"
+    )

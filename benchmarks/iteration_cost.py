@@ -42,11 +42,13 @@ from .tables import fmt, md_table
 _opt = importlib.import_module("jaxbiped.gait.optimize")
 
 NAME = "iteration_cost"
-COMPARES = ("One interior-point iteration on the walking NLP (set 5, N = 60), piece by piece "
-            "(constraints, colored Jacobian and Hessian, block factorisation, GMRES or plain "
-            "refined solve, cyclic elimination) and as whole warm re-solves per iteration, against "
-            "IPOPT strong's per-call statistics (`t_wall_nlp_*` / `n_call_nlp_*`) on the same warm "
-            "re-solve.")
+COMPARES = (
+    "One interior-point iteration on the walking NLP (set 5, N = 60), piece by piece "
+    "(constraints, colored Jacobian and Hessian, block factorisation, GMRES or plain "
+    "refined solve, cyclic elimination) and as whole warm re-solves per iteration, against "
+    "IPOPT strong's per-call statistics (`t_wall_nlp_*` / `n_call_nlp_*`) on the same warm "
+    "re-solve."
+)
 FULL = {"repeat": 20, "knots": 60}
 QUICK = {"repeat": 3, "knots": 20}
 
@@ -72,11 +74,11 @@ def _jaxbiped(repeat, knots):
     y = jnp.asarray(np.random.default_rng(0).normal(size=S.m))
 
     def c(z):
-        e, i = pair(z[:S.n], data, w)
-        return jnp.concatenate([e, i - z[S.n:]])
+        e, i = pair(z[: S.n], data, w)
+        return jnp.concatenate([e, i - z[S.n :]])
 
     def lag(z):
-        return fun(z[:S.n], data, w) + y @ c(z)
+        return fun(z[: S.n], data, w) + y @ c(z)
 
     rows = {}
 
@@ -89,6 +91,7 @@ def _jaxbiped(repeat, knots):
         return f
 
     put("constraints c", c, z)
+
     def jacobian_with(jb_):
         D2 = dataclasses.replace(D, jvp_batch=jb_)
         return lambda z: D2.jacobian(c, z)
@@ -97,20 +100,24 @@ def _jaxbiped(repeat, knots):
         D2 = dataclasses.replace(D, hvp_batch=hb)
         return lambda z: D2.hessian(lag, z)
 
-    jac = {jb_: put(f"jacobian (jvp_batch={jb_})", jacobian_with(jb_), z)
-           for jb_ in (None, D.jvp_batch)}
+    jac = {
+        jb_: put(f"jacobian (jvp_batch={jb_})", jacobian_with(jb_), z)
+        for jb_ in (None, D.jvp_batch)
+    }
     J = jac[D.jvp_batch](z)
-    hess = {hb: put(f"hessian (hvp_batch={hb})", hessian_with(hb), z)
-            for hb in (None, D.hvp_batch)}
+    hess = {hb: put(f"hessian (hvp_batch={hb})", hessian_with(hb), z) for hb in (None, D.hvp_batch)}
     H = hess[D.hvp_batch](z)
     sigma = jnp.ones(S.n + S.m_in)
     # delta_c as at the end of a solve (1e-8 mu^(1/4), mu = 1e-9), where the
     # GMRES preconditioner differs from the system solved
-    dc = opts.delta_c_base * 1e-9 ** opts.kappa_c
+    dc = opts.delta_c_base * 1e-9**opts.kappa_c
     fac, _ = put("factor", lambda H, J: K.factor(H, J, sigma, 1e-4, dc), H, J)(H, J)
     r_x, r_c = jnp.ones(S.n + S.m_in), jnp.ones(S.m)
-    put(f"solve (GMRES, <= {K.krylov_steps} steps, to {K.krylov_tol:g})",
-        lambda fac: K.solve(fac, r_x, r_c), fac)
+    put(
+        f"solve (GMRES, <= {K.krylov_steps} steps, to {K.krylov_tol:g})",
+        lambda fac: K.solve(fac, r_x, r_c),
+        fac,
+    )
     Kp = dataclasses.replace(K, krylov_steps=0)
     fac_p, _ = jax.jit(lambda H, J: Kp.factor(H, J, sigma, 1e-4, dc))(H, J)
     put("solve (plain refinement: 1-3 steps, to 1e-12)", lambda fac: Kp.solve(fac, r_x, r_c), fac_p)
@@ -124,9 +131,11 @@ def _jaxbiped(repeat, knots):
     variants = {
         f"jvp_batch={D.jvp_batch}, hvp_batch={D.hvp_batch}": opts,
         "jvp_batch=None, hvp_batch=None": dataclasses.replace(
-            opts, derivatives=dataclasses.replace(D, hvp_batch=None, jvp_batch=None)),
+            opts, derivatives=dataclasses.replace(D, hvp_batch=None, jvp_batch=None)
+        ),
         "elimination=cyclic": dataclasses.replace(opts, kkt_solver=Kc),
-        "krylov_steps=0 (plain refinement)": dataclasses.replace(opts, kkt_solver=Kp)}
+        "krylov_steps=0 (plain refinement)": dataclasses.replace(opts, kkt_solver=Kp),
+    }
     runs = {name: [] for name in variants}
     for _ in range(max(3, repeat // 4)):
         for name, o in variants.items():
@@ -136,19 +145,31 @@ def _jaxbiped(repeat, knots):
         it = ws[0].iterations
         sec = statistics.median(s.solve_seconds for s in ws)
         warm[name] = {
-            "status": ws[0].status, "iterations": it, "solve_seconds_median": sec,
+            "status": ws[0].status,
+            "iterations": it,
+            "solve_seconds_median": sec,
             "ms_per_iteration": 1e3 * statistics.median(s.solve_seconds / s.iterations for s in ws),
             # the default variant was compiled by the base solve
-            "compile_seconds": ws[0].compile_seconds if ws[0].compile_seconds > 0
-            else base.compile_seconds}
-        print(f"  jaxbiped warm re-solve, {name}: {it} iterations, {sec:.3f} s, "
-              f"{warm[name]['ms_per_iteration']:.1f} ms/iteration "
-              f"(compile {warm[name]['compile_seconds']:.1f} s)", flush=True)
+            "compile_seconds": ws[0].compile_seconds
+            if ws[0].compile_seconds > 0
+            else base.compile_seconds,
+        }
+        print(
+            f"  jaxbiped warm re-solve, {name}: {it} iterations, {sec:.3f} s, "
+            f"{warm[name]['ms_per_iteration']:.1f} ms/iteration "
+            f"(compile {warm[name]['compile_seconds']:.1f} s)",
+            flush=True,
+        )
     default = warm[next(iter(variants))]
-    return {"pieces": rows, "warm_resolve": default, "warm_resolve_variants": warm,
-            "default_jvp_batch": D.jvp_batch, "default_hvp_batch": D.hvp_batch,
-            "base_cot": base.cot,
-            "base_iterations": base.iterations}
+    return {
+        "pieces": rows,
+        "warm_resolve": default,
+        "warm_resolve_variants": warm,
+        "default_jvp_batch": D.jvp_batch,
+        "default_hvp_batch": D.hvp_batch,
+        "base_cot": base.cot,
+        "base_iterations": base.iterations,
+    }
 
 
 def _ipopt(repeat, knots):
@@ -171,18 +192,25 @@ def _ipopt(repeat, knots):
     spent = 0.0
     for key in sorted(st):
         if key.startswith("n_call_nlp_") and st[key]:
-            name = key[len("n_call_"):]
+            name = key[len("n_call_") :]
             t = float(st.get("t_wall_" + name, 0.0))
             spent += t
             fns[name] = {"calls": int(st[key]), "ms_per_call": 1e3 * t / st[key]}
             print(f"  IPOPT    {name:28s} {1e3 * t / st[key]:8.3f} ms/call ({st[key]} calls)")
     rest = (dt - spent) / max(it, 1)
-    print(f"  IPOPT    warm re-solve: {it} iterations, {dt:.3f} s, {1e3 * dt / it:.1f} ms/iteration "
-          f"(functions {1e3 * spent / it:.1f}, the rest {1e3 * rest:.1f})")
-    return {"status": st["return_status"], "iterations": it, "solve_seconds_median": dt,
-            "ms_per_iteration": 1e3 * dt / it, "functions": fns,
-            "functions_ms_per_iteration": 1e3 * spent / it,
-            "linear_algebra_and_rest_ms_per_iteration": 1e3 * rest}
+    print(
+        f"  IPOPT    warm re-solve: {it} iterations, {dt:.3f} s, {1e3 * dt / it:.1f} ms/iteration "
+        f"(functions {1e3 * spent / it:.1f}, the rest {1e3 * rest:.1f})"
+    )
+    return {
+        "status": st["return_status"],
+        "iterations": it,
+        "solve_seconds_median": dt,
+        "ms_per_iteration": 1e3 * dt / it,
+        "functions": fns,
+        "functions_ms_per_iteration": 1e3 * spent / it,
+        "linear_algebra_and_rest_ms_per_iteration": 1e3 * rest,
+    }
 
 
 def run(repeat, knots):
@@ -190,30 +218,59 @@ def run(repeat, knots):
     ours = _jaxbiped(repeat, knots)
     print("IPOPT strong (same problem, warm re-solve):")
     ipopt = _ipopt(repeat, knots)
-    return {"problem": f"paper set 5, N = {knots}, the defaults of docs/formulation.md", "repeat": repeat,
-            "jaxbiped": ours, "ipopt_strong": ipopt,
-            "ms_per_iteration_ratio_jaxbiped_over_ipopt":
-                ours["warm_resolve"]["ms_per_iteration"] / ipopt["ms_per_iteration"]}
+    return {
+        "problem": f"paper set 5, N = {knots}, the defaults of docs/formulation.md",
+        "repeat": repeat,
+        "jaxbiped": ours,
+        "ipopt_strong": ipopt,
+        "ms_per_iteration_ratio_jaxbiped_over_ipopt": ours["warm_resolve"]["ms_per_iteration"]
+        / ipopt["ms_per_iteration"],
+    }
 
 
 def table(res):
     j, i = res["jaxbiped"], res["ipopt_strong"]
-    pieces = md_table(["jaxbiped piece (jitted alone)", "ms", "compile (s)"],
-                      [(name, fmt(r["run_ms"]), fmt(r["compile_seconds"])) for name, r in j["pieces"].items()])
-    ipf = md_table(["IPOPT function", "calls", "ms per call"],
-                   [(name, r["calls"], fmt(r["ms_per_call"])) for name, r in i["functions"].items()])
-    warm = md_table(["warm re-solve (torso +0.5 kg)", "status", "iterations", "solve (s)", "ms per iteration"],
-                    [(f"jaxbiped, {name}", r["status"], r["iterations"], fmt(r["solve_seconds_median"]),
-                      fmt(r["ms_per_iteration"])) for name, r in j["warm_resolve_variants"].items()]
-                    + [("IPOPT strong", i["status"], i["iterations"], fmt(i["solve_seconds_median"]),
-                        fmt(i["ms_per_iteration"]))])
-    return (f"{res['problem']}; medians of {res['repeat']} calls per piece.\n\n{pieces}\n\n{ipf}\n\n"
-            f"IPOPT per iteration: its functions {fmt(i['functions_ms_per_iteration'])} ms, linear "
-            f"algebra and the rest {fmt(i['linear_algebra_and_rest_ms_per_iteration'])} ms.\n\n{warm}"
-            f"\n\njaxbiped / IPOPT ms per iteration (default options): "
-            f"{fmt(res['ms_per_iteration_ratio_jaxbiped_over_ipopt'])}.")
+    pieces = md_table(
+        ["jaxbiped piece (jitted alone)", "ms", "compile (s)"],
+        [(name, fmt(r["run_ms"]), fmt(r["compile_seconds"])) for name, r in j["pieces"].items()],
+    )
+    ipf = md_table(
+        ["IPOPT function", "calls", "ms per call"],
+        [(name, r["calls"], fmt(r["ms_per_call"])) for name, r in i["functions"].items()],
+    )
+    warm = md_table(
+        ["warm re-solve (torso +0.5 kg)", "status", "iterations", "solve (s)", "ms per iteration"],
+        [
+            (
+                f"jaxbiped, {name}",
+                r["status"],
+                r["iterations"],
+                fmt(r["solve_seconds_median"]),
+                fmt(r["ms_per_iteration"]),
+            )
+            for name, r in j["warm_resolve_variants"].items()
+        ]
+        + [
+            (
+                "IPOPT strong",
+                i["status"],
+                i["iterations"],
+                fmt(i["solve_seconds_median"]),
+                fmt(i["ms_per_iteration"]),
+            )
+        ],
+    )
+    return (
+        f"{res['problem']}; medians of {res['repeat']} calls per piece.\n\n{pieces}\n\n{ipf}\n\n"
+        f"IPOPT per iteration: its functions {fmt(i['functions_ms_per_iteration'])} ms, linear "
+        f"algebra and the rest {fmt(i['linear_algebra_and_rest_ms_per_iteration'])} ms.\n\n{warm}"
+        f"\n\njaxbiped / IPOPT ms per iteration (default options): "
+        f"{fmt(res['ms_per_iteration_ratio_jaxbiped_over_ipopt'])}."
+    )
 
 
 def headline(res):
-    return (f"ms per warm iteration, jaxbiped / IPOPT strong: "
-            f"{fmt(res['ms_per_iteration_ratio_jaxbiped_over_ipopt'])}")
+    return (
+        f"ms per warm iteration, jaxbiped / IPOPT strong: "
+        f"{fmt(res['ms_per_iteration_ratio_jaxbiped_over_ipopt'])}"
+    )

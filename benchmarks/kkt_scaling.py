@@ -34,10 +34,12 @@ from jaxbiped.nlp.structured import (
 from .tables import fmt, md_table
 
 NAME = "kkt_scaling"
-COMPARES = ("The structured KKT solver (block factorisation of the collocation chain, sequential "
-            "and cyclic elimination) and structured derivatives against the dense ones, on a "
-            "collocation-like NLP with the gait's layout (14 variables per knot, trapezoid "
-            "defects, periodicity rows, 3 inequalities per knot), as N grows.")
+COMPARES = (
+    "The structured KKT solver (block factorisation of the collocation chain, sequential "
+    "and cyclic elimination) and structured derivatives against the dense ones, on a "
+    "collocation-like NLP with the gait's layout (14 variables per knot, trapezoid "
+    "defects, periodicity rows, 3 inequalities per knot), as N grows."
+)
 FULL = {"knots": [30, 60, 120, 240], "reps": 7, "dense_reps": 3, "dense_max": 240}
 QUICK = {"knots": [20, 40], "reps": 3, "dense_reps": 2, "dense_max": 40}
 
@@ -52,14 +54,18 @@ def problem(N, h=0.02, seed=0):
 
     def split(x):
         q = x[:nq].reshape(N + 1, NQ)
-        dq = x[nq:2 * nq].reshape(N + 1, NQ)
-        u = x[2 * nq:].reshape(N, NU)
+        dq = x[nq : 2 * nq].reshape(N + 1, NQ)
+        u = x[2 * nq :].reshape(N, NU)
         return q, dq, u
 
     def accel(q, dq, u):
         # a nonlinear 5-dof "robot": gravity-like, coupling, damping, actuation
-        return (-9.81 * jnp.sin(q @ A.T) - 0.1 * dq * jnp.cos(q) + u @ Bu.T
-                - 0.05 * jnp.tanh(q) * jnp.sum(dq**2, axis=-1, keepdims=True))
+        return (
+            -9.81 * jnp.sin(q @ A.T)
+            - 0.1 * dq * jnp.cos(q)
+            + u @ Bu.T
+            - 0.05 * jnp.tanh(q) * jnp.sum(dq**2, axis=-1, keepdims=True)
+        )
 
     def fun(x):
         q, dq, u = split(x)
@@ -78,9 +84,9 @@ def problem(N, h=0.02, seed=0):
     def ineq(x):
         q, dq, u = split(x)
         uu = jnp.concatenate([u, u[-1:]])
-        c1 = 1.0 - jnp.sum(jnp.sin(q) ** 2, axis=1)          # "clearance"
+        c1 = 1.0 - jnp.sum(jnp.sin(q) ** 2, axis=1)  # "clearance"
         c2 = 2.0 + jnp.cos(q[:, 0]) * uu[:, 0] - dq[:, 1] * q[:, 2]  # "normal force"
-        c3 = 4.0 - jnp.sum(uu**2, axis=1) * 0.01             # "friction"
+        c3 = 4.0 - jnp.sum(uu**2, axis=1) * 0.01  # "friction"
         return jnp.stack([c1, c2, c3], axis=1).ravel()
 
     n = 2 * nq + N * NU
@@ -128,9 +134,20 @@ def run_one(N, reps, dense, dense_reps):
     sigma = jnp.asarray(rng.uniform(0.0, 1.0, Nz))
     r_x = jnp.asarray(rng.standard_normal(Nz))
     r_c = jnp.asarray(rng.standard_normal(m))
-    row = dict(N=N, n=n, m_eq=me, m_in=mi, kkt_dim=Nz + m, blocks=S.nblocks,
-               block_size=S.bsize, rows_per_block=S.rsize, border=S.nborder,
-               jac_colors=S.n_jac_colors, hess_colors=S.n_hess_colors, setup_s=setup_s)
+    row = dict(
+        N=N,
+        n=n,
+        m_eq=me,
+        m_in=mi,
+        kkt_dim=Nz + m,
+        blocks=S.nblocks,
+        block_size=S.bsize,
+        rows_per_block=S.rsize,
+        border=S.nborder,
+        jac_colors=S.n_jac_colors,
+        hess_colors=S.n_hess_colors,
+        setup_s=setup_s,
+    )
 
     def measure_kkt(H, J, K, tag, reps):
         @jax.jit
@@ -139,7 +156,8 @@ def run_one(N, reps, dense, dense_reps):
             return K.factor_and_solve(H, J, sigma_, 10.0, 1e-8, r_x_, r_c_)
 
         row[f"{tag}_kkt_s"], row[f"{tag}_kkt_compile_s"] = timeit(
-            kkt, H, J, sigma, r_x, r_c, reps=reps)
+            kkt, H, J, sigma, r_x, r_c, reps=reps
+        )
         (dx, dy), ok = kkt(H, J, sigma, r_x, r_c)
         return np.concatenate([dx, dy]), bool(ok)
 
@@ -152,8 +170,9 @@ def run_one(N, reps, dense, dense_reps):
         J, H = derivs(z)
         return measure_kkt(H, J, K, tag, reps), (H, J)
 
-    (sol_s, ok_s), (H, J) = measure(StructuredDerivatives(S), StructuredKKTSolver(),
-                                    "structured", reps)
+    (sol_s, ok_s), (H, J) = measure(
+        StructuredDerivatives(S), StructuredKKTSolver(), "structured", reps
+    )
     row["structured_inertia_ok"] = ok_s
     # the same structured system, chain eliminated by odd-even reduction
     sol_c, ok_c = measure_kkt(H, J, StructuredKKTSolver(elimination="cyclic"), "cyclic", reps)
@@ -171,29 +190,61 @@ def run(knots, reps, dense_reps, dense_max):
     for N in knots:
         rows.append(run_one(N, reps, dense=N <= dense_max, dense_reps=dense_reps))
         print(json.dumps(rows[-1]), flush=True)
-    return dict(rows=rows, settings=dict(reps=reps, dense_reps=dense_reps,
-                                         note="medians after JIT; *_compile_s = first call incl. compile"))
+    return dict(
+        rows=rows,
+        settings=dict(
+            reps=reps,
+            dense_reps=dense_reps,
+            note="medians after JIT; *_compile_s = first call incl. compile",
+        ),
+    )
 
 
 def table(res):
     ms = lambda r, k: fmt(1e3 * r[k]) if r.get(k) is not None else "-"  # noqa: E731
     s = lambda r, k: fmt(r[k], 2) if r.get(k) is not None else "-"  # noqa: E731
-    rows = [(r["N"], r["kkt_dim"], ms(r, "structured_kkt_s"), ms(r, "cyclic_kkt_s"), ms(r, "dense_kkt_s"),
-             ms(r, "structured_deriv_s"), ms(r, "dense_deriv_s"),
-             f"{s(r, 'structured_kkt_compile_s')} / {s(r, 'cyclic_kkt_compile_s')} / "
-             f"{s(r, 'dense_kkt_compile_s')}", fmt(r["max_abs_diff_cyclic_vs_sequential"], 2))
-            for r in res["rows"]]
-    return ("KKT: one factorisation plus refined solve (ms), structured with the sequential and "
-            "the cyclic chain elimination, and dense; J+H: Jacobian plus Hessian (ms); compile: "
-            "seconds to compile the KKT program, sequential / cyclic / dense; last column: the "
-            "largest difference between the two structured solutions.\n\n"
-            + md_table(["N", "KKT size", "KKT seq", "KKT cyclic", "KKT dense", "J+H structured",
-                        "J+H dense", "compile (s)", "cyclic - seq"], rows))
+    rows = [
+        (
+            r["N"],
+            r["kkt_dim"],
+            ms(r, "structured_kkt_s"),
+            ms(r, "cyclic_kkt_s"),
+            ms(r, "dense_kkt_s"),
+            ms(r, "structured_deriv_s"),
+            ms(r, "dense_deriv_s"),
+            f"{s(r, 'structured_kkt_compile_s')} / {s(r, 'cyclic_kkt_compile_s')} / "
+            f"{s(r, 'dense_kkt_compile_s')}",
+            fmt(r["max_abs_diff_cyclic_vs_sequential"], 2),
+        )
+        for r in res["rows"]
+    ]
+    return (
+        "KKT: one factorisation plus refined solve (ms), structured with the sequential and "
+        "the cyclic chain elimination, and dense; J+H: Jacobian plus Hessian (ms); compile: "
+        "seconds to compile the KKT program, sequential / cyclic / dense; last column: the "
+        "largest difference between the two structured solutions.\n\n"
+        + md_table(
+            [
+                "N",
+                "KKT size",
+                "KKT seq",
+                "KKT cyclic",
+                "KKT dense",
+                "J+H structured",
+                "J+H dense",
+                "compile (s)",
+                "cyclic - seq",
+            ],
+            rows,
+        )
+    )
 
 
 def headline(res):
     r = [r for r in res["rows"] if r.get("dense_kkt_s")][-1]
     lo, hi = res["rows"][0], res["rows"][-1]
-    return (f"structured KKT solve x{fmt(hi['structured_kkt_s'] / lo['structured_kkt_s'])} from "
-            f"N = {lo['N']} to {hi['N']}; dense / structured at N = {r['N']}: "
-            f"{fmt(r['dense_kkt_s'] / r['structured_kkt_s'])}")
+    return (
+        f"structured KKT solve x{fmt(hi['structured_kkt_s'] / lo['structured_kkt_s'])} from "
+        f"N = {lo['N']} to {hi['N']}; dense / structured at N = {r['N']}: "
+        f"{fmt(r['dense_kkt_s'] / r['structured_kkt_s'])}"
+    )

@@ -29,10 +29,16 @@ def cpu_model() -> str | None:
 def git_commit() -> str | None:
     """The checkout's commit, with ``-dirty`` when tracked files differ from it."""
     try:
-        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
-                              text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
-                               capture_output=True, text=True, check=True).stdout.strip()
+        head = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return None
     return head + ("-dirty" if dirty else "")
@@ -53,9 +59,13 @@ def collect(quick: bool, settings: dict) -> dict:
     import jax
 
     return {
-        "machine": {"cpu": cpu_model(), "cores": os.cpu_count(), "os": platform.platform(),
-                    "jax_devices": [str(d) for d in jax.devices()],
-                    "load_average": list(os.getloadavg())},
+        "machine": {
+            "cpu": cpu_model(),
+            "cores": os.cpu_count(),
+            "os": platform.platform(),
+            "jax_devices": [str(d) for d in jax.devices()],
+            "load_average": list(os.getloadavg()),
+        },
         "versions": versions(),
         "command": " ".join(["python", "-m", "benchmarks", *sys.argv[1:]]),
         "mode": "quick" if quick else "full",
@@ -76,7 +86,9 @@ def _jsonable(x):
 
 def write_results(path: Path, metadata: dict, results: dict) -> Path:
     """Write ``{"metadata", "results"}`` to `path` through a temporary file and `os.replace`."""
-    data = json.dumps({"metadata": metadata, "results": results}, indent=1, default=_jsonable) + "\n"
+    data = (
+        json.dumps({"metadata": metadata, "results": results}, indent=1, default=_jsonable) + "\n"
+    )
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")

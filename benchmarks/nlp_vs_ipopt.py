@@ -29,10 +29,12 @@ from support.hock_schittkowski import HARD, PROBLEMS, casadi_namespace
 from .tables import fmt, md_table
 
 NAME = "nlp_vs_ipopt"
-COMPARES = ("`jaxbiped.nlp.minimize` (dense KKT, one `jax.jit` per problem) against IPOPT through "
-            "`casadi.nlpsol` (MUMPS, default options) on the Hock-Schittkowski problems of "
-            "`support/hock_schittkowski.py`: success (reported success and the published optimum "
-            "to 1e-6), iterations, wall time after compilation, compile time.")
+COMPARES = (
+    "`jaxbiped.nlp.minimize` (dense KKT, one `jax.jit` per problem) against IPOPT through "
+    "`casadi.nlpsol` (MUMPS, default options) on the Hock-Schittkowski problems of "
+    "`support/hock_schittkowski.py`: success (reported success and the published optimum "
+    "to 1e-6), iterations, wall time after compilation, compile time."
+)
 FULL = {"repeats": 5, "only": None}
 QUICK = {"repeats": 2, "only": [1, 6, 10, 14, 71]}
 
@@ -56,8 +58,10 @@ def violation(p, x):
 
 def _checked(p, row, x):
     row["max_violation_checked"] = violation(p, x)
-    row["below_published"] = bool(row["fun"] < p.f_star - 1e-6 * max(1.0, abs(p.f_star))
-                                  and row["max_violation_checked"] <= 1e-8)
+    row["below_published"] = bool(
+        row["fun"] < p.f_star - 1e-6 * max(1.0, abs(p.f_star))
+        and row["max_violation_checked"] <= 1e-8
+    )
     row["x"] = [float(v) for v in x]
     return row
 
@@ -81,8 +85,9 @@ def run_ipopt(p, repeats):
     nlp = {"x": x, "f": p.f(x, M)}
     if g:
         nlp["g"] = ca.vertcat(*g)
-    solver = ca.nlpsol("s", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": 0,
-                                           "ipopt.linear_solver": "mumps"})
+    solver = ca.nlpsol(
+        "s", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": 0, "ipopt.linear_solver": "mumps"}
+    )
     lo, up = p.bounds()
     times = []
     for _ in range(repeats):
@@ -92,10 +97,17 @@ def run_ipopt(p, repeats):
     st = solver.stats()
     f = float(sol["f"])
     ok = bool(st["success"]) and _rel(f, p.f_star) <= 1e-6
-    return _checked(p, dict(success=ok, status=st["return_status"],
-                            iterations=int(st["iter_count"]), fun=f,
-                            wall_s=statistics.median(times)),
-                    [float(v) for v in sol["x"].full().ravel()])
+    return _checked(
+        p,
+        dict(
+            success=ok,
+            status=st["return_status"],
+            iterations=int(st["iter_count"]),
+            fun=f,
+            wall_s=statistics.median(times),
+        ),
+        [float(v) for v in sol["x"].full().ravel()],
+    )
 
 
 def run_jax(p, repeats):
@@ -113,11 +125,20 @@ def run_jax(p, repeats):
         times.append(time.perf_counter() - t)
     f = float(res.fun)
     ok = bool(res.converged) and _rel(f, p.f_star) <= 1e-6
-    return _checked(p, dict(success=ok, status=res.status_name, iterations=int(res.iterations),
-                            fun=f, wall_s=statistics.median(times), compile_s=compile_s,
-                            max_violation=float(res.max_violation),
-                            kkt_residual=float(res.kkt_residual)),
-                    res.x.tolist())
+    return _checked(
+        p,
+        dict(
+            success=ok,
+            status=res.status_name,
+            iterations=int(res.iterations),
+            fun=f,
+            wall_s=statistics.median(times),
+            compile_s=compile_s,
+            max_violation=float(res.max_violation),
+            kkt_residual=float(res.kkt_residual),
+        ),
+        res.x.tolist(),
+    )
 
 
 def run(repeats, only):
@@ -127,30 +148,42 @@ def run(repeats, only):
             if only and p.number not in only:
                 continue
             ip, jx = run_ipopt(p, repeats), run_jax(p, repeats)
-            rows.append(dict(problem=p.number, kind=p.kind, set=setname, f_star=p.f_star,
-                             ipopt=ip, jax=jx))
-            print(f"HS{p.number:<3} {setname}: IPOPT {ip['success']} {ip['iterations']} it "
-                  f"{1e3 * ip['wall_s']:.2f} ms | jax {jx['success']} {jx['iterations']} it "
-                  f"{1e3 * jx['wall_s']:.2f} ms, compile {jx['compile_s']:.1f} s ({jx['status']})",
-                  flush=True)
+            rows.append(
+                dict(problem=p.number, kind=p.kind, set=setname, f_star=p.f_star, ipopt=ip, jax=jx)
+            )
+            print(
+                f"HS{p.number:<3} {setname}: IPOPT {ip['success']} {ip['iterations']} it "
+                f"{1e3 * ip['wall_s']:.2f} ms | jax {jx['success']} {jx['iterations']} it "
+                f"{1e3 * jx['wall_s']:.2f} ms, compile {jx['compile_s']:.1f} s ({jx['status']})",
+                flush=True,
+            )
     summary = {}
     for solver in ("ipopt", "jax"):
         rr = [r[solver] for r in rows]
         summary[solver] = dict(
-            solved=sum(r["success"] for r in rr), total=len(rr),
+            solved=sum(r["success"] for r in rr),
+            total=len(rr),
             below_published=sum(r["below_published"] for r in rr),
             median_iterations=statistics.median([r["iterations"] for r in rr]) if rr else None,
-            median_wall_ms=1e3 * statistics.median([r["wall_s"] for r in rr]) if rr else None)
+            median_wall_ms=1e3 * statistics.median([r["wall_s"] for r in rr]) if rr else None,
+        )
     summary["jax"]["median_compile_s"] = (
-        statistics.median([r["jax"]["compile_s"] for r in rows]) if rows else None)
+        statistics.median([r["jax"]["compile_s"] for r in rows]) if rows else None
+    )
     summary["median_wall_ratio_ipopt_over_jax"] = (
-        statistics.median([r["ipopt"]["wall_s"] / r["jax"]["wall_s"] for r in rows]) if rows else None)
+        statistics.median([r["ipopt"]["wall_s"] / r["jax"]["wall_s"] for r in rows])
+        if rows
+        else None
+    )
     return dict(summary=summary, problems=rows, settings={"repeats": repeats})
 
 
 def _ok(r):
-    return "yes" if r["success"] else ("no, below the published optimum" if r["below_published"]
-                                       else "no")
+    return (
+        "yes"
+        if r["success"]
+        else ("no, below the published optimum" if r["below_published"] else "no")
+    )
 
 
 def table(res):
@@ -160,25 +193,67 @@ def table(res):
         ratio = statistics.median([r["ipopt"]["wall_s"] / r["jax"]["wall_s"] for r in rows])
     head = md_table(
         ["solver", "solved", "median iterations", "median wall (ms)", "median compile (s)"],
-        [("IPOPT (casadi, MUMPS)", f"{s['ipopt']['solved']} / {s['ipopt']['total']}",
-          fmt(s["ipopt"]["median_iterations"]), fmt(s["ipopt"]["median_wall_ms"]), "-"),
-         ("`jaxbiped.nlp.minimize` (dense)", f"{s['jax']['solved']} / {s['jax']['total']}",
-          fmt(s["jax"]["median_iterations"]), fmt(s["jax"]["median_wall_ms"]),
-          fmt(s["jax"]["median_compile_s"]))])
+        [
+            (
+                "IPOPT (casadi, MUMPS)",
+                f"{s['ipopt']['solved']} / {s['ipopt']['total']}",
+                fmt(s["ipopt"]["median_iterations"]),
+                fmt(s["ipopt"]["median_wall_ms"]),
+                "-",
+            ),
+            (
+                "`jaxbiped.nlp.minimize` (dense)",
+                f"{s['jax']['solved']} / {s['jax']['total']}",
+                fmt(s["jax"]["median_iterations"]),
+                fmt(s["jax"]["median_wall_ms"]),
+                fmt(s["jax"]["median_compile_s"]),
+            ),
+        ],
+    )
     per = md_table(
-        ["HS", "kind", "set", "IPOPT ok", "IPOPT it", "IPOPT ms", "jax ok", "jax status", "jax it",
-         "jax ms", "jax compile (s)"],
-        [(r["problem"], r["kind"], r["set"], _ok(r["ipopt"]), r["ipopt"]["iterations"],
-          fmt(1e3 * r["ipopt"]["wall_s"]), _ok(r["jax"]), r["jax"]["status"], r["jax"]["iterations"],
-          fmt(1e3 * r["jax"]["wall_s"]), fmt(r["jax"]["compile_s"], 2)) for r in rows])
-    return (head + f"\n\nMedian over the problems of IPOPT's wall time / jaxbiped's: {fmt(ratio)}. "
-            "Set `test`: the problems the test suite requires; `hard`: problems on which a local "
-            "method from the published start may legitimately end elsewhere.\n\n" + per)
+        [
+            "HS",
+            "kind",
+            "set",
+            "IPOPT ok",
+            "IPOPT it",
+            "IPOPT ms",
+            "jax ok",
+            "jax status",
+            "jax it",
+            "jax ms",
+            "jax compile (s)",
+        ],
+        [
+            (
+                r["problem"],
+                r["kind"],
+                r["set"],
+                _ok(r["ipopt"]),
+                r["ipopt"]["iterations"],
+                fmt(1e3 * r["ipopt"]["wall_s"]),
+                _ok(r["jax"]),
+                r["jax"]["status"],
+                r["jax"]["iterations"],
+                fmt(1e3 * r["jax"]["wall_s"]),
+                fmt(r["jax"]["compile_s"], 2),
+            )
+            for r in rows
+        ],
+    )
+    return (
+        head + f"\n\nMedian over the problems of IPOPT's wall time / jaxbiped's: {fmt(ratio)}. "
+        "Set `test`: the problems the test suite requires; `hard`: problems on which a local "
+        "method from the published start may legitimately end elsewhere.\n\n" + per
+    )
 
 
 def headline(res):
     s, rows = res["summary"], res["problems"]
     ratio = s.get("median_wall_ratio_ipopt_over_jax") or statistics.median(
-        [r["ipopt"]["wall_s"] / r["jax"]["wall_s"] for r in rows])
-    return (f"solved {s['jax']['solved']}/{s['jax']['total']} (IPOPT {s['ipopt']['solved']}); "
-            f"IPOPT / jaxbiped wall time after compile, median {fmt(ratio)}")
+        [r["ipopt"]["wall_s"] / r["jax"]["wall_s"] for r in rows]
+    )
+    return (
+        f"solved {s['jax']['solved']}/{s['jax']['total']} (IPOPT {s['ipopt']['solved']}); "
+        f"IPOPT / jaxbiped wall time after compile, median {fmt(ratio)}"
+    )

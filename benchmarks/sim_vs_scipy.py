@@ -36,11 +36,13 @@ from jaxbiped.control import PFL, Reference
 from .tables import fmt, md_table
 
 NAME = "sim_vs_scipy"
-COMPARES = ("One closed-loop step (PFL, wn = 80, rtol = atol = 1e-9, touchdown event) of set 5's "
-            "optimal gait: jaxbiped (diffrax Dopri8, jitted) against scipy `solve_ivp` DOP853 on a "
-            "jitted JAX right-hand side; the Poincare Jacobian by forward-mode autodiff against 21 "
-            "scipy simulations (central differences), both checked against the saltation formula at "
-            "1e-12; and several gains (9 in the full run) as one vmapped call against one call each.")
+COMPARES = (
+    "One closed-loop step (PFL, wn = 80, rtol = atol = 1e-9, touchdown event) of set 5's "
+    "optimal gait: jaxbiped (diffrax Dopri8, jitted) against scipy `solve_ivp` DOP853 on a "
+    "jitted JAX right-hand side; the Poincare Jacobian by forward-mode autodiff against 21 "
+    "scipy simulations (central differences), both checked against the saltation formula at "
+    "1e-12; and several gains (9 in the full run) as one vmapped call against one call each."
+)
 FULL = {"mass_set": 5, "wn": 80.0, "knots": 60, "repeat": 5, "gains": 9}
 QUICK = {"mass_set": 5, "wn": 80.0, "knots": 20, "repeat": 1, "gains": 2}
 
@@ -57,7 +59,9 @@ def _median(fn, repeat):
 def _gait(mass_set, knots):
     from jaxbiped.gait import GaitSpec, optimize
 
-    spec = GaitSpec() if knots == 60 else GaitSpec(knots=knots, exempt=max(1, round(5 * knots / 60)))
+    spec = (
+        GaitSpec() if knots == 60 else GaitSpec(knots=knots, exempt=max(1, round(5 * knots / 60)))
+    )
     sol = optimize(model.paper_params(mass_set), spec)
     if not sol.converged:
         raise RuntimeError(f"gait optimization failed: {sol.message()}")
@@ -78,8 +82,15 @@ def scipy_step(rhs, x0, t_knots, arm_from):
     for k in range(n + 1):
         t0 = t_knots[min(k, n)]
         t1 = t_knots[k + 1] if k < n else 2 * t_knots[-1]
-        sol = solve_ivp(lambda t, x, k=k: np.asarray(rhs(t, x, k)), (t0, t1), x, method="DOP853",
-                        rtol=1e-9, atol=1e-9, events=event if k >= arm_from else None)
+        sol = solve_ivp(
+            lambda t, x, k=k: np.asarray(rhs(t, x, k)),
+            (t0, t1),
+            x,
+            method="DOP853",
+            rtol=1e-9,
+            atol=1e-9,
+            events=event if k >= arm_from else None,
+        )
         x = sol.y[:, -1]
         if sol.status == 1:
             return sol.y_events[0][0], sol.t_events[0][0]
@@ -122,18 +133,30 @@ def run(mass_set, wn, knots, repeat, gains):
     tight = sim.SimOptions(rtol=1e-12, atol=1e-12)
     if float(r.duration) < float(ref.t[-1]):
         ref_kind = "saltation formula, rtol = atol = 1e-12"
-        J_ref = np.asarray(jax.jit(lambda x: stability.saltation_jacobian(params, ctrl, x, ref.t, tight))(x0))
+        J_ref = np.asarray(
+            jax.jit(lambda x: stability.saltation_jacobian(params, ctrl, x, ref.t, tight))(x0)
+        )
     else:
         ref_kind = "autodiff, rtol = atol = 1e-12 (touchdown after T: no saltation formula)"
-        J_ref = np.asarray(jax.jit(jax.jacfwd(
-            lambda x: sim.simulate_step(params, ctrl, x, ref.t, options=tight).x_plus))(x0))
+        J_ref = np.asarray(
+            jax.jit(
+                jax.jacfwd(
+                    lambda x: sim.simulate_step(params, ctrl, x, ref.t, options=tight).x_plus
+                )
+            )(x0)
+        )
 
     # --- scipy
-    rhs_j = jax.jit(lambda t, x, k: sim.vector_field(t, jnp.concatenate([x, jnp.zeros(1)]),
-                                                     (ctrl, params, k))[:10])
+    rhs_j = jax.jit(
+        lambda t, x, k: sim.vector_field(t, jnp.concatenate([x, jnp.zeros(1)]), (ctrl, params, k))[
+            :10
+        ]
+    )
     rhs_j(0.0, np.asarray(x0), 0).block_until_ready()
     x_minus_sp, t_sp = scipy_step(rhs_j, np.asarray(x0), np.asarray(t), arm_from)
-    scipy_step_s = _median(lambda: scipy_step(rhs_j, np.asarray(x0), np.asarray(t), arm_from), min(repeat, 3))
+    scipy_step_s = _median(
+        lambda: scipy_step(rhs_j, np.asarray(x0), np.asarray(t), arm_from), min(repeat, 3)
+    )
     agree = float(np.max(np.abs(x_minus_sp - np.asarray(r.x_minus))))
 
     impact = jax.jit(lambda x: jnp.concatenate(model.impact_map(x[:5], x[5:], params)))
@@ -175,50 +198,99 @@ def run(mass_set, wn, knots, repeat, gains):
     sweep_diff = float(max(np.max(np.abs(np.asarray(Js_v[i]) - one[i])) for i in range(n_gains)))
 
     res = {
-        "set": mass_set, "wn": wn, "knots": knots,
+        "set": mass_set,
+        "wn": wn,
+        "knots": knots,
         "step_seconds": {"jaxbiped": jax_step, "scipy_dop853": scipy_step_s},
         "step_speedup": scipy_step_s / jax_step,
         "touchdown_state_max_abs_difference": agree,
         "touchdown_time": {"jaxbiped": float(r.duration), "scipy": float(t_sp)},
-        "poincare_jacobian_seconds": {"jaxbiped_autodiff": jax_jac, "scipy_21_fd_simulations": scipy_jac},
+        "poincare_jacobian_seconds": {
+            "jaxbiped_autodiff": jax_jac,
+            "scipy_21_fd_simulations": scipy_jac,
+        },
         "jacobian_speedup": scipy_jac / jax_jac,
         "jacobian_relative_difference_fd_vs_autodiff": jac_diff,
         "jacobian_reference": ref_kind,
-        "jacobian_relative_error_vs_reference": {"jaxbiped_autodiff_1e-9": err_ad,
-                                                 "scipy_fd_1e-9_eps_1e-6": err_fd},
-        "sweep_gains": {"gains": np.asarray(gains).tolist(),
-                          "vmapped_one_jitted_call_seconds": sweep_s,
-                          "single_gain_calls_seconds": seq_s,
-                          "max_abs_difference_vmapped_vs_single": sweep_diff},
-        "compile_seconds": {"step": compile_step, "jacobian": compile_jac, "sweep_gains": compile_sweep},
+        "jacobian_relative_error_vs_reference": {
+            "jaxbiped_autodiff_1e-9": err_ad,
+            "scipy_fd_1e-9_eps_1e-6": err_fd,
+        },
+        "sweep_gains": {
+            "gains": np.asarray(gains).tolist(),
+            "vmapped_one_jitted_call_seconds": sweep_s,
+            "single_gain_calls_seconds": seq_s,
+            "max_abs_difference_vmapped_vs_single": sweep_diff,
+        },
+        "compile_seconds": {
+            "step": compile_step,
+            "jacobian": compile_jac,
+            "sweep_gains": compile_sweep,
+        },
     }
-    print(f"one step: jaxbiped {jax_step * 1e3:.1f} ms, scipy {scipy_step_s * 1e3:.1f} ms; "
-          f"Jacobian: autodiff {jax_jac:.2f} s, scipy FD {scipy_jac:.2f} s")
+    print(
+        f"one step: jaxbiped {jax_step * 1e3:.1f} ms, scipy {scipy_step_s * 1e3:.1f} ms; "
+        f"Jacobian: autodiff {jax_jac:.2f} s, scipy FD {scipy_jac:.2f} s"
+    )
     return res
 
 
 def table(r):
-    st, jc, er, c = (r["step_seconds"], r["poincare_jacobian_seconds"],
-                     r["jacobian_relative_error_vs_reference"], r["compile_seconds"])
+    st, jc, er, c = (
+        r["step_seconds"],
+        r["poincare_jacobian_seconds"],
+        r["jacobian_relative_error_vs_reference"],
+        r["compile_seconds"],
+    )
     sw = r.get("sweep_gains") or r["sweep_9_gains"]  # older files: always 9 gains
     single = sw.get("single_gain_calls_seconds", sw.get("nine_single_gain_calls_seconds"))
     n = len(sw["gains"])
-    rows = [("one step", f"{fmt(1e3 * st['jaxbiped'])} ms", f"{fmt(1e3 * st['scipy_dop853'])} ms",
-             fmt(r["step_speedup"])),
-            ("Poincare Jacobian", f"{fmt(jc['jaxbiped_autodiff'])} s (forward-mode autodiff)",
-             f"{fmt(jc['scipy_21_fd_simulations'])} s (21 simulations, central FD)", fmt(r["jacobian_speedup"])),
-            (f"Jacobian error vs {r['jacobian_reference']} (relative)", fmt(er["jaxbiped_autodiff_1e-9"], 2),
-             fmt(er["scipy_fd_1e-9_eps_1e-6"], 2), "-"),
-            ("touchdown state, largest difference", "", "", fmt(r["touchdown_state_max_abs_difference"], 2)),
-            (f"{n} gains, step + Jacobian", f"{fmt(sw['vmapped_one_jitted_call_seconds'])} s, one vmapped call",
-             f"{fmt(single)} s as {n} jaxbiped single calls",
-             fmt(single / sw["vmapped_one_jitted_call_seconds"])),
-            ("compile", f"{fmt(c['step'])} s (step), {fmt(c['jacobian'])} s (Jacobian), "
-             f"{fmt(c.get('sweep_gains', c.get('sweep_9_gains')))} s ({n} gains)", "-", "-")]
-    return (f"Set {r['set']}, wn = {fmt(r['wn'])}.\n\n"
-            + md_table(["", "jaxbiped (diffrax Dopri8)", "scipy DOP853", "ratio"], rows))
+    rows = [
+        (
+            "one step",
+            f"{fmt(1e3 * st['jaxbiped'])} ms",
+            f"{fmt(1e3 * st['scipy_dop853'])} ms",
+            fmt(r["step_speedup"]),
+        ),
+        (
+            "Poincare Jacobian",
+            f"{fmt(jc['jaxbiped_autodiff'])} s (forward-mode autodiff)",
+            f"{fmt(jc['scipy_21_fd_simulations'])} s (21 simulations, central FD)",
+            fmt(r["jacobian_speedup"]),
+        ),
+        (
+            f"Jacobian error vs {r['jacobian_reference']} (relative)",
+            fmt(er["jaxbiped_autodiff_1e-9"], 2),
+            fmt(er["scipy_fd_1e-9_eps_1e-6"], 2),
+            "-",
+        ),
+        (
+            "touchdown state, largest difference",
+            "",
+            "",
+            fmt(r["touchdown_state_max_abs_difference"], 2),
+        ),
+        (
+            f"{n} gains, step + Jacobian",
+            f"{fmt(sw['vmapped_one_jitted_call_seconds'])} s, one vmapped call",
+            f"{fmt(single)} s as {n} jaxbiped single calls",
+            fmt(single / sw["vmapped_one_jitted_call_seconds"]),
+        ),
+        (
+            "compile",
+            f"{fmt(c['step'])} s (step), {fmt(c['jacobian'])} s (Jacobian), "
+            f"{fmt(c.get('sweep_gains', c.get('sweep_9_gains')))} s ({n} gains)",
+            "-",
+            "-",
+        ),
+    ]
+    return f"Set {r['set']}, wn = {fmt(r['wn'])}.\n\n" + md_table(
+        ["", "jaxbiped (diffrax Dopri8)", "scipy DOP853", "ratio"], rows
+    )
 
 
 def headline(r):
-    return (f"one step {fmt(r['step_speedup'])}x faster than scipy DOP853, Poincare Jacobian "
-            f"{fmt(r['jacobian_speedup'])}x faster than 21 scipy simulations")
+    return (
+        f"one step {fmt(r['step_speedup'])}x faster than scipy DOP853, Poincare Jacobian "
+        f"{fmt(r['jacobian_speedup'])}x faster than 21 scipy simulations"
+    )

@@ -38,10 +38,12 @@ from jaxbiped.model.params import PAPER_MASS_SETS
 from .tables import fmt, md_table
 
 NAME = "sweep_throughput"
-COMPARES = ("P warm gait re-solves around set 5 (femur and tibia masses scaled on a grid in "
-            "[0.8, 1.2], total 70 kg), each from its solver's own set-5 optimum: one vmapped "
-            "`sweep_gaits` batch, `sweep_gaits(chunk=devices)`, a Python loop of `optimize`, and a "
-            "Python loop of IPOPT strong re-solves; solves per second with and without compilation.")
+COMPARES = (
+    "P warm gait re-solves around set 5 (femur and tibia masses scaled on a grid in "
+    "[0.8, 1.2], total 70 kg), each from its solver's own set-5 optimum: one vmapped "
+    "`sweep_gaits` batch, `sweep_gaits(chunk=devices)`, a Python loop of `optimize`, and a "
+    "Python loop of IPOPT strong re-solves; solves per second with and without compilation."
+)
 FULL = {"knots": 60, "points": 32}
 QUICK = {"knots": 20, "points": 2}
 
@@ -62,11 +64,19 @@ def mass_grid(points: int) -> np.ndarray:
 def _summary(name, statuses, cots, solve_s, compile_s, wall_s, iterations=None):
     conv = [s == "converged" for s in statuses]
     extra = {} if iterations is None else dict(iterations=[int(i) for i in iterations])
-    return dict(method=name, points=len(statuses), converged=int(sum(conv)), statuses=list(statuses),
-                **extra,
-                cot=[float(c) for c in cots], solve_seconds=solve_s, compile_seconds=compile_s,
-                wall_seconds=wall_s, solves_per_second=len(statuses) / solve_s if solve_s > 0 else None,
-                solves_per_second_with_compile=len(statuses) / wall_s if wall_s > 0 else None)
+    return dict(
+        method=name,
+        points=len(statuses),
+        converged=int(sum(conv)),
+        statuses=list(statuses),
+        **extra,
+        cot=[float(c) for c in cots],
+        solve_seconds=solve_s,
+        compile_seconds=compile_s,
+        wall_seconds=wall_s,
+        solves_per_second=len(statuses) / solve_s if solve_s > 0 else None,
+        solves_per_second_with_compile=len(statuses) / wall_s if wall_s > 0 else None,
+    )
 
 
 def resolve_continuation(warm_mu=None):
@@ -77,13 +87,24 @@ def resolve_continuation(warm_mu=None):
 def run_batched(masses, spec, anchor, cold, chunk=None, options=None, warm_mu=None):
     t0 = time.perf_counter()
     # warm: the same start settings as the loop's `optimize(init=anchor)` (WARM_RESOLVE)
-    sw = jb.sweep_gaits(masses, spec, init=None if cold else anchor, progress=False,
-                        continuation=None if cold else resolve_continuation(warm_mu), chunk=chunk,
-                        options=options)
+    sw = jb.sweep_gaits(
+        masses,
+        spec,
+        init=None if cold else anchor,
+        progress=False,
+        continuation=None if cold else resolve_continuation(warm_mu),
+        chunk=chunk,
+        options=options,
+    )
     wall = time.perf_counter() - t0
-    name = ("jaxbiped sweep_gaits (vmap)" if chunk is None else
-            f"jaxbiped sweep_gaits, chunk={chunk} (one point per device, unbatched)")
-    out = _summary(name, sw.status, sw.cot, sw.wall_seconds, sw.compile_seconds, wall, sw.iterations)
+    name = (
+        "jaxbiped sweep_gaits (vmap)"
+        if chunk is None
+        else f"jaxbiped sweep_gaits, chunk={chunk} (one point per device, unbatched)"
+    )
+    out = _summary(
+        name, sw.status, sw.cot, sw.wall_seconds, sw.compile_seconds, wall, sw.iterations
+    )
     out["attempts"] = sw.attempts.tolist()  # runs of the schedule per point (1: no fallback)
     return out, sw
 
@@ -94,8 +115,13 @@ def run_loop(masses, spec, anchor, cold, options=None, warm_mu=None):
     compile_s = 0.0
     for m in masses:
         # warm: one stage from the anchor's primal and dual (optimize's default for a GaitSolution init)
-        sol = jb.optimize(jb.from_masses(m), spec, init=None if cold else anchor, options=options,
-                          continuation=None if cold else resolve_continuation(warm_mu))
+        sol = jb.optimize(
+            jb.from_masses(m),
+            spec,
+            init=None if cold else anchor,
+            options=options,
+            continuation=None if cold else resolve_continuation(warm_mu),
+        )
         statuses.append(sol.status)
         cots.append(sol.cot)
         iters.append(sol.iterations)
@@ -123,16 +149,26 @@ def run_ipopt(masses, spec, cold, warm_mu=None):
             w = np.asarray(tr.flatten(jb.default_guess(jb.from_masses(m), spec)))
             sol = solver.solve(m, w0=w)
         else:
-            sol = solver.solve(m, stages=(cg.DEFAULT_STAGES[-1],), x0=anchor.x, lam_x0=anchor.lam_x,
-                               lam_g0=anchor.lam_g,
-                               mu_init=cg.RESOLVE_MU_INIT if warm_mu is None else warm_mu)
+            sol = solver.solve(
+                m,
+                stages=(cg.DEFAULT_STAGES[-1],),
+                x0=anchor.x,
+                lam_x0=anchor.lam_x,
+                lam_g0=anchor.lam_g,
+                mu_init=cg.RESOLVE_MU_INIT if warm_mu is None else warm_mu,
+            )
         statuses.append("converged" if sol.success else sol.stages[-1].status)
         cots.append(sol.cot_reg)
         solve += sol.solve_time
     wall = time.perf_counter() - t0 - anchor_s
-    out = _summary("IPOPT (CasADi strong, C + MUMPS), Python loop", statuses, cots, solve, setup, wall)
-    out["anchor"] = dict(status="converged" if anchor.success else "failed", cot=float(anchor.cot_reg),
-                         seconds=anchor_s)
+    out = _summary(
+        "IPOPT (CasADi strong, C + MUMPS), Python loop", statuses, cots, solve, setup, wall
+    )
+    out["anchor"] = dict(
+        status="converged" if anchor.success else "failed",
+        cot=float(anchor.cot_reg),
+        seconds=anchor_s,
+    )
     return out
 
 
@@ -143,23 +179,34 @@ def run(knots, points, cold=False, warm_mu=None):
     results = {}
     t0 = time.perf_counter()
     anchor = jb.optimize(jb.paper_params(5), spec)
-    results["jaxbiped_anchor"] = dict(status=anchor.status, cot=anchor.cot, seconds=time.perf_counter() - t0,
-                                      compile_seconds=anchor.compile_seconds)
+    results["jaxbiped_anchor"] = dict(
+        status=anchor.status,
+        cot=anchor.cot,
+        seconds=time.perf_counter() - t0,
+        compile_seconds=anchor.compile_seconds,
+    )
     print(f"jaxbiped set-5 anchor: {anchor.message()}", flush=True)
     results["batched"], _ = run_batched(masses, spec, anchor, cold, options=opts, warm_mu=warm_mu)
     print("batched done", flush=True)
     # one point per device at a time: no lockstep with the slowest point
-    results["chunked"], _ = run_batched(masses, spec, anchor, cold, chunk=len(jax.devices()),
-                                        options=opts, warm_mu=warm_mu)
+    results["chunked"], _ = run_batched(
+        masses, spec, anchor, cold, chunk=len(jax.devices()), options=opts, warm_mu=warm_mu
+    )
     print("chunked done", flush=True)
     results["loop"] = run_loop(masses, spec, anchor, cold, options=opts, warm_mu=warm_mu)
     print("loop done", flush=True)
     results["ipopt"] = run_ipopt(masses, spec, cold, warm_mu=warm_mu)
     print("ipopt done", flush=True)
-    return dict(knots=knots, points=points, kkt_solver=repr(opts.kkt_solver),
-                warm_mu=resolve_continuation(warm_mu).warm_mu,
-                start="cold" if cold else "warm from set-5 optimum",
-                masses=masses.tolist(), results=results, devices=[str(d) for d in jax.devices()])
+    return dict(
+        knots=knots,
+        points=points,
+        kkt_solver=repr(opts.kkt_solver),
+        warm_mu=resolve_continuation(warm_mu).warm_mu,
+        start="cold" if cold else "warm from set-5 optimum",
+        masses=masses.tolist(),
+        results=results,
+        devices=[str(d) for d in jax.devices()],
+    )
 
 
 def table(res):
@@ -170,17 +217,41 @@ def table(res):
             continue
         it = r.get("iterations")
         its = f"{sum(it)} / {int(np.median(it))} / {max(it)}" if it else "-"
-        rows.append((r["method"], f"{r['converged']}/{r['points']}", its, fmt(r["solve_seconds"]),
-                     fmt(r["compile_seconds"]), fmt(r["wall_seconds"]), fmt(r["solves_per_second"]),
-                     fmt(r["solves_per_second_with_compile"])))
-    return (f"N = {res['knots']}, {res['points']} points, {res['start']} (first barrier "
-            f"{fmt(res['warm_mu'])}).\n\n"
-            + md_table(["method", "converged", "iterations sum / median / max", "solve (s)",
-                        "compile or setup (s)", "wall (s)", "solves/s", "solves/s incl. compile"], rows))
+        rows.append(
+            (
+                r["method"],
+                f"{r['converged']}/{r['points']}",
+                its,
+                fmt(r["solve_seconds"]),
+                fmt(r["compile_seconds"]),
+                fmt(r["wall_seconds"]),
+                fmt(r["solves_per_second"]),
+                fmt(r["solves_per_second_with_compile"]),
+            )
+        )
+    return (
+        f"N = {res['knots']}, {res['points']} points, {res['start']} (first barrier "
+        f"{fmt(res['warm_mu'])}).\n\n"
+        + md_table(
+            [
+                "method",
+                "converged",
+                "iterations sum / median / max",
+                "solve (s)",
+                "compile or setup (s)",
+                "wall (s)",
+                "solves/s",
+                "solves/s incl. compile",
+            ],
+            rows,
+        )
+    )
 
 
 def headline(res):
     r = res["results"]
-    return (f"{res['points']} re-solves at N = {res['knots']}: vmapped batch "
-            f"{fmt(r['batched']['solve_seconds'])} s, IPOPT loop {fmt(r['ipopt']['solve_seconds'])} s, "
-            f"`optimize` loop {fmt(r['loop']['solve_seconds'])} s")
+    return (
+        f"{res['points']} re-solves at N = {res['knots']}: vmapped batch "
+        f"{fmt(r['batched']['solve_seconds'])} s, IPOPT loop {fmt(r['ipopt']['solve_seconds'])} s, "
+        f"`optimize` loop {fmt(r['loop']['solve_seconds'])} s"
+    )

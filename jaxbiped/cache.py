@@ -161,15 +161,25 @@ def cached_sparsity(name: str, detect, *, n: int):
         with open(path, "rb") as fh, np.load(fh) as z:
             jac, hess = z["jac"], z["hess"]
             m_eq, m_in = int(z["m_eq"]), int(z["m_in"])
-        if (jac.dtype == bool and hess.dtype == bool and hess.shape == (n, n)
-                and jac.shape == (m_eq + m_in, n)):
+        if (
+            jac.dtype == bool
+            and hess.dtype == bool
+            and hess.shape == (n, n)
+            and jac.shape == (m_eq + m_in, n)
+        ):
             return SparsityPattern(jac=jac, hess=hess, m_eq=m_eq, m_in=m_in)
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):  # absent or unreadable
         pass
     pattern = detect()
     try:
-        atomic_savez(path, jac=np.asarray(pattern.jac, bool), hess=np.asarray(pattern.hess, bool),
-                     m_eq=pattern.m_eq, m_in=pattern.m_in, name=name)
+        atomic_savez(
+            path,
+            jac=np.asarray(pattern.jac, bool),
+            hess=np.asarray(pattern.hess, bool),
+            m_eq=pattern.m_eq,
+            m_in=pattern.m_in,
+            name=name,
+        )
     except OSError:  # a read-only cache: detect again next time
         pass
     return pattern

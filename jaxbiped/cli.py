@@ -21,8 +21,13 @@ def _params_from_args(args):
 def _add_mass_args(p):
     g = p.add_mutually_exclusive_group()
     g.add_argument("--set", type=int, default=5, help="paper mass set 1..5 (default 5)")
-    g.add_argument("--masses", type=float, nargs=5, metavar=("M1", "M2", "M3", "M4", "M5"),
-                   help="link masses in kg: stance femur, swing femur, stance tibia, swing tibia, torso")
+    g.add_argument(
+        "--masses",
+        type=float,
+        nargs=5,
+        metavar=("M1", "M2", "M3", "M4", "M5"),
+        help="link masses in kg: stance femur, swing femur, stance tibia, swing tibia, torso",
+    )
 
 
 def _spec_from_args(args):
@@ -30,10 +35,18 @@ def _spec_from_args(args):
 
     scheme = {"zoh": "trapezoid_zoh", "foh": "trapezoid_foh", "be": "backward_euler"}[args.hold]
     exempt = 5 if args.knots >= 60 else max(1, round(5 * args.knots / 60))
-    return GaitSpec(duration=args.duration, stride=args.stride, knots=args.knots, exempt=exempt,
-                    scheme=scheme, cost=args.cost, friction=args.friction,
-                    knee_limit=args.knee_limit, torque_bound=args.torque_bound,
-                    torque_scale=args.torque_scale)
+    return GaitSpec(
+        duration=args.duration,
+        stride=args.stride,
+        knots=args.knots,
+        exempt=exempt,
+        scheme=scheme,
+        cost=args.cost,
+        friction=args.friction,
+        knee_limit=args.knee_limit,
+        torque_bound=args.torque_bound,
+        torque_scale=args.torque_scale,
+    )
 
 
 def _cmd_model(args):
@@ -51,7 +64,9 @@ def _cmd_model(args):
         "total_mass_kg": float(params.total_mass),
         "q": q.tolist(),
         "dq": dq.tolist(),
-        "mass_matrix_eigenvalues": np.linalg.eigvalsh(np.asarray(model.mass_matrix(q, params))).tolist(),
+        "mass_matrix_eigenvalues": np.linalg.eigvalsh(
+            np.asarray(model.mass_matrix(q, params))
+        ).tolist(),
         "ddq_unforced": np.asarray(model.forward_dynamics(q, dq, u, params)).tolist(),
         "stance_force_N": np.asarray(model.stance_force(q, dq, u, params)).tolist(),
         "swing_foot_m": np.asarray(model.swing_foot_position(q, params)).tolist(),
@@ -73,13 +88,17 @@ def _write_gait_outputs(sol, out: Path, figures: bool, animation: bool):
 
     out.mkdir(parents=True, exist_ok=True)
     files = {}
-    files["trajectory"] = atomic_savez(out / "gait.npz", t=sol.t, q=sol.q, dq=sol.dq, u=sol.u,
-                                       cot=np.asarray(sol.cot))
+    files["trajectory"] = atomic_savez(
+        out / "gait.npz", t=sol.t, q=sol.q, dq=sol.dq, u=sol.u, cot=np.asarray(sol.cot)
+    )
     meta = {
-        "params": {"masses": np.asarray(sol.params.masses).tolist(),
-                   "lengths": np.asarray(sol.params.lengths).tolist(),
-                   "com": np.asarray(sol.params.com).tolist(),
-                   "inertia": np.asarray(sol.params.inertia).tolist(), "g": float(sol.params.g)},
+        "params": {
+            "masses": np.asarray(sol.params.masses).tolist(),
+            "lengths": np.asarray(sol.params.lengths).tolist(),
+            "com": np.asarray(sol.params.com).tolist(),
+            "inertia": np.asarray(sol.params.inertia).tolist(),
+            "g": float(sol.params.g),
+        },
         "spec": sol.spec.options_summary(),
         "solver": _summary(sol),
         "stages": [s.__dict__ for s in sol.stages],
@@ -130,9 +149,13 @@ def _cmd_optimize(args):
     if args.init is not None:
         init = load_trajectory(args.init, knots=spec.knots, n_inputs=spec.n_inputs)
     if not args.json:
-        print(f"optimizing one step for {label}: N={spec.knots}, scheme={spec.scheme}, "
-              f"cost={spec.cost}, friction={spec.friction}, knee limit={spec.knee_limit}, "
-              f"torque bound={spec.torque_bound}", flush=True)
+        print(
+            f"optimizing one step for {label}: N={spec.knots}, scheme={spec.scheme}, "
+            f"cost={spec.cost}, friction={spec.friction}, knee limit={spec.knee_limit}, "
+            f"torque bound={spec.torque_bound}",
+            flush=True,
+        )
+
     # progress on stdout, or on stderr to keep --json's stdout one object
     def progress(line):
         print(f"  {line}", file=sys.stderr if args.json else sys.stdout, flush=True)
@@ -140,15 +163,18 @@ def _cmd_optimize(args):
     sol = optimize(params, spec, init, verbose=args.verbose, progress=progress)
     summary = _summary(sol)
     if args.out is not None:
-        summary["files"] = _write_gait_outputs(sol, Path(args.out), not args.no_figures,
-                                               not args.no_figures)
+        summary["files"] = _write_gait_outputs(
+            sol, Path(args.out), not args.no_figures, not args.no_figures
+        )
     if args.json:
         print(json.dumps(summary))
     else:
         print(sol.message())
-        print(f"  COT {sol.cot:.5f} (unregularised {sol.cot_unregularised:.5f}); "
-              f"max violation {sol.report.max_violation:.2e}; min clearance "
-              f"{sol.report.min_clearance:+.4f} m; min normal force {sol.report.min_normal_force:.1f} N")
+        print(
+            f"  COT {sol.cot:.5f} (unregularised {sol.cot_unregularised:.5f}); "
+            f"max violation {sol.report.max_violation:.2e}; min clearance "
+            f"{sol.report.min_clearance:+.4f} m; min normal force {sol.report.min_normal_force:.1f} N"
+        )
         print(f"  solve {sol.solve_seconds:.2f} s, compile {sol.compile_seconds:.2f} s")
         for name, path in summary.get("files", {}).items():
             print(f"  wrote {name}: {path}")
@@ -161,8 +187,14 @@ def _reference(args, t, traj):
 
     from .control import Reference
 
-    return Reference(t=jnp.asarray(t), q=traj.q, dq=traj.dq, u=traj.u[: len(t) - 1],
-                     hold=args.hold, interpolation=args.interpolation)
+    return Reference(
+        t=jnp.asarray(t),
+        q=traj.q,
+        dq=traj.dq,
+        u=traj.u[: len(t) - 1],
+        hold=args.hold,
+        interpolation=args.interpolation,
+    )
 
 
 def _load_or_optimize_gait(args):
@@ -184,11 +216,17 @@ def _load_or_optimize_gait(args):
 def _step_record(res, i):
     import numpy as np
 
-    return {"step": i, "duration_s": float(res.duration[i]), "step_length_m": float(res.step_length[i]),
-            "cot": float(res.cot[i]), "work_J": float(res.work[i]),
-            "normal_impulse_Ns": float(res.impulse[i][1]), "fell": bool(res.fell[i]),
-            "touchdown": bool(res.touchdown[i]),
-            "x_plus": np.asarray(res.x_plus[i]).tolist()}
+    return {
+        "step": i,
+        "duration_s": float(res.duration[i]),
+        "step_length_m": float(res.step_length[i]),
+        "cot": float(res.cot[i]),
+        "work_J": float(res.work[i]),
+        "normal_impulse_Ns": float(res.impulse[i][1]),
+        "fell": bool(res.fell[i]),
+        "touchdown": bool(res.touchdown[i]),
+        "x_plus": np.asarray(res.x_plus[i]).tolist(),
+    }
 
 
 def _cmd_simulate(args):
@@ -209,23 +247,38 @@ def _cmd_simulate(args):
     push = None
     if args.push is not None:
         if not 0.0 <= args.push_time < float(t[-1]):
-            raise ValueError(f"--push-time must be in [0, T) = [0, {float(t[-1]):g}) s, got {args.push_time}")
-        push = sim.make_push(args.push, magnitude=args.push_impulse,
-                             direction=(np.cos(np.radians(args.push_angle)),
-                                        np.sin(np.radians(args.push_angle))),
-                             time=args.push_time)
+            raise ValueError(
+                f"--push-time must be in [0, T) = [0, {float(t[-1]):g}) s, got {args.push_time}"
+            )
+        push = sim.make_push(
+            args.push,
+            magnitude=args.push_impulse,
+            direction=(np.cos(np.radians(args.push_angle)), np.sin(np.radians(args.push_angle))),
+            time=args.push_time,
+        )
     ctrl = PFL(ref, wn=args.wn) if args.controller == "pfl" else TVLQR.build(ref, params)
     x0 = jnp.concatenate([jnp.asarray(traj.q[0]), jnp.asarray(traj.dq[0])])
     run = jax.jit(lambda x: sim.walk(params, ctrl, x, ref.t, args.steps, push=push, push_step=0))
     res = jax.block_until_ready(run(x0))
     records = [_step_record(res, i) for i in range(args.steps)]
-    summary = {"params": label, "controller": args.controller, "wn": args.wn, "hold": args.hold,
-               "interpolation": args.interpolation,
-               "push": None if push is None else {
-                   "point": args.push, "impulse_Ns": np.asarray(push.impulse).tolist(),
-                   "time_s": args.push_time, "step": 0},
-               "cot_optimized": cot_opt, "steps": records,
-               "fell": bool(np.any(np.asarray(res.fell)))}
+    summary = {
+        "params": label,
+        "controller": args.controller,
+        "wn": args.wn,
+        "hold": args.hold,
+        "interpolation": args.interpolation,
+        "push": None
+        if push is None
+        else {
+            "point": args.push,
+            "impulse_Ns": np.asarray(push.impulse).tolist(),
+            "time_s": args.push_time,
+            "step": 0,
+        },
+        "cot_optimized": cot_opt,
+        "steps": records,
+        "fell": bool(np.any(np.asarray(res.fell))),
+    }
     if args.out is not None:
         from . import plots
 
@@ -234,18 +287,24 @@ def _cmd_simulate(args):
         summary["files"] = {
             "angles": plots.walk_angles(res, ref, path=str(out / "sim_joint_angles.png")),
             "energy": plots.walk_energy(res, path=str(out / "sim_energy.png")),
-            "stick_figure": plots.walk_stick_figure(res, params, path=str(out / "sim_stick_figure.png")),
+            "stick_figure": plots.walk_stick_figure(
+                res, params, path=str(out / "sim_stick_figure.png")
+            ),
             "animation": plots.walk_gif(res, params, str(out / "sim_walk.gif")),
         }
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"{args.controller.upper()} walk, {label}, wn={args.wn}, hold={args.hold}, push={args.push}")
+        print(
+            f"{args.controller.upper()} walk, {label}, wn={args.wn}, hold={args.hold}, push={args.push}"
+        )
         print(" step  duration  length    COT    ratio   fell")
         for r in records:
             ratio = r["cot"] / cot_opt if cot_opt else float("nan")
-            print(f" {r['step']:4d}  {r['duration_s']:.4f}  {r['step_length_m']:.4f}  {r['cot']:.4f}  "
-                  f"{ratio:6.3f}  {r['fell']}")
+            print(
+                f" {r['step']:4d}  {r['duration_s']:.4f}  {r['step_length_m']:.4f}  {r['cot']:.4f}  "
+                f"{ratio:6.3f}  {r['fell']}"
+            )
         for name, path in summary.get("files", {}).items():
             print(f"  wrote {name}: {path}")
     return 0
@@ -291,30 +350,52 @@ def _cmd_stability(args):
         raise ValueError(f"--warmup-steps must be >= 0, got {args.warmup_steps}")
 
     def one(wn):
-        return stability.fixed_point(params, PFL(ref, wn), x0, ref.t, warmup_steps=args.warmup_steps)
+        return stability.fixed_point(
+            params, PFL(ref, wn), x0, ref.t, warmup_steps=args.warmup_steps
+        )
 
     res = jax.block_until_ready(jax.jit(jax.vmap(one))(jnp.asarray(gains)))
     rows = []
     for i, wn in enumerate(gains):
-        rows.append({"wn": float(wn), "lambda": float(res.spectral_radius[i]),
-                     "converged": bool(res.converged[i]), "cot_sim": float(res.step.cot[i]),
-                     "cot_ratio": float(res.step.cot[i] / cot_opt) if cot_opt else None,
-                     "step_duration_s": float(res.step.duration[i]),
-                     "step_length_m": float(res.step.step_length[i]),
-                     "eigenvalue_moduli": sorted(np.abs(np.asarray(res.eigenvalues[i])).tolist(),
-                                                 reverse=True),
-                     "fixed_point_residual": float(res.residual[i])})
+        rows.append(
+            {
+                "wn": float(wn),
+                "lambda": float(res.spectral_radius[i]),
+                "converged": bool(res.converged[i]),
+                "cot_sim": float(res.step.cot[i]),
+                "cot_ratio": float(res.step.cot[i] / cot_opt) if cot_opt else None,
+                "step_duration_s": float(res.step.duration[i]),
+                "step_length_m": float(res.step.step_length[i]),
+                "eigenvalue_moduli": sorted(
+                    np.abs(np.asarray(res.eigenvalues[i])).tolist(), reverse=True
+                ),
+                "fixed_point_residual": float(res.residual[i]),
+            }
+        )
     if args.json:
-        print(json.dumps({"params": label, "hold": args.hold, "warmup_steps": args.warmup_steps,
-                          "cot_optimized": cot_opt, "gains": rows}))
+        print(
+            json.dumps(
+                {
+                    "params": label,
+                    "hold": args.hold,
+                    "warmup_steps": args.warmup_steps,
+                    "cot_optimized": cot_opt,
+                    "gains": rows,
+                }
+            )
+        )
     else:
-        print(f"Poincare stability of the PFL walk, {label}, hold={args.hold}, "
-              f"Newton from the state after {args.warmup_steps} steps")
+        print(
+            f"Poincare stability of the PFL walk, {label}, hold={args.hold}, "
+            f"Newton from the state after {args.warmup_steps} steps"
+        )
         print("    wn   lambda   COT_sim   ratio  fixed point")
         for r in rows:
             ratio = f"{r['cot_ratio']:.3f}" if r["cot_ratio"] else "  -  "
-            print(f" {r['wn']:5.1f}  {r['lambda']:.4f}  {r['cot_sim']:.5f}  {ratio}  "
-                  f"{'found' if r['converged'] else 'NOT found'} ({r['fixed_point_residual']:.1e})")
+            print(
+                f" {r['wn']:5.1f}  {r['lambda']:.4f}  {r['cot_sim']:.5f}  {ratio}  "
+                f"{'found' if r['converged'] else 'NOT found'} ({r['fixed_point_residual']:.1e})"
+            )
     return 0
 
 
@@ -330,18 +411,28 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("optimize", help="optimize one walking step (paper section III-A)")
     _add_mass_args(p)
     p.add_argument("--cost", choices=("cot", "u2"), default="cot")
-    p.add_argument("--hold", choices=("zoh", "foh", "be"), default="zoh",
-                   help="zero-order hold trapezoid (default), first-order hold, backward Euler")
+    p.add_argument(
+        "--hold",
+        choices=("zoh", "foh", "be"),
+        default="zoh",
+        help="zero-order hold trapezoid (default), first-order hold, backward Euler",
+    )
     p.add_argument("--knots", type=int, default=60, help="intervals N (default 60)")
     p.add_argument("--duration", type=float, default=0.6, help="step duration T in s")
     p.add_argument("--stride", type=float, default=0.6, help="step length d in m")
     p.add_argument("--friction", type=float, default=None, help="friction coefficient (off)")
     p.add_argument("--knee-limit", action="store_true", help="forbid knee hyperextension")
     p.add_argument("--torque-bound", type=float, default=None, help="|u| bound in N m (off)")
-    p.add_argument("--torque-scale", type=float, default=1.0,
-                   help="the solver works in u / SCALE (default 1: unscaled); see GaitSpec")
+    p.add_argument(
+        "--torque-scale",
+        type=float,
+        default=1.0,
+        help="the solver works in u / SCALE (default 1: unscaled); see GaitSpec",
+    )
     p.add_argument("--init", type=Path, default=None, help=".npz with t, q, dq, u to start from")
-    p.add_argument("--out", type=Path, default=None, help="directory for trajectory, metadata, figures")
+    p.add_argument(
+        "--out", type=Path, default=None, help="directory for trajectory, metadata, figures"
+    )
     p.add_argument("--no-figures", action="store_true", help="skip PNG figures and the GIF")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--verbose", action="store_true", help="print the solver iteration table")
@@ -353,16 +444,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--wn", type=float, default=80.0, help="PFL natural frequency (rad/s)")
     p.add_argument("--steps", type=int, default=10)
     p.add_argument("--controller", choices=("pfl", "lqr"), default="pfl")
-    p.add_argument("--hold", choices=("still", "torque"), default="still",
-                   help="reference past the nominal duration")
-    p.add_argument("--interpolation", choices=("linear", "cubic"), default="linear",
-                   help="reference states between knots (default linear; torques are held)")
+    p.add_argument(
+        "--hold",
+        choices=("still", "torque"),
+        default="still",
+        help="reference past the nominal duration",
+    )
+    p.add_argument(
+        "--interpolation",
+        choices=("linear", "cubic"),
+        default="linear",
+        help="reference states between knots (default linear; torques are held)",
+    )
     p.add_argument("--push", choices=("hip", "knee", "torso"), default=None)
     p.add_argument("--push-impulse", type=float, default=10.0, help="N s (default 10)")
-    p.add_argument("--push-angle", type=float, default=0.0,
-                   help="push direction in degrees from +x (forward); 90 is up (default 0)")
-    p.add_argument("--push-time", type=float, default=0.1,
-                   help="s after the start of step 0 at which to push (default 0.1)")
+    p.add_argument(
+        "--push-angle",
+        type=float,
+        default=0.0,
+        help="push direction in degrees from +x (forward); 90 is up (default 0)",
+    )
+    p.add_argument(
+        "--push-time",
+        type=float,
+        default=0.1,
+        help="s after the start of step 0 at which to push (default 0.1)",
+    )
     p.add_argument("--out", type=Path, default=None)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_simulate)
@@ -373,10 +480,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--wn", default="60:100:5", help="gain or start:stop:step (default 60:100:5)")
     p.add_argument("--hold", choices=("still", "torque"), default="still")
     p.add_argument("--interpolation", choices=("linear", "cubic"), default="linear")
-    p.add_argument("--warmup-steps", type=int, default=12,
-                   help="steps walked from the gait's initial state before Newton starts, so it "
-                        "finds the orbit the walk settles on (0, or a walk that falls: the orbit "
-                        "nearest the nominal state)")
+    p.add_argument(
+        "--warmup-steps",
+        type=int,
+        default=12,
+        help="steps walked from the gait's initial state before Newton starts, so it "
+        "finds the orbit the walk settles on (0, or a walk that falls: the orbit "
+        "nearest the nominal state)",
+    )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_stability)
 

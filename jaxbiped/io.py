@@ -9,8 +9,16 @@ import numpy as np
 
 from .atomic import atomic_savez, atomic_write_bytes, atomic_write_json
 
-__all__ = ["atomic_savez", "atomic_write_bytes", "atomic_write_json", "cpu_model", "load_gait",
-           "load_trajectory", "machine_info", "package_versions"]
+__all__ = [
+    "atomic_savez",
+    "atomic_write_bytes",
+    "atomic_write_json",
+    "cpu_model",
+    "load_gait",
+    "load_trajectory",
+    "machine_info",
+    "package_versions",
+]
 
 
 def load_trajectory(path, knots: int | None = None, n_inputs: int | None = None):
@@ -36,7 +44,9 @@ def load_trajectory(path, knots: int | None = None, n_inputs: int | None = None)
     nu = n if n_inputs is None else n_inputs
     for name, arr, shape in (("q", q, (n + 1, 5)), ("dq", dq, (n + 1, 5)), ("u", u, (nu, 4))):
         if arr.shape != shape:
-            raise ValueError(f"trajectory file {path}: '{name}' must have shape {shape}, got {arr.shape}")
+            raise ValueError(
+                f"trajectory file {path}: '{name}' must have shape {shape}, got {arr.shape}"
+            )
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"trajectory file {path}: '{name}' has non-finite values")
     return Trajectory(q=q, dq=dq, u=u)
@@ -101,9 +111,13 @@ def machine_info() -> dict:
 
     import jax
 
-    return {"platform": platform.platform(), "cpus": os.cpu_count(), "cpu": cpu_model(),
-            "devices": [str(d) for d in jax.devices()],
-            "load_average": list(os.getloadavg())}
+    return {
+        "platform": platform.platform(),
+        "cpus": os.cpu_count(),
+        "cpu": cpu_model(),
+        "devices": [str(d) for d in jax.devices()],
+        "load_average": list(os.getloadavg()),
+    }
 
 
 def package_versions() -> dict:

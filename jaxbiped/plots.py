@@ -134,7 +134,9 @@ def walk_animation(frames, params, path, fps: int = 30, step_offsets=None):
     offsets = np.zeros((len(frames), 2)) if step_offsets is None else np.asarray(step_offsets)
     if offsets.shape != (len(frames), 2):
         raise ValueError(f"step_offsets must have shape ({len(frames)}, 2), got {offsets.shape}")
-    all_pts = np.stack([np.asarray(model.joint_positions(q, params)) for q in frames]) + offsets[:, None]
+    all_pts = (
+        np.stack([np.asarray(model.joint_positions(q, params)) for q in frames]) + offsets[:, None]
+    )
     fig, ax = plt.subplots(figsize=(8, 3.5))
     ax.set_xlim(all_pts[..., 0].min() - 0.3, all_pts[..., 0].max() + 0.3)
     ax.set_ylim(-0.05, all_pts[..., 1].max() + 0.1)
@@ -162,8 +164,9 @@ def walk_animation(frames, params, path, fps: int = 30, step_offsets=None):
             palette = _gif_palette(rgb)
         images.append(rgb.quantize(palette=palette, dither=Image.Dither.NONE))
     plt.close(fig)
-    images[0].save(path, save_all=True, append_images=images[1:],
-                   duration=int(round(1000 / fps)), loop=0)
+    images[0].save(
+        path, save_all=True, append_images=images[1:], duration=int(round(1000 / fps)), loop=0
+    )
     return path
 
 
@@ -174,8 +177,13 @@ def gait_animation(sol, path, steps: int = 4):
         for k in range(sol.q.shape[0] - 1):
             frames.append(sol.q[k])
             offsets.append([s * float(sol.spec.stride), 0.0])
-    return walk_animation(np.asarray(frames), sol.params, path, fps=int(round(1 / (sol.t[1] - sol.t[0]) / 2)),
-                          step_offsets=np.asarray(offsets))
+    return walk_animation(
+        np.asarray(frames),
+        sol.params,
+        path,
+        fps=int(round(1 / (sol.t[1] - sol.t[0]) / 2)),
+        step_offsets=np.asarray(offsets),
+    )
 
 
 def _walk_series(res):
@@ -208,8 +216,13 @@ def walk_angles(res, reference, path=None):
     for i, ax in enumerate(axes):
         ax.plot(t, x[:, i], label="simulated")
         for s, t0 in enumerate(starts):  # the reference clock restarts at every impact
-            ax.plot(t0 + np.asarray(reference.t), np.asarray(reference.q[:, i]), "k:", lw=1,
-                    label="reference" if s == 0 else None)
+            ax.plot(
+                t0 + np.asarray(reference.t),
+                np.asarray(reference.q[:, i]),
+                "k:",
+                lw=1,
+                label="reference" if s == 0 else None,
+            )
         ax.set_ylabel(JOINT_LABELS[i].split()[-1])
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
@@ -247,7 +260,13 @@ def walk_stick_figure(res, params, path=None, every: int = 6):
     fig, ax = plt.subplots(figsize=(10, 3.5))
     for k in range(0, len(t), every):
         shade = 0.2 + 0.7 * k / max(1, len(t) - 1)
-        ax.plot(pts[k, [0, 1, 2, 3, 4], 0], pts[k, [0, 1, 2, 3, 4], 1], "-", color=(0.1, 0.3, shade), lw=1)
+        ax.plot(
+            pts[k, [0, 1, 2, 3, 4], 0],
+            pts[k, [0, 1, 2, 3, 4], 1],
+            "-",
+            color=(0.1, 0.3, shade),
+            lw=1,
+        )
         ax.plot(pts[k, [2, 5], 0], pts[k, [2, 5], 1], "-", color=(shade, 0.3, 0.1), lw=1.3)
     ax.plot(pts[:, 2, 0], pts[:, 2, 1], "k--", lw=1, label="hip")
     ax.axhline(0.0, color="0.5", lw=0.8)
@@ -261,4 +280,6 @@ def walk_stick_figure(res, params, path=None, every: int = 6):
 def walk_gif(res, params, path, stride_every: int = 2):
     """Animated GIF of a simulated walk (world frame)."""
     _, x, _, off = _walk_series(res)
-    return walk_animation(x[::stride_every, :5], params, path, fps=25, step_offsets=off[::stride_every])
+    return walk_animation(
+        x[::stride_every, :5], params, path, fps=25, step_offsets=off[::stride_every]
+    )

@@ -30,8 +30,9 @@ def fixed_point_newton(step_map, x0, args=None, *, tol: float, max_steps: int):
         r = step_map(x, args) - x
         return jnp.where(jnp.isfinite(r), r, 1e3)
 
-    sol = optx.root_find(residual, optx.Newton(rtol=tol, atol=tol), x0, args=args,
-                         max_steps=max_steps, throw=False)
+    sol = optx.root_find(
+        residual, optx.Newton(rtol=tol, atol=tol), x0, args=args, max_steps=max_steps, throw=False
+    )
     return sol.value, sol.result == optx.RESULTS.successful
 
 
@@ -60,8 +61,9 @@ def dominant_eigen(J):
     order = jnp.argsort(-jnp.abs(w))
     w, vr = w[order], vr[:, order]
     # of the leading pair (if any) take the member with Im >= 0
-    i = jnp.where((jnp.imag(w[0]) < 0) & (jnp.abs(w[1] - jnp.conj(w[0])) < 1e-12 * jnp.abs(w[0])),
-                  1, 0)
+    i = jnp.where(
+        (jnp.imag(w[0]) < 0) & (jnp.abs(w[1] - jnp.conj(w[0])) < 1e-12 * jnp.abs(w[0])), 1, 0
+    )
     lam1, u = w[i], vr[:, i]
     wl, vl = jnp.linalg.eig(J.T)
     v = vl[:, jnp.argmin(jnp.abs(wl - lam1))]

@@ -51,9 +51,13 @@ class SimOptions(eqx.Module):
 
     def __check_init__(self):
         if self.adjoint not in ("forward", "reverse"):
-            raise ValueError(f"SimOptions.adjoint must be 'forward' or 'reverse', got {self.adjoint!r}")
+            raise ValueError(
+                f"SimOptions.adjoint must be 'forward' or 'reverse', got {self.adjoint!r}"
+            )
         if not (self.rtol > 0 and self.atol > 0):
-            raise ValueError(f"SimOptions.rtol and atol must be positive, got {self.rtol}, {self.atol}")
+            raise ValueError(
+                f"SimOptions.rtol and atol must be positive, got {self.rtol}, {self.atol}"
+            )
 
 
 class Push(eqx.Module):
@@ -78,8 +82,9 @@ def make_push(point="hip", magnitude=10.0, direction=(1.0, 0.0), time=0.1) -> Pu
         raise ValueError(f"push direction must have shape (2,), got {d.shape}")
     if not isinstance(time, jax.core.Tracer) and not float(time) >= 0.0:
         raise ValueError(f"push time must be >= 0 s, got {time}")
-    return Push(impulse=magnitude * d / jnp.linalg.norm(d), time=jnp.asarray(time, dtype=float),
-                point=point)
+    return Push(
+        impulse=magnitude * d / jnp.linalg.norm(d), time=jnp.asarray(time, dtype=float), point=point
+    )
 
 
 def push_velocity_change(q, push: Push, params: BipedParams):
@@ -183,8 +188,9 @@ def solve_segment(controller, params, y0, t0, t1, k, armed, opts: SimOptions, sa
     def cond(t, y, args, **kw):
         return jnp.minimum(td(t, y, args), fall(t, y, args))
 
-    event = diffrax.Event(cond_fn=cond,
-                          root_finder=optx.Newton(rtol=opts.rtol * 1e-3, atol=opts.atol * 1e-3))
+    event = diffrax.Event(
+        cond_fn=cond, root_finder=optx.Newton(rtol=opts.rtol * 1e-3, atol=opts.atol * 1e-3)
+    )
     # the end state and the samples in separate sub-saves: after an event the
     # unreached sample slots are inf-filled, and must not hide the end state
     subs = [diffrax.SubSaveAt(t1=True)]
@@ -192,10 +198,21 @@ def solve_segment(controller, params, y0, t0, t1, k, armed, opts: SimOptions, sa
         subs.append(diffrax.SubSaveAt(ts=save_ts))
     saveat = diffrax.SaveAt(subs=subs)
     sol = diffrax.diffeqsolve(
-        term, diffrax.Dopri8(), t0, t1, None, y0, args=(controller, params, k),
+        term,
+        diffrax.Dopri8(),
+        t0,
+        t1,
+        None,
+        y0,
+        args=(controller, params, k),
         stepsize_controller=diffrax.PIDController(rtol=opts.rtol, atol=opts.atol, norm=_state_norm),
-        event=event, saveat=saveat, max_steps=opts.max_steps, throw=False,
-        adjoint=diffrax.ForwardMode() if opts.adjoint == "forward" else diffrax.RecursiveCheckpointAdjoint(),
+        event=event,
+        saveat=saveat,
+        max_steps=opts.max_steps,
+        throw=False,
+        adjoint=diffrax.ForwardMode()
+        if opts.adjoint == "forward"
+        else diffrax.RecursiveCheckpointAdjoint(),
     )
     y_end = sol.ys[0][-1]
     hit = sol.event_mask
@@ -204,8 +221,15 @@ def solve_segment(controller, params, y0, t0, t1, k, armed, opts: SimOptions, sa
     return sol, hit & is_td, hit & ~is_td
 
 
-def simulate_step(params: BipedParams, controller, x0, t_knots, *, push: Push | None = None,
-                  options: SimOptions = SimOptions()) -> StepResult:
+def simulate_step(
+    params: BipedParams,
+    controller,
+    x0,
+    t_knots,
+    *,
+    push: Push | None = None,
+    options: SimOptions = SimOptions(),
+) -> StepResult:
     """Simulate one step from the post-impact state `x0` (10,) on the knot grid `t_knots` (N+1,)."""
     t_knots = jnp.asarray(t_knots, dtype=float)
     n = t_knots.shape[0] - 1
@@ -214,8 +238,12 @@ def simulate_step(params: BipedParams, controller, x0, t_knots, *, push: Push | 
     T = t_knots[-1]
 
     def segment(y, t0, t1, k):
-        sol, hit_td, hit_fall = solve_segment(controller, params, y, t0, t1, k, k >= arm_from, options)
-        ok = (sol.result == diffrax.RESULTS.successful) | (sol.result == diffrax.RESULTS.event_occurred)
+        sol, hit_td, hit_fall = solve_segment(
+            controller, params, y, t0, t1, k, k >= arm_from, options
+        )
+        ok = (sol.result == diffrax.RESULTS.successful) | (
+            sol.result == diffrax.RESULTS.event_occurred
+        )
         return sol.ys[0][-1], sol.ts[0][-1], hit_td, hit_fall | ~ok
 
     def kick(y):
@@ -247,8 +275,12 @@ def simulate_step(params: BipedParams, controller, x0, t_knots, *, push: Push | 
                 ya, ta, tda, fa = first
                 ended = tda | fa  # touchdown or fall before the push: no push
                 yb, tb, tdb, fb = segment(jnp.where(ended, ya, kick(ya)), tm, t1, k)
-                return (jnp.where(ended, ya, yb), jnp.where(ended, ta, tb),
-                        tda | (~ended & tdb), fa | (~ended & fb))
+                return (
+                    jnp.where(ended, ya, yb),
+                    jnp.where(ended, ta, tb),
+                    tda | (~ended & tdb),
+                    fa | (~ended & fb),
+                )
 
             return jax.lax.cond(inner, second, lambda f: f, first)
 
@@ -262,8 +294,9 @@ def simulate_step(params: BipedParams, controller, x0, t_knots, *, push: Push | 
 
     # a step that starts fallen (or not finite: after a fall, `walk` goes on
     # from garbage) ends at once
-    fallen0 = (_fall_cond(t_knots[0], y0, (controller, params, 0), options.min_hip_height) < 0.0) | \
-        ~jnp.all(jnp.isfinite(y0))
+    fallen0 = (
+        _fall_cond(t_knots[0], y0, (controller, params, 0), options.min_hip_height) < 0.0
+    ) | ~jnp.all(jnp.isfinite(y0))
     init = (y0, t_knots[0], fallen0, jnp.array(False), fallen0)
     (y, t_end, done, td, fell), (ts1, ys1) = jax.lax.scan(interval, init, jnp.arange(n))
 
@@ -274,9 +307,12 @@ def simulate_step(params: BipedParams, controller, x0, t_knots, *, push: Push | 
     def late(y):
         # zero length where the step has already ended (vmap: see `interval`)
         t_late = jnp.where(done, T, options.max_duration_factor * T)
-        sol, hit_td, hit_fall = solve_segment(controller, params, y, T, t_late, n, True,
-                                               options, save_ts=jnp.where(done, T, late_ts))
-        ok = (sol.result == diffrax.RESULTS.successful) | (sol.result == diffrax.RESULTS.event_occurred)
+        sol, hit_td, hit_fall = solve_segment(
+            controller, params, y, T, t_late, n, True, options, save_ts=jnp.where(done, T, late_ts)
+        )
+        ok = (sol.result == diffrax.RESULTS.successful) | (
+            sol.result == diffrax.RESULTS.event_occurred
+        )
         ys = jnp.where(jnp.isfinite(sol.ys[1]), sol.ys[1], jnp.nan)
         ts = jnp.where(jnp.isfinite(sol.ts[1]), sol.ts[1], jnp.nan)
         return sol.ys[0][-1], sol.ts[0][-1], hit_td, hit_fall | ~ok, ts, ys
@@ -301,16 +337,34 @@ def simulate_step(params: BipedParams, controller, x0, t_knots, *, push: Push | 
     energy = jax.vmap(lambda x: model.total_energy(x[:5], x[5:], params))(jnp.nan_to_num(xs))
     energy = jnp.where(jnp.isfinite(ts), energy, jnp.nan)
     return StepResult(
-        x_start=jnp.asarray(x0, dtype=float), x_minus=x_minus, x_plus=x_plus, duration=t_end,
-        step_length=step_length, work=work,
+        x_start=jnp.asarray(x0, dtype=float),
+        x_minus=x_minus,
+        x_plus=x_plus,
+        duration=t_end,
+        step_length=step_length,
+        work=work,
         cot=work / (params.total_mass * params.g * step_length),
-        impulse=imp.impulse, touchdown=td, fell=fell, ts=ts, xs=xs, energy=energy,
+        impulse=imp.impulse,
+        touchdown=td,
+        fell=fell,
+        ts=ts,
+        xs=xs,
+        energy=energy,
         work_samples=ys[:, 10],
     )
 
 
-def walk(params: BipedParams, controller, x0, t_knots, steps: int, *, push: Push | None = None,
-         push_step: int = 0, options: SimOptions = SimOptions()) -> StepResult:
+def walk(
+    params: BipedParams,
+    controller,
+    x0,
+    t_knots,
+    steps: int,
+    *,
+    push: Push | None = None,
+    push_step: int = 0,
+    options: SimOptions = SimOptions(),
+) -> StepResult:
     """Simulate `steps` steps from `x0`; fields of the result gain a leading (steps,) axis.
 
     After a fall the remaining steps are marked fallen (their numbers are meaningless).
@@ -327,12 +381,15 @@ def walk(params: BipedParams, controller, x0, t_knots, steps: int, *, push: Push
                 return simulate_step(params, controller, x, t_knots, options=options)
             no_push = eqx.tree_at(lambda p: p.time, push, jnp.asarray(-1.0))
             this = jax.tree_util.tree_map(
-                lambda a, b: jnp.where(i == push_step, a, b), push, no_push)
+                lambda a, b: jnp.where(i == push_step, a, b), push, no_push
+            )
             return simulate_step(params, controller, x, t_knots, push=this, options=options)
 
         res = go(x)
         res = eqx.tree_at(lambda r: r.fell, res, res.fell | fallen)
         return (res.x_plus, res.fell), res
 
-    _, results = jax.lax.scan(one, (jnp.asarray(x0, dtype=float), jnp.array(False)), jnp.arange(steps))
+    _, results = jax.lax.scan(
+        one, (jnp.asarray(x0, dtype=float), jnp.array(False)), jnp.arange(steps)
+    )
     return results

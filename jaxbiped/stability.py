@@ -51,9 +51,17 @@ def spectral_radius(J):
     return _eigen_radius(J)[1]
 
 
-def fixed_point(params: BipedParams, controller, x0, t_knots, *, warmup_steps: int = 0,
-                tol: float = 1e-10, max_steps: int = 30,
-                options: SimOptions = SimOptions()) -> PoincareResult:
+def fixed_point(
+    params: BipedParams,
+    controller,
+    x0,
+    t_knots,
+    *,
+    warmup_steps: int = 0,
+    tol: float = 1e-10,
+    max_steps: int = 30,
+    options: SimOptions = SimOptions(),
+) -> PoincareResult:
     """Newton solve of P(x) = x from `x0` (e.g. the nominal gait's first state).
 
     A periodic gait can have several closed-loop orbits (an unstable one near
@@ -72,15 +80,23 @@ def fixed_point(params: BipedParams, controller, x0, t_knots, *, warmup_steps: i
         params, controller = args
         return poincare_map(params, controller, x, t_knots, options)
 
-    x_star, successful = fixed_point_newton(step_map, jnp.asarray(x0, dtype=float),
-                                            (params, controller), tol=tol, max_steps=max_steps)
+    x_star, successful = fixed_point_newton(
+        step_map, jnp.asarray(x0, dtype=float), (params, controller), tol=tol, max_steps=max_steps
+    )
     J = map_jacobian(lambda x: poincare_map(params, controller, x, t_knots, options), x_star)
     step = simulate_step(params, controller, x_star, t_knots, options=options)
     res = jnp.max(jnp.abs(step.x_plus - x_star))
     ev, radius = _eigen_radius(J)
     ok = successful & (res < 1e3 * tol) & ~step.fell
-    return PoincareResult(fixed_point=x_star, jacobian=J, eigenvalues=ev,
-                          spectral_radius=radius, residual=res, converged=ok, step=step)
+    return PoincareResult(
+        fixed_point=x_star,
+        jacobian=J,
+        eigenvalues=ev,
+        spectral_radius=radius,
+        residual=res,
+        converged=ok,
+        step=step,
+    )
 
 
 def _flow_to(params: BipedParams, controller, x0, t_knots, t_end, options: SimOptions):
@@ -103,8 +119,9 @@ def _flow_to(params: BipedParams, controller, x0, t_knots, t_end, options: SimOp
     return y[:10]
 
 
-def saltation_jacobian(params: BipedParams, controller, x, t_knots,
-                       options: SimOptions = SimOptions()):
+def saltation_jacobian(
+    params: BipedParams, controller, x, t_knots, options: SimOptions = SimOptions()
+):
     """dP/dx assembled from its pieces, to cross-check the autodiff Jacobian.
 
     With t* the touchdown time, Phi = d x(t*) / d x0 at fixed time, g(x) the
@@ -124,8 +141,12 @@ def saltation_jacobian(params: BipedParams, controller, x, t_knots,
     x_minus = step.x_minus
     n = t_knots.shape[0] - 1
     k = jnp.clip(jnp.searchsorted(t_knots, t_star, side="left") - 1, 0, n - 1)
-    f_minus = vector_field(t_star, jnp.concatenate([x_minus, jnp.zeros(1)]), (controller, params, k))[:10]
+    f_minus = vector_field(
+        t_star, jnp.concatenate([x_minus, jnp.zeros(1)]), (controller, params, k)
+    )[:10]
     grad_g = jnp.concatenate([model.swing_foot_jacobian(x_minus[:5], params)[1], jnp.zeros(5)])
     S = jnp.eye(10) - jnp.outer(f_minus, grad_g) / (grad_g @ f_minus)
-    dDelta = jax.jacfwd(lambda xm: jnp.concatenate(model.impact_map(xm[:5], xm[5:], params)))(x_minus)
+    dDelta = jax.jacfwd(lambda xm: jnp.concatenate(model.impact_map(xm[:5], xm[5:], params)))(
+        x_minus
+    )
     return dDelta @ S @ Phi

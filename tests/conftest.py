@@ -7,8 +7,9 @@ from pathlib import Path
 # same programs (the solver for the same spec), and each would otherwise
 # compile them again. Keyed by the program text and the jax version, so a
 # stale entry is never used; set JAX_COMPILATION_CACHE_DIR to choose the place.
-os.environ.setdefault("JAX_COMPILATION_CACHE_DIR",
-                      str(Path(tempfile.gettempdir()) / "jaxbiped-tests-xla-cache"))
+os.environ.setdefault(
+    "JAX_COMPILATION_CACHE_DIR", str(Path(tempfile.gettempdir()) / "jaxbiped-tests-xla-cache")
+)
 # the CLI's own cache setting (jaxbiped.cli), pointed at the same place
 os.environ.setdefault("JAXBIPED_CACHE_DIR", os.environ["JAX_COMPILATION_CACHE_DIR"])
 

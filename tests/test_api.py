@@ -11,19 +11,65 @@ import pytest
 import jaxbiped
 from jaxbiped import model
 
-MODEL_API = ["BipedParams", "paper_params", "from_masses", "mass_matrix", "coriolis_matrix",
-             "gravity_vector", "input_matrix", "forward_dynamics", "kinetic_energy",
-             "potential_energy", "angular_momentum", "impact_map", "impact", "stance_force",
-             "joint_positions", "com_position", "point_jacobian", "swing_foot_position"]
+MODEL_API = [
+    "BipedParams",
+    "paper_params",
+    "from_masses",
+    "mass_matrix",
+    "coriolis_matrix",
+    "gravity_vector",
+    "input_matrix",
+    "forward_dynamics",
+    "kinetic_energy",
+    "potential_energy",
+    "angular_momentum",
+    "impact_map",
+    "impact",
+    "stance_force",
+    "joint_positions",
+    "com_position",
+    "point_jacobian",
+    "swing_foot_position",
+]
 # the documented top level (README, "Layout" and "Using it"): subpackages, then names
 TOP_MODULES = ["control", "codesign", "gait", "model", "nlp", "simulate", "stability"]
-TOP_API = ["optimize", "GaitSpec", "GaitSolution", "Trajectory", "default_guess", "minimize",
-           "SolverOptions", "simulate_step", "walk", "PFL", "TVLQR", "Reference", "fixed_point",
-           "PoincareResult", "SimOptions", "StepResult", "BipedParams", "paper_params", "from_masses",
-           "enable_compilation_cache", "clear_caches", "sweep_gaits", "GaitSweep", "reproduce",
-           "ReproConfig", "CodesignOptions", "CodesignResult", "DesignBounds", "DesignMetrics",
-           "Objective", "closed_loop_metrics", "design_metrics", "optimal_cot",
-           "optimal_cot_gradient", "pareto_front"]
+TOP_API = [
+    "optimize",
+    "GaitSpec",
+    "GaitSolution",
+    "Trajectory",
+    "default_guess",
+    "minimize",
+    "SolverOptions",
+    "simulate_step",
+    "walk",
+    "PFL",
+    "TVLQR",
+    "Reference",
+    "fixed_point",
+    "PoincareResult",
+    "SimOptions",
+    "StepResult",
+    "BipedParams",
+    "paper_params",
+    "from_masses",
+    "enable_compilation_cache",
+    "clear_caches",
+    "sweep_gaits",
+    "GaitSweep",
+    "reproduce",
+    "ReproConfig",
+    "CodesignOptions",
+    "CodesignResult",
+    "DesignBounds",
+    "DesignMetrics",
+    "Objective",
+    "closed_loop_metrics",
+    "design_metrics",
+    "optimal_cot",
+    "optimal_cot_gradient",
+    "pareto_front",
+]
 
 
 def _has_own_docstring(obj) -> bool:
@@ -69,9 +115,18 @@ def test_compilation_cache_stores_and_reloads_programs(tmp_path):
         "lambda e, **k: hits.append(e) if e == '/jax/compilation_cache/cache_hits' else None)\n"
         "jaxbiped.enable_compilation_cache(sys.argv[1], min_compile_seconds=0)\n"
         "jax.jit(lambda x: jnp.sin(x) * 3.0 + x ** 2)(jnp.arange(7.0)).block_until_ready()\n"
-        "print(len(hits))\n")
-    runs = [subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True,
-                           text=True, check=True, env=dict(os.environ)) for _ in range(2)]
+        "print(len(hits))\n"
+    )
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", code, str(tmp_path)],
+            capture_output=True,
+            text=True,
+            check=True,
+            env=dict(os.environ),
+        )
+        for _ in range(2)
+    ]
     assert any(tmp_path.iterdir())
     hits = [int(r.stdout.split()[-1]) for r in runs]
     assert hits[0] == 0 and hits[1] >= 1, hits  # (jnp.arange's own program is cached too)
@@ -117,9 +172,15 @@ def test_clear_caches_releases_the_machine_code():
         "    c.put(i, jax.jit(lambda x, i=i: jnp.sin(x * i) + jnp.cumsum(x) ** i).lower(x).compile())\n"
         "held = maps()\n"
         "jaxbiped.clear_caches()\n"
-        "print(before, held, maps(), len(c))\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                       env=dict(os.environ))
+        "print(before, held, maps(), len(c))\n"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        env=dict(os.environ),
+    )
     before, held, after, left = map(int, r.stdout.split())
     assert left == 0
     assert held - before > 60  # each program holds mappings of its own
@@ -134,8 +195,9 @@ class _CountingDetect:
 
         rng = np.random.default_rng(seed)
         hess = rng.random((n, n)) < 0.3
-        self.pattern = SparsityPattern(jac=rng.random((m_eq + m_in, n)) < 0.4,
-                                       hess=hess | hess.T, m_eq=m_eq, m_in=m_in)
+        self.pattern = SparsityPattern(
+            jac=rng.random((m_eq + m_in, n)) < 0.4, hess=hess | hess.T, m_eq=m_eq, m_in=m_in
+        )
         self.calls = 0
 
     def __call__(self):
@@ -153,8 +215,11 @@ def sparsity_dir(tmp_path, monkeypatch):
 
 
 def _same_pattern(a, b):
-    return (np.array_equal(a.jac, b.jac) and np.array_equal(a.hess, b.hess)
-            and (a.m_eq, a.m_in) == (b.m_eq, b.m_in))
+    return (
+        np.array_equal(a.jac, b.jac)
+        and np.array_equal(a.hess, b.hess)
+        and (a.m_eq, a.m_in) == (b.m_eq, b.m_in)
+    )
 
 
 def test_sparsity_cache_detects_once_then_reads_the_file(sparsity_dir):
@@ -164,7 +229,9 @@ def test_sparsity_cache_detects_once_then_reads_the_file(sparsity_dir):
     first = cached_sparsity("problem A", detect, n=7)
     assert detect.calls == 1 and len(list(sparsity_dir.iterdir())) == 1
     again = cached_sparsity("problem A", detect, n=7)
-    assert detect.calls == 1 and _same_pattern(again, first) and _same_pattern(again, detect.pattern)
+    assert (
+        detect.calls == 1 and _same_pattern(again, first) and _same_pattern(again, detect.pattern)
+    )
     assert again.jac.dtype == bool and isinstance(again.m_eq, int)
     other = cached_sparsity("problem B", detect, n=7)  # another problem: its own file
     assert detect.calls == 2 and _same_pattern(other, detect.pattern)

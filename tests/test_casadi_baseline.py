@@ -167,7 +167,10 @@ def test_naive_and_strong_builds_agree():
     rng = np.random.default_rng(2)
     w = G.initial_guess() + 0.01 * rng.standard_normal(850)
     w[610:] = rng.uniform(-20, 20, 240)
-    for p in (G.params(M.PAPER_MASS_SETS[1], eps2=0.01, w_cot=1.0), G.params(M.PAPER_MASS_SETS[5], w_cot=0.0, w_u2=1.0)):
+    for p in (
+        G.params(M.PAPER_MASS_SETS[1], eps2=0.01, w_cot=1.0),
+        G.params(M.PAPER_MASS_SETS[5], w_cot=0.0, w_u2=1.0),
+    ):
         a_f, a_g = fa(w, p)
         b_f, b_g = fb(w, p)
         assert float(a_f) == pytest.approx(float(b_f), rel=1e-12)

@@ -58,15 +58,18 @@ def test_the_committed_jaxbiped_set5_optimum_loads():
 
 
 @pytest.mark.parametrize("command", ["simulate", "stability"])
-@pytest.mark.parametrize("change, message", [
-    ({"t": None}, "no array 't'"),
-    ({"t": np.linspace(0, 0.6, 60)}, "'t' must have shape"),
-    ({"t": np.linspace(0.6, 0, 61)}, "increase strictly"),
-    ({"t": np.linspace(0.1, 0.7, 61)}, "start at 0"),
-    ({"q": np.zeros((61, 4))}, "'q' must have shape"),
-    ({"u": np.zeros((61, 4))}, "'u' must have shape"),
-    ({"dq": None}, "no array 'dq'"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"t": None}, "no array 't'"),
+        ({"t": np.linspace(0, 0.6, 60)}, "'t' must have shape"),
+        ({"t": np.linspace(0.6, 0, 61)}, "increase strictly"),
+        ({"t": np.linspace(0.1, 0.7, 61)}, "start at 0"),
+        ({"q": np.zeros((61, 4))}, "'q' must have shape"),
+        ({"u": np.zeros((61, 4))}, "'u' must have shape"),
+        ({"dq": None}, "no array 'dq'"),
+    ],
+)
 def test_bad_gait_files_give_a_clear_error(tmp_path, capsys, command, change, message):
     a = _gait_arrays()
     a.update(change)
@@ -88,9 +91,14 @@ def test_stability_rejects_bad_gains(capsys, wn):
 
 
 def test_simulate_rejects_bad_push_and_gain(capsys):
-    assert cli.main(["simulate", "--gait", str(GAIT_FILE), "--push", "hip", "--push-time", "0.6"]) == 2
+    assert (
+        cli.main(["simulate", "--gait", str(GAIT_FILE), "--push", "hip", "--push-time", "0.6"]) == 2
+    )
     assert "--push-time" in capsys.readouterr().err
-    assert cli.main(["simulate", "--gait", str(GAIT_FILE), "--push", "hip", "--push-time", "-0.1"]) == 2
+    assert (
+        cli.main(["simulate", "--gait", str(GAIT_FILE), "--push", "hip", "--push-time", "-0.1"])
+        == 2
+    )
     assert "--push-time" in capsys.readouterr().err
     assert cli.main(["simulate", "--gait", str(GAIT_FILE), "--wn", "-80"]) == 2
     assert "--wn" in capsys.readouterr().err
@@ -100,7 +108,9 @@ def test_simulate_rejects_bad_push_and_gain(capsys):
 
 
 def test_stability_rejects_negative_warmup(capsys):
-    assert cli.main(["stability", "--gait", str(GAIT_FILE), "--wn", "80", "--warmup-steps", "-1"]) == 2
+    assert (
+        cli.main(["stability", "--gait", str(GAIT_FILE), "--wn", "80", "--warmup-steps", "-1"]) == 2
+    )
     assert "--warmup-steps" in capsys.readouterr().err
 
 

@@ -25,7 +25,9 @@ from jaxbiped.model import PAPER_MASS_SETS
 pytestmark = pytest.mark.slow
 
 SPEC = jb.GaitSpec(knots=12, exempt=1)
-WN = 100.0  # a gain where the nominal-orbit fixed point exists and the dominant eigenvalue is simple
+WN = (
+    100.0  # a gain where the nominal-orbit fixed point exists and the dominant eigenvalue is simple
+)
 
 
 @pytest.fixture(scope="module")
@@ -87,8 +89,14 @@ def test_dlambda_dmass_matches_finite_differences_of_reoptimized_gaits(base, i):
 def test_outer_optimizer_descends_monotonically(base):
     sol, d, dm = base
     opts = CodesignOptions(iterations=3, step=0.01)
-    r = codesign(Objective(weight=0.5), d, warm=sol, x_guess=dm.closed_loop.fixed_point,
-                 options=opts, verbose=False)
+    r = codesign(
+        Objective(weight=0.5),
+        d,
+        warm=sol,
+        x_guess=dm.closed_loop.fixed_point,
+        options=opts,
+        verbose=False,
+    )
     assert r.status in ("converged", "max_iterations"), r.status
     assert len(r.objective) >= 2  # at least one accepted step
     assert np.all(np.diff(r.objective) < 0), r.objective
@@ -123,9 +131,15 @@ def test_bad_inputs_name_the_field():
     np.testing.assert_allclose(b.project([40.0, 0.0, 10.0]), [33.5, 1.0, 40.0])
 
 
-@pytest.mark.parametrize("argv,field", [
-    (["--weight", "1.5"], "weight"), (["--init", "0.5", "3", "100"], "femur_mass"),
-    (["--init", "7", "3", "200"], "wn"), (["--pareto", "1"], "pareto")])
+@pytest.mark.parametrize(
+    "argv,field",
+    [
+        (["--weight", "1.5"], "weight"),
+        (["--init", "0.5", "3", "100"], "femur_mass"),
+        (["--init", "7", "3", "200"], "wn"),
+        (["--pareto", "1"], "pareto"),
+    ],
+)
 def test_cli_rejects_bad_input_naming_the_field(argv, field, capsys):
     from jaxbiped.cli import main
 

@@ -91,8 +91,10 @@ def test_progress_lines(set5_n20, monkeypatch):
     assert lines[2].startswith("compiling the stage solve, N=20")
     assert lines[3] == f"compiled in {warm.compile_seconds:.1f} s"
     (stage,) = warm.stages
-    assert lines[4].startswith(f"stage 1/1 (cot, eps2=0.01): converged, {stage.iterations} "
-                               f"iterations, objective {stage.objective:.6g}, ")
+    assert lines[4].startswith(
+        f"stage 1/1 (cot, eps2=0.01): converged, {stage.iterations} "
+        f"iterations, objective {stage.objective:.6g}, "
+    )
     assert len(lines) == 5
     # once prepared, only the stages are reported
     lines.clear()
@@ -106,7 +108,9 @@ def test_impossible_stride_is_reported_infeasible():
     sol = optimize(model.paper_params(5), GaitSpec(knots=20, exempt=2, stride=3.0))
     assert not sol.converged
     assert sol.status in ("infeasible", "restoration_failed", "max_iterations"), sol.status
-    assert "swing foot" in sol.message() or "periodicity" in sol.message() or "defect" in sol.message()
+    assert (
+        "swing foot" in sol.message() or "periodicity" in sol.message() or "defect" in sol.message()
+    )
 
 
 def test_cli_json(tmp_path, capsys):
@@ -115,24 +119,40 @@ def test_cli_json(tmp_path, capsys):
     out = json.loads(captured.out)  # progress goes to stderr, stdout stays one object
     assert "stage 1/6 (u2" in captured.err
     assert rc == 0
-    for key in ("status", "converged", "iterations", "cot", "cot_unregularised", "max_violation",
-                "solve_seconds", "compile_seconds"):
+    for key in (
+        "status",
+        "converged",
+        "iterations",
+        "cot",
+        "cot_unregularised",
+        "max_violation",
+        "solve_seconds",
+        "compile_seconds",
+    ):
         assert key in out
     assert out["converged"] is True
     saved = np.load(tmp_path / "gait.npz")
     assert saved["q"].shape == (21, 5) and saved["u"].shape == (20, 4)
     meta = json.loads((tmp_path / "gait.json").read_text())
     assert meta["solver"]["status"] == "converged"
-    for fig in ("fig2_stick_figure.png", "fig3_joint_angles.png", "fig4_joint_velocities.png",
-                "fig5_torques.png", "gait.gif"):
+    for fig in (
+        "fig2_stick_figure.png",
+        "fig3_joint_angles.png",
+        "fig4_joint_velocities.png",
+        "fig5_torques.png",
+        "gait.gif",
+    ):
         assert (tmp_path / fig).stat().st_size > 1000
 
 
 @pytest.mark.parametrize(
     "argv, needle",
-    [(["optimize", "--set", "9"], "mass_set"), (["optimize", "--knots", "5"], "knots"),
-     (["optimize", "--duration", "-1"], "duration"),
-     (["optimize", "--torque-scale", "-1"], "torque_scale")],
+    [
+        (["optimize", "--set", "9"], "mass_set"),
+        (["optimize", "--knots", "5"], "knots"),
+        (["optimize", "--duration", "-1"], "duration"),
+        (["optimize", "--torque-scale", "-1"], "torque_scale"),
+    ],
 )
 def test_cli_bad_input(argv, needle, capsys):
     assert cli.main(argv) == 2

@@ -21,8 +21,9 @@ def _fake(u=None, dq=None, q=None, n=60):
     q = np.tile([np.pi, np.pi, 0.0, 0.0, 0.0], (n + 1, 1)) if q is None else q
     dq = np.full((n + 1, 5), 0.5) if dq is None else dq
     u = np.zeros((n, 4)) if u is None else u
-    return types.SimpleNamespace(params=model.paper_params(5), spec=spec, t=t, q=q, dq=dq,
-                                 u=u, converged=True)
+    return types.SimpleNamespace(
+        params=model.paper_params(5), spec=spec, t=t, q=q, dq=dq, u=u, converged=True
+    )
 
 
 def test_stance_hip_torque_window():

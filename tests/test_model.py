@@ -25,8 +25,13 @@ def _independent_coms(q, p):
     hip = knee_st - L[0] * _e(th1)
     knee_sw = hip + L[1] * _e(th2)
     return jnp.stack(
-        [hip + c[0] * _e(th1), hip + c[1] * _e(th2), knee_st + c[2] * _e(th3),
-         knee_sw + c[3] * _e(th4), hip + c[4] * _e(th5)]
+        [
+            hip + c[0] * _e(th1),
+            hip + c[1] * _e(th2),
+            knee_st + c[2] * _e(th3),
+            knee_sw + c[3] * _e(th4),
+            hip + c[4] * _e(th5),
+        ]
     ), jnp.array([th1, th2, th3, th4, th5])
 
 
@@ -45,8 +50,9 @@ def test_mass_matrix_spd_and_skew_property(rng):
         Ddot = jax.jvp(lambda qq: m.mass_matrix(qq, PARAMS), (q,), (dq,))[1]
         N = np.asarray(Ddot - 2 * m.coriolis_matrix(q, dq, PARAMS))
         np.testing.assert_allclose(N, -N.T, atol=1e-11)
-        np.testing.assert_allclose(m.coriolis_matrix(q, dq, PARAMS) @ dq,
-                                   m.coriolis_vector(q, dq, PARAMS), atol=1e-11)
+        np.testing.assert_allclose(
+            m.coriolis_matrix(q, dq, PARAMS) @ dq, m.coriolis_vector(q, dq, PARAMS), atol=1e-11
+        )
 
 
 def test_dynamics_match_independent_lagrangian(rng):
@@ -69,8 +75,12 @@ def test_forward_dynamics_solves_equation(rng):
     for q, dq in zip(*random_states(rng, 20), strict=True):
         u = rng.normal(size=4) * 30
         ddq = m.forward_dynamics(q, dq, u, PARAMS)
-        res = (m.mass_matrix(q, PARAMS) @ ddq + m.coriolis_vector(q, dq, PARAMS)
-               + m.gravity_vector(q, PARAMS) - B @ u)
+        res = (
+            m.mass_matrix(q, PARAMS) @ ddq
+            + m.coriolis_vector(q, dq, PARAMS)
+            + m.gravity_vector(q, PARAMS)
+            - B @ u
+        )
         assert np.max(np.abs(res)) < 1e-10
 
 
@@ -83,12 +93,16 @@ def test_forward_dynamics_for_several_inputs_matches_one_at_a_time(rng):
         np.testing.assert_allclose(many, one, rtol=1e-13, atol=1e-12)
         # the custom JVP of the shared Cholesky solve, for a matrix right-hand side
         J_many = jax.jacfwd(lambda qq: m.forward_dynamics_inputs(qq, dq, us, PARAMS))(q)
-        J_one = jax.jacfwd(lambda qq: jnp.stack(
-            [m.forward_dynamics(qq, dq, u, PARAMS) for u in us]))(q)
+        J_one = jax.jacfwd(
+            lambda qq: jnp.stack([m.forward_dynamics(qq, dq, u, PARAMS) for u in us])
+        )(q)
         np.testing.assert_allclose(J_many, J_one, rtol=1e-11, atol=1e-10)
         np.testing.assert_allclose(
             m.stance_force_from_accelerations(q, dq, many[1], PARAMS),
-            m.stance_force(q, dq, us[1], PARAMS), rtol=1e-12, atol=1e-10)
+            m.stance_force(q, dq, us[1], PARAMS),
+            rtol=1e-12,
+            atol=1e-10,
+        )
 
 
 def test_stance_force_matches_com_acceleration(rng):
@@ -106,7 +120,9 @@ def test_stance_force_matches_com_acceleration(rng):
 
         a = jax.jvp(lambda qq, vv: vcom(qq, vv), (q, dq), (dq, ddq))[1]
         expected = M * a + np.array([0.0, M * 9.81])
-        np.testing.assert_allclose(m.stance_force(q, dq, u, PARAMS), expected, rtol=1e-10, atol=1e-9)
+        np.testing.assert_allclose(
+            m.stance_force(q, dq, u, PARAMS), expected, rtol=1e-10, atol=1e-9
+        )
 
 
 def test_point_jacobian_matches_autodiff(rng):
@@ -118,7 +134,9 @@ def test_point_jacobian_matches_autodiff(rng):
         np.testing.assert_allclose(J, J_ad, atol=1e-13)
     np.testing.assert_allclose(
         m.point_position(q, PARAMS, "swing_tibia", PARAMS.lengths[3]),
-        m.swing_foot_position(q, PARAMS), atol=1e-14)
+        m.swing_foot_position(q, PARAMS),
+        atol=1e-14,
+    )
 
 
 def test_standing_posture():
@@ -134,8 +152,15 @@ def test_unforced_motion_conserves_energy():
     term = diffrax.ODETerm(lambda t, x, p: m.state_derivative(x, jnp.zeros(4), p))
     ts = jnp.linspace(0.0, 1.0, 21)
     sol = diffrax.diffeqsolve(
-        term, diffrax.Dopri8(), 0.0, 1.0, 1e-3, jnp.concatenate([q0, dq0]), args=PARAMS,
-        saveat=diffrax.SaveAt(ts=ts), max_steps=100_000,
+        term,
+        diffrax.Dopri8(),
+        0.0,
+        1.0,
+        1e-3,
+        jnp.concatenate([q0, dq0]),
+        args=PARAMS,
+        saveat=diffrax.SaveAt(ts=ts),
+        max_steps=100_000,
         stepsize_controller=diffrax.PIDController(rtol=1e-13, atol=1e-13),
     )
     E = jax.vmap(lambda x: m.total_energy(x[:5], x[5:], PARAMS))(sol.ys)
@@ -159,14 +184,18 @@ def test_impact_physics(rng):
         np.testing.assert_allclose(H_plus, H_minus, rtol=1e-11, atol=1e-11)
         # in the relabelled model the new swing foot moves as the old stance foot lifts off
         np.testing.assert_allclose(
-            m.swing_foot_velocity(res.q_plus, res.dq_plus, PARAMS), res.liftoff_velocity, atol=1e-11)
+            m.swing_foot_velocity(res.q_plus, res.dq_plus, PARAMS), res.liftoff_velocity, atol=1e-11
+        )
         # the impulse is the change of linear momentum (world frame, old stance foot lifting off)
         M = PARAMS.total_mass
         v_minus = m.com_velocity(q, dq, PARAMS)
         v_plus = m.com_velocity(q, res.dq_plus_unlabelled, PARAMS) + res.liftoff_velocity
         np.testing.assert_allclose(M * (v_plus - v_minus), res.impulse, atol=1e-10)
         # an inelastic impact never adds kinetic energy
-        assert m.kinetic_energy(res.q_plus, res.dq_plus, PARAMS) <= m.kinetic_energy(q, dq, PARAMS) + 1e-10
+        assert (
+            m.kinetic_energy(res.q_plus, res.dq_plus, PARAMS)
+            <= m.kinetic_energy(q, dq, PARAMS) + 1e-10
+        )
         np.testing.assert_array_equal(m.relabel(m.relabel(q)), q)
 
 
@@ -177,8 +206,13 @@ def test_mass_gradients_match_finite_differences(rng):
 
     def f(mass):
         p = m.from_masses(mass)
-        return jnp.concatenate([m.forward_dynamics(q, dq, u, p), m.stance_force(q, dq, u, p),
-                                m.impact_map(q, dq, p)[1]])
+        return jnp.concatenate(
+            [
+                m.forward_dynamics(q, dq, u, p),
+                m.stance_force(q, dq, u, p),
+                m.impact_map(q, dq, p)[1],
+            ]
+        )
 
     J = jax.jacfwd(f)(jnp.asarray(masses))
     J_fd = central_difference(f, masses, eps=1e-5)
@@ -191,8 +225,9 @@ def test_vmap_over_parameter_sets(rng):
     masses = jnp.array([m.PAPER_MASS_SETS[k] for k in range(1, 6)])
     batched = jax.vmap(lambda mass: m.forward_dynamics(q, dq, u, m.from_masses(mass)))(masses)
     for k in range(5):
-        np.testing.assert_allclose(batched[k], m.forward_dynamics(q, dq, u, m.paper_params(k + 1)),
-                                   rtol=1e-13)
+        np.testing.assert_allclose(
+            batched[k], m.forward_dynamics(q, dq, u, m.paper_params(k + 1)), rtol=1e-13
+        )
     # and over a batch of states with jit
     qs, dqs = random_states(rng, 8)
     out = jax.jit(jax.vmap(m.forward_dynamics, in_axes=(0, 0, None, None)))(qs, dqs, u, PARAMS)
@@ -217,11 +252,17 @@ def test_bad_parameters_raise(kwargs, field):
 
 def test_bad_raw_params_and_set():
     with pytest.raises(ValueError, match="inertia"):
-        m.BipedParams(masses=np.ones(5), lengths=np.ones(5), com=0.5 * np.ones(5),
-                      inertia=[1, 1, 1, 1, -1])
+        m.BipedParams(
+            masses=np.ones(5), lengths=np.ones(5), com=0.5 * np.ones(5), inertia=[1, 1, 1, 1, -1]
+        )
     with pytest.raises(ValueError, match="g"):
-        m.BipedParams(masses=np.ones(5), lengths=np.ones(5), com=0.5 * np.ones(5),
-                      inertia=np.ones(5), g=np.nan)
+        m.BipedParams(
+            masses=np.ones(5),
+            lengths=np.ones(5),
+            com=0.5 * np.ones(5),
+            inertia=np.ones(5),
+            g=np.nan,
+        )
     with pytest.raises(ValueError, match="com"):
         m.BipedParams(masses=np.ones(5), lengths=np.ones(5), com=2 * np.ones(5), inertia=np.ones(5))
     with pytest.raises(ValueError, match="mass_set"):

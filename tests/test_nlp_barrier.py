@@ -25,7 +25,7 @@ def test_one_decrease_is_monotone_and_floored(mu):
     assert new >= floor
     if mu > floor:
         assert new < mu
-    expect = max(floor, min(OPT.kappa_mu * mu, mu ** OPT.theta_mu))
+    expect = max(floor, min(OPT.kappa_mu * mu, mu**OPT.theta_mu))
     assert new == pytest.approx(expect, rel=1e-14)
 
 
@@ -33,7 +33,7 @@ def test_linear_then_superlinear():
     # mu = 0.1: kappa_mu * mu = 0.02 < mu^1.5 = 0.0316 (linear regime)
     assert float(decreased(jnp.asarray(0.1), OPT)) == pytest.approx(0.02)
     # mu = 1e-3: mu^1.5 = 3.2e-5 < 2e-4 (superlinear regime)
-    assert float(decreased(jnp.asarray(1e-3), OPT)) == pytest.approx(1e-3 ** 1.5)
+    assert float(decreased(jnp.asarray(1e-3), OPT)) == pytest.approx(1e-3**1.5)
 
 
 def test_no_decrease_while_the_barrier_problem_is_unsolved():
@@ -53,7 +53,7 @@ def test_solved_barrier_problems_decrease_to_the_floor():
     # one call makes at most 8 decreases
     m8 = 0.1
     for _ in range(8):
-        m8 = max(barrier_floor(OPT), min(OPT.kappa_mu * m8, m8 ** OPT.theta_mu))
+        m8 = max(barrier_floor(OPT), min(OPT.kappa_mu * m8, m8**OPT.theta_mu))
     assert seen[1] == pytest.approx(m8, rel=1e-12)
 
 
@@ -62,6 +62,6 @@ def test_decreases_stop_at_the_first_unsolved_barrier_problem():
     mu = float(update_barrier(jnp.asarray(0.1), lambda m: 1e-3 + 0.0 * m, OPT))
     expect = 0.1
     while 1e-3 <= OPT.kappa_eps * expect:
-        expect = max(barrier_floor(OPT), min(OPT.kappa_mu * expect, expect ** OPT.theta_mu))
+        expect = max(barrier_floor(OPT), min(OPT.kappa_mu * expect, expect**OPT.theta_mu))
     assert mu == pytest.approx(expect, rel=1e-12)
     assert 1e-3 > OPT.kappa_eps * mu

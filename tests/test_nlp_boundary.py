@@ -15,8 +15,9 @@ from jaxbiped.nlp.ipm.problem import make_problem
 def _problem(lower, upper, m_in=0):
     n = len(lower)
     spec = _Spec(lambda x: jnp.sum(x), None, None, n, 0, m_in)
-    return make_problem(spec, (), jnp.asarray(lower, jnp.float64),
-                        jnp.asarray(upper, jnp.float64), 1e-9)
+    return make_problem(
+        spec, (), jnp.asarray(lower, jnp.float64), jnp.asarray(upper, jnp.float64), 1e-9
+    )
 
 
 LOWER = [-1.0, 0.0, -np.inf, 2.0, -np.inf]
@@ -45,8 +46,9 @@ def test_primal_step_keeps_the_iterate_interior(seed, tau):
     assert np.all(dLn[fin_l] >= keep * np.asarray(dL)[fin_l] - slack[fin_l])
     assert np.all(dUn[fin_u] >= keep * np.asarray(dU)[fin_u] - slack[fin_u])
     if a < 1.0:  # some bound is then exactly at the fraction
-        tight = np.concatenate([(dLn - keep * np.asarray(dL))[fin_l],
-                                (dUn - keep * np.asarray(dU))[fin_u]])
+        tight = np.concatenate(
+            [(dLn - keep * np.asarray(dL))[fin_l], (dUn - keep * np.asarray(dU))[fin_u]]
+        )
         assert np.min(np.abs(tight)) <= 1e-9 * max(1.0, np.max(np.abs(z)))
 
 
@@ -70,8 +72,9 @@ def test_dual_step_keeps_multipliers_positive(seed):
     assert np.all(zn[m] >= (1 - tau) * z[m] * (1 - 1e-12))
 
 
-@pytest.mark.parametrize("x0", [[-5.0, -1.0, 3.0, 0.0], [0.5, 7.0, 3.0, 1e3],
-                                [1.0, -1.0 + 1e-12, 3.0, -2.0]])
+@pytest.mark.parametrize(
+    "x0", [[-5.0, -1.0, 3.0, 0.0], [0.5, 7.0, 3.0, 1e3], [1.0, -1.0 + 1e-12, 3.0, -2.0]]
+)
 def test_start_point_is_pushed_into_the_interior(x0):
     p = _problem([0.0, -1.0, 3.0, -np.inf], [1.0, np.inf, 3.0, np.inf])
     opt = SolverOptions()

@@ -13,22 +13,28 @@ from jaxbiped.nlp import STATUS_NAMES, SolverOptions, minimize, status_name
 # ---------------------------------------------------------------- statuses
 def test_infeasible_inequality_detected():
     # x0^2 + x1^2 <= -1 has no solution; local infeasibility measure is 1.
-    res = minimize(lambda x: jnp.sum((x - 1.0) ** 2), jnp.array([0.5, 0.3]),
-                   ineq=lambda x: jnp.array([-1.0 - x[0] ** 2 - x[1] ** 2]))
+    res = minimize(
+        lambda x: jnp.sum((x - 1.0) ** 2),
+        jnp.array([0.5, 0.3]),
+        ineq=lambda x: jnp.array([-1.0 - x[0] ** 2 - x[1] ** 2]),
+    )
     assert res.status_name == "infeasible"
     assert not bool(res.converged)
     assert float(res.max_violation) == pytest.approx(1.0, abs=1e-4)
 
 
 def test_infeasible_equalities_detected():
-    res = minimize(lambda x: jnp.sum(x ** 2), jnp.array([0.5, 0.3]),
-                   eq=lambda x: jnp.array([x[0] - 1.0, x[0] - 2.0]))
+    res = minimize(
+        lambda x: jnp.sum(x**2),
+        jnp.array([0.5, 0.3]),
+        eq=lambda x: jnp.array([x[0] - 1.0, x[0] - 2.0]),
+    )
     assert res.status_name == "infeasible"
     assert float(res.max_violation) == pytest.approx(0.5, abs=1e-4)
 
 
 def test_nan_at_start_is_nonfinite():
-    res = minimize(lambda x: jnp.sum(x ** 2) + jnp.log(x[0] - 10.0), jnp.array([0.5, 0.3]))
+    res = minimize(lambda x: jnp.sum(x**2) + jnp.log(x[0] - 10.0), jnp.array([0.5, 0.3]))
     assert res.status_name == "nonfinite"
     assert not bool(res.converged)
 
@@ -51,20 +57,25 @@ def test_max_iterations():
 def test_status_names():
     assert status_name(0) == "converged"
     assert status_name(np.array([0, 2, 3])) == ["converged", "infeasible", "nonfinite"]
-    assert {"converged", "max_iterations", "infeasible", "nonfinite",
-            "line_search_failed"} <= set(STATUS_NAMES.values())
+    assert {"converged", "max_iterations", "infeasible", "nonfinite", "line_search_failed"} <= set(
+        STATUS_NAMES.values()
+    )
 
 
 def test_vmap_mixed_statuses():
     def solve(p):
-        return minimize(lambda x, p: jnp.sum((x - 2.0) ** 2), jnp.array([0.1, 0.2]),
-                        ineq=lambda x, p: jnp.array([p - x[0] ** 2 - x[1] ** 2]), args=(p,))
+        return minimize(
+            lambda x, p: jnp.sum((x - 2.0) ** 2),
+            jnp.array([0.1, 0.2]),
+            ineq=lambda x, p: jnp.array([p - x[0] ** 2 - x[1] ** 2]),
+            args=(p,),
+        )
 
     ps = jnp.array([1.0, -1.0, 4.0])
     res = jax.vmap(solve)(ps)
     assert res.status_name == ["converged", "infeasible", "converged"]
-    np.testing.assert_allclose(res.x[0], [2 ** -0.5] * 2, atol=1e-7)
-    np.testing.assert_allclose(res.x[2], [2 ** 0.5] * 2, atol=1e-7)
+    np.testing.assert_allclose(res.x[0], [2**-0.5] * 2, atol=1e-7)
+    np.testing.assert_allclose(res.x[2], [2**0.5] * 2, atol=1e-7)
     # Each batch member equals its own unbatched solve, though members finish
     # at different iterations (finished ones idle under vmap).
     for i, p in enumerate(ps):
@@ -90,7 +101,9 @@ def test_any_cond_runs_the_branch_only_when_a_member_needs_it():
     batched = jax.jit(jax.vmap(f, in_axes=(0, 0, None)))
     for p in ([True, False, True], [False, True, False]):
         out = batched(jnp.array(p), x, 2.0)
-        np.testing.assert_allclose(out, [f(pi, xi, 2.0) for pi, xi in zip(p, x, strict=False)], atol=0)
+        np.testing.assert_allclose(
+            out, [f(pi, xi, 2.0) for pi, xi in zip(p, x, strict=False)], atol=0
+        )
         np.testing.assert_allclose(out, np.where(p, np.sin(x) * 2.0, -x), atol=1e-15)
     calls.clear()
     out = batched(jnp.array([False, False, False]), x, 2.0)
@@ -112,16 +125,23 @@ def test_any_cond_runs_the_branch_only_when_a_member_needs_it():
         spec = jax.ShapeDtypeStruct(x.shape, x.dtype)
         return jax.pure_callback(host_sin, spec, x, vmap_method="broadcast_all") * y
 
-    pure = jax.jit(jax.vmap(lambda p, x, y: any_cond(p, pure_expensive, lambda x, y: -x, x, y),
-                            in_axes=(0, 0, None)))
+    pure = jax.jit(
+        jax.vmap(
+            lambda p, x, y: any_cond(p, pure_expensive, lambda x, y: -x, x, y), in_axes=(0, 0, None)
+        )
+    )
     np.testing.assert_allclose(pure(jnp.array([False, False, False]), x, 2.0), -x)
     assert pure_calls == []
-    np.testing.assert_allclose(pure(jnp.array([False, True, False]), x, 2.0),
-                               np.where([False, True, False], np.sin(x) * 2.0, -x), atol=1e-15)
+    np.testing.assert_allclose(
+        pure(jnp.array([False, True, False]), x, 2.0),
+        np.where([False, True, False], np.sin(x) * 2.0, -x),
+        atol=1e-15,
+    )
     assert pure_calls == [1]
     # an unbatched predicate with batched operands, and vmap of vmap
-    np.testing.assert_allclose(jax.vmap(f, in_axes=(None, 0, None))(True, x, 2.0),
-                               np.sin(x) * 2.0, atol=1e-15)
+    np.testing.assert_allclose(
+        jax.vmap(f, in_axes=(None, 0, None))(True, x, 2.0), np.sin(x) * 2.0, atol=1e-15
+    )
     pp = jnp.array([[True, False, False], [False, False, True]])
     out = jax.vmap(jax.vmap(f, in_axes=(0, 0, None)), in_axes=(0, None, None))(pp, x, 2.0)
     np.testing.assert_allclose(out, np.where(pp, np.sin(x) * 2.0, -x), atol=1e-15)
@@ -130,18 +150,22 @@ def test_any_cond_runs_the_branch_only_when_a_member_needs_it():
 # ------------------------------------------------------ degenerate problems
 def test_duplicated_equality_constraint():
     eq = lambda x: jnp.array([x[0] + x[1] - 1.0, x[0] + x[1] - 1.0, 2 * x[0] + 2 * x[1] - 2.0])
-    res = minimize(lambda x: jnp.sum(x ** 2) + x[2] ** 4, jnp.array([0.5, 0.3, 2.0]), eq=eq)
+    res = minimize(lambda x: jnp.sum(x**2) + x[2] ** 4, jnp.array([0.5, 0.3, 2.0]), eq=eq)
     assert res.status_name == "converged"
     np.testing.assert_allclose(res.x, [0.5, 0.5, 0.0], atol=1e-6)
     # Stationarity with the reported (non-unique) multipliers.
-    g = jax.grad(lambda x: jnp.sum(x ** 2) + x[2] ** 4)(res.x)
+    g = jax.grad(lambda x: jnp.sum(x**2) + x[2] ** 4)(res.x)
     r = g + jax.jacobian(eq)(res.x).T @ res.multipliers.eq
     assert np.max(np.abs(r)) < 1e-7
 
 
 def test_fixed_variable():
-    res = minimize(lambda x: jnp.sum((x - 3.0) ** 2), jnp.array([0.0, 0.0]),
-                   lower=jnp.array([1.0, -jnp.inf]), upper=jnp.array([1.0, jnp.inf]))
+    res = minimize(
+        lambda x: jnp.sum((x - 3.0) ** 2),
+        jnp.array([0.0, 0.0]),
+        lower=jnp.array([1.0, -jnp.inf]),
+        upper=jnp.array([1.0, jnp.inf]),
+    )
     assert res.status_name == "converged"
     np.testing.assert_allclose(res.x, [1.0, 3.0], atol=1e-7)
 
@@ -156,9 +180,13 @@ def test_objective_scaled_at_the_start_point_as_given():
     optimum f* = 0.25, x* = (0.5, 0.25). With the other it ends at the local
     minimum f = 23.14 at (-0.5, 0.707)."""
     rosen = lambda x: 100.0 * (x[1] - x[0] ** 2) ** 2 + (1.0 - x[0]) ** 2
-    res = minimize(rosen, jnp.array([-2.0, 1.0]),
-                   ineq=lambda x: jnp.stack([x[0] + x[1] ** 2, x[0] ** 2 + x[1]]),
-                   lower=jnp.array([-0.5, -jnp.inf]), upper=jnp.array([0.5, 1.0]))
+    res = minimize(
+        rosen,
+        jnp.array([-2.0, 1.0]),
+        ineq=lambda x: jnp.stack([x[0] + x[1] ** 2, x[0] ** 2 + x[1]]),
+        lower=jnp.array([-0.5, -jnp.inf]),
+        upper=jnp.array([0.5, 1.0]),
+    )
     assert res.status_name == "converged"
     np.testing.assert_allclose(res.fun, 0.25, rtol=1e-6)
     np.testing.assert_allclose(res.x, [0.5, 0.25], atol=1e-6)
@@ -174,8 +202,11 @@ def test_solver_parts_name_operations_and_nothing_else():
     g = part("gradient")(f)
     assert "/gradient/sin" in jax.jit(g).lower(x).as_text(debug_info=True)
     assert np.array_equal(jax.jit(f)(x), jax.jit(g)(x))
-    text = jax.jit(lambda z: minimize(_maratos_f, z, eq=_maratos_eq).x).lower(
-        jnp.array([0.5, 0.5])).as_text(debug_info=True)
+    text = (
+        jax.jit(lambda z: minimize(_maratos_f, z, eq=_maratos_eq).x)
+        .lower(jnp.array([0.5, 0.5]))
+        .as_text(debug_info=True)
+    )
     for name in ("iterate", "hessian", "kkt_factor", "line_search", "trial_point"):
         assert f"/{name}/" in text, name
     with pytest.raises(ValueError, match="part name must be one of"):
@@ -219,7 +250,7 @@ def _hs71_f(x, p):
 
 
 def _hs71_eq(x, p):
-    return jnp.array([jnp.sum(x ** 2) - p])
+    return jnp.array([jnp.sum(x**2) - p])
 
 
 def _hs71_ineq(x, p):
@@ -235,8 +266,14 @@ def test_warm_start_fewer_iterations():
     x0 = jnp.array([1.0, 5.0, 5.0, 1.0])
     r0 = minimize(f, x0, args=(40.0,), **kw)
     cold = minimize(f, x0, args=(40.5,), **kw)
-    warm = minimize(f, r0.x, args=(40.5,), init_multipliers=r0.multipliers,
-                    options=SolverOptions(mu_init=1e-6), **kw)
+    warm = minimize(
+        f,
+        r0.x,
+        args=(40.5,),
+        init_multipliers=r0.multipliers,
+        options=SolverOptions(mu_init=1e-6),
+        **kw,
+    )
     assert cold.status_name == warm.status_name == "converged"
     assert int(warm.iterations) <= int(cold.iterations) // 2
     assert float(warm.fun) == pytest.approx(float(cold.fun), rel=1e-8)
@@ -259,9 +296,14 @@ METHODS = ("pinv", "kkt")
 def _circle_solution(p, method="pinv"):
     # min |x - p|^2  s.t. 1 - |x|^2 >= 0 (ineq), x0 + 3 >= 0 (never active),
     # x1 >= 0 (bound).
-    return minimize(_circle_f, jnp.array([0.1, 0.2]), ineq=_circle_ineq,
-                    lower=jnp.array([-jnp.inf, 0.0]), args=(p,),
-                    options=SolverOptions(implicit_diff=method))
+    return minimize(
+        _circle_f,
+        jnp.array([0.1, 0.2]),
+        ineq=_circle_ineq,
+        lower=jnp.array([-jnp.inf, 0.0]),
+        args=(p,),
+        options=SolverOptions(implicit_diff=method),
+    )
 
 
 def _circle_x_and_f(p, method="pinv"):
@@ -271,20 +313,25 @@ def _circle_x_and_f(p, method="pinv"):
 
 def _fd_check(fun, p, h=1e-6, tol=1e-5):
     J = np.asarray(jax.jacobian(fun)(p))
-    cols = [(np.asarray(fun(p + h * e)) - np.asarray(fun(p - h * e))) / (2 * h)
-            for e in np.eye(p.shape[0])]
+    cols = [
+        (np.asarray(fun(p + h * e)) - np.asarray(fun(p - h * e))) / (2 * h)
+        for e in np.eye(p.shape[0])
+    ]
     Jfd = np.stack(cols, axis=-1)
     np.testing.assert_allclose(J, Jfd, atol=tol, rtol=tol)
     return J
 
 
 @pytest.mark.parametrize("method", METHODS)
-@pytest.mark.parametrize("p, case", [
-    (jnp.array([2.0, 1.0]), "active inequality"),
-    (jnp.array([0.3, 0.2]), "slack inequality and bound"),
-    (jnp.array([0.5, -0.5]), "active bound"),
-    (jnp.array([2.0, -1.0]), "active inequality and bound"),
-])
+@pytest.mark.parametrize(
+    "p, case",
+    [
+        (jnp.array([2.0, 1.0]), "active inequality"),
+        (jnp.array([0.3, 0.2]), "slack inequality and bound"),
+        (jnp.array([0.5, -0.5]), "active bound"),
+        (jnp.array([2.0, -1.0]), "active inequality and bound"),
+    ],
+)
 def test_implicit_gradients_vs_finite_differences(p, case, method):
     assert _circle_solution(p, method).status_name == "converged"
     J = _fd_check(lambda q: _circle_x_and_f(q, method), p)  # rows: dx0, dx1, dfun
@@ -295,8 +342,9 @@ def test_implicit_gradients_vs_finite_differences(p, case, method):
     if case == "active inequality":
         # x = p/|p| on the circle: dx/dp = (I - x x^T)/|p|.
         x = np.asarray(p) / np.linalg.norm(p)
-        np.testing.assert_allclose(J[:2], (np.eye(2) - np.outer(x, x)) / np.linalg.norm(p),
-                                   atol=1e-6)
+        np.testing.assert_allclose(
+            J[:2], (np.eye(2) - np.outer(x, x)) / np.linalg.norm(p), atol=1e-6
+        )
 
 
 def _sq2(x):
@@ -307,8 +355,12 @@ def _sq2(x):
 def test_grad_wrt_bounds_and_under_vmap(method):
     # min (x - 2)^2 with x <= u: x* = u, d x*/du = 1, d f*/du = 2 (u - 2).
     def sol(u):
-        return minimize(_sq2, jnp.array([0.0]), upper=jnp.array([u]),
-                        options=SolverOptions(implicit_diff=method))
+        return minimize(
+            _sq2,
+            jnp.array([0.0]),
+            upper=jnp.array([u]),
+            options=SolverOptions(implicit_diff=method),
+        )
 
     g = jax.vmap(jax.grad(lambda u: sol(u).fun))(jnp.array([1.0, 3.0]))
     np.testing.assert_allclose(g, [2 * (1.0 - 2.0), 0.0], atol=1e-6)
@@ -341,48 +393,82 @@ def test_variable_scaling_keeps_the_solution_and_its_derivatives():
     assert plain.status_name == scaled.status_name == "converged"
     np.testing.assert_allclose(scaled.x, plain.x, atol=1e-7)
     for name in ("eq", "ineq", "lower", "upper"):
-        np.testing.assert_allclose(getattr(scaled.multipliers, name),
-                                   getattr(plain.multipliers, name), atol=1e-6)
+        np.testing.assert_allclose(
+            getattr(scaled.multipliers, name), getattr(plain.multipliers, name), atol=1e-6
+        )
     # and on the way in: from the solution and its multipliers, the start is
     # dual feasible (1.09 when the bound multipliers are passed untransformed)
-    start = minimize(f, scaled.x, args=(40.0,), x_scale=xs, init_multipliers=scaled.multipliers,
-                     options=SolverOptions(mu_init=1e-9, max_iter=0), **kw)
+    start = minimize(
+        f,
+        scaled.x,
+        args=(40.0,),
+        x_scale=xs,
+        init_multipliers=scaled.multipliers,
+        options=SolverOptions(mu_init=1e-9, max_iter=0),
+        **kw,
+    )
     assert float(start.dual_infeasibility) < 1e-3, float(start.dual_infeasibility)
     # a warm re-solve at a neighbouring parameter converges in a few iterations
-    warm = minimize(f, scaled.x, args=(40.5,), x_scale=xs, init_multipliers=scaled.multipliers,
-                    options=SolverOptions(mu_init=1e-6), **kw)
+    warm = minimize(
+        f,
+        scaled.x,
+        args=(40.5,),
+        x_scale=xs,
+        init_multipliers=scaled.multipliers,
+        options=SolverOptions(mu_init=1e-6),
+        **kw,
+    )
     assert warm.status_name == "converged" and int(warm.iterations) <= 6, int(warm.iterations)
     g = jax.grad(lambda p: minimize(f, x0, args=(p,), x_scale=xs, **kw).fun)(40.0)
     assert float(g) == pytest.approx(-float(plain.multipliers.eq[0]), rel=1e-6)
-    _fd_check(lambda p: minimize(f, x0, args=(p[0],), x_scale=xs, **kw).x,
-              jnp.array([40.0]), h=1e-5, tol=1e-4)
+    _fd_check(
+        lambda p: minimize(f, x0, args=(p[0],), x_scale=xs, **kw).x,
+        jnp.array([40.0]),
+        h=1e-5,
+        tol=1e-4,
+    )
 
 
-@pytest.mark.parametrize("x_scale", [jnp.array([1.0, 0.0]), -1.0, jnp.array([1.0, jnp.nan]),
-                                     jnp.ones(3), jnp.array([1.0, jnp.inf])])
+@pytest.mark.parametrize(
+    "x_scale",
+    [
+        jnp.array([1.0, 0.0]),
+        -1.0,
+        jnp.array([1.0, jnp.nan]),
+        jnp.ones(3),
+        jnp.array([1.0, jnp.inf]),
+    ],
+)
 def test_bad_variable_scaling_raises(x_scale):
     with pytest.raises(ValueError, match="x_scale"):
-        minimize(lambda x: jnp.sum(x ** 2), jnp.ones(2), x_scale=x_scale)
+        minimize(lambda x: jnp.sum(x**2), jnp.ones(2), x_scale=x_scale)
 
 
 # --------------------------------------------------------- input checking
-@pytest.mark.parametrize("kwargs, word", [
-    (dict(x0=jnp.ones((2, 2))), "x0"),
-    (dict(x0=jnp.array([1.0, jnp.nan])), "x0"),
-    (dict(lower=jnp.zeros(3)), "lower"),
-    (dict(upper=jnp.zeros(3)), "upper"),
-    (dict(lower=jnp.array([1.0, 0.0]), upper=jnp.array([0.0, 1.0])), "lower"),
-])
+@pytest.mark.parametrize(
+    "kwargs, word",
+    [
+        (dict(x0=jnp.ones((2, 2))), "x0"),
+        (dict(x0=jnp.array([1.0, jnp.nan])), "x0"),
+        (dict(lower=jnp.zeros(3)), "lower"),
+        (dict(upper=jnp.zeros(3)), "upper"),
+        (dict(lower=jnp.array([1.0, 0.0]), upper=jnp.array([0.0, 1.0])), "lower"),
+    ],
+)
 def test_bad_input_raises(kwargs, word):
     args = dict(x0=jnp.ones(2)) | kwargs
     x0 = args.pop("x0")
     with pytest.raises(ValueError, match=word):
-        minimize(lambda x: jnp.sum(x ** 2), x0, **args)
+        minimize(lambda x: jnp.sum(x**2), x0, **args)
 
 
 def test_verbose_prints_iteration_table(capfd):
-    minimize(lambda x: jnp.sum((x - 1.0) ** 2), jnp.array([0.0, 0.0]),
-             lower=jnp.zeros(2), options=SolverOptions(verbose=True))
+    minimize(
+        lambda x: jnp.sum((x - 1.0) ** 2),
+        jnp.array([0.0, 0.0]),
+        lower=jnp.zeros(2),
+        options=SolverOptions(verbose=True),
+    )
     out = capfd.readouterr().out
     assert "inf_pr" in out and "inf_du" in out and "alpha_pr" in out
     assert len(out.strip().splitlines()) >= 3
@@ -399,8 +485,15 @@ def _dup_eq(x, p):
 @pytest.mark.parametrize("method", METHODS)
 def test_implicit_gradient_with_redundant_equalities(method):
     # x0 = (p + 1)/2, x1 = (1 - p)/2 despite the rank-deficient Jacobian.
-    sol = lambda p: minimize(_dup_f, jnp.array([0.0, 0.0]), eq=_dup_eq, args=(p,),
-                             options=SolverOptions(implicit_diff=method)).x
+    sol = lambda p: (
+        minimize(
+            _dup_f,
+            jnp.array([0.0, 0.0]),
+            eq=_dup_eq,
+            args=(p,),
+            options=SolverOptions(implicit_diff=method),
+        ).x
+    )
     J = jax.jacobian(sol)(0.3)
     np.testing.assert_allclose(J, [0.5, -0.5], atol=1e-7)
 

@@ -43,13 +43,34 @@ def test_augmented_adds_the_margin_shifted_pair():
     np.testing.assert_array_equal(g.phi[0], 3.0 - flt.GAMMA_PHI)
 
 
-def _accept(theta_t, phi_t, *, theta=1.0, phi=0.0, gd=-1.0, alpha=1.0, theta_min=1e-4,
-            theta_max=1e4, finite=True, filt=None):
+def _accept(
+    theta_t,
+    phi_t,
+    *,
+    theta=1.0,
+    phi=0.0,
+    gd=-1.0,
+    alpha=1.0,
+    theta_min=1e-4,
+    theta_max=1e4,
+    finite=True,
+    filt=None,
+):
     filt = flt.Filter.empty(4) if filt is None else filt
     gd = jnp.asarray(gd)
-    ok, f_type, armijo = flt.acceptable(filt, jnp.asarray(theta), phi, theta_t, phi_t,
-                                        jnp.asarray(finite), alpha, gd,
-                                        jnp.maximum(-gd, 1e-300), theta_min, theta_max)
+    ok, f_type, armijo = flt.acceptable(
+        filt,
+        jnp.asarray(theta),
+        phi,
+        theta_t,
+        phi_t,
+        jnp.asarray(finite),
+        alpha,
+        gd,
+        jnp.maximum(-gd, 1e-300),
+        theta_min,
+        theta_max,
+    )
     return bool(ok), bool(f_type), bool(armijo)
 
 

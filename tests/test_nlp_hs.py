@@ -10,11 +10,36 @@ from support.hock_schittkowski import PROBLEMS
 
 # A fast default set covering bound-only, equality, inequality, mixed and
 # degenerate problems; the rest run under the "slow" marker.
-FAST = {1, 3, 4, 5, 38, 45,  # bounds
-        6, 7, 27, 40, 42, 78, 79,  # equalities
-        10, 11, 18, 24, 29, 34, 43, 76,  # inequalities
-        14, 32, 41, 71, 80,  # mixed
-        26, 46}  # degenerate (singular Hessian at the solution)
+FAST = {
+    1,
+    3,
+    4,
+    5,
+    38,
+    45,  # bounds
+    6,
+    7,
+    27,
+    40,
+    42,
+    78,
+    79,  # equalities
+    10,
+    11,
+    18,
+    24,
+    29,
+    34,
+    43,
+    76,  # inequalities
+    14,
+    32,
+    41,
+    71,
+    80,  # mixed
+    26,
+    46,
+}  # degenerate (singular Hessian at the solution)
 
 
 def _params():

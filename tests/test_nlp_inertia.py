@@ -35,9 +35,17 @@ def test_correction_yields_the_wanted_inertia(seed, dw_last):
     sigma, dc = np.zeros(n), 1e-8
     # the matrix as given lacks the wanted inertia (n, m, 0) ...
     assert _inertia(H, J, sigma, 0.0, dc) != (n, m, 0)
-    dw, _, ok = inertia_correction(DenseKKTSolver(), OPT, jnp.asarray(H), jnp.asarray(J),
-                                   jnp.asarray(sigma), dc, jnp.asarray(0.0),
-                                   jnp.asarray(dw_last), jnp.asarray(False))
+    dw, _, ok = inertia_correction(
+        DenseKKTSolver(),
+        OPT,
+        jnp.asarray(H),
+        jnp.asarray(J),
+        jnp.asarray(sigma),
+        dc,
+        jnp.asarray(0.0),
+        jnp.asarray(dw_last),
+        jnp.asarray(False),
+    )
     # ... and the corrected one has it
     assert bool(ok) and float(dw) > 0
     assert _inertia(H, J, sigma, float(dw), dc) == (n, m, 0)
@@ -52,24 +60,48 @@ def test_no_perturbation_when_the_inertia_is_right():
     rng = np.random.default_rng(7)
     A = rng.normal(size=(5, 5))
     H, J = A @ A.T + np.eye(5), rng.normal(size=(3, 5))
-    dw, _, ok = inertia_correction(DenseKKTSolver(), OPT, jnp.asarray(H), jnp.asarray(J),
-                                   jnp.zeros(5), 1e-8, jnp.asarray(0.0), jnp.asarray(0.0),
-                                   jnp.asarray(False))
+    dw, _, ok = inertia_correction(
+        DenseKKTSolver(),
+        OPT,
+        jnp.asarray(H),
+        jnp.asarray(J),
+        jnp.zeros(5),
+        1e-8,
+        jnp.asarray(0.0),
+        jnp.asarray(0.0),
+        jnp.asarray(False),
+    )
     assert bool(ok) and float(dw) == 0.0
 
 
 def test_gives_up_beyond_delta_w_max():
     H, J = _indefinite(0, neg=1e6)
     opt = SolverOptions(delta_w_max=1.0)
-    dw, _, ok = inertia_correction(DenseKKTSolver(), opt, jnp.asarray(H), jnp.asarray(J),
-                                   jnp.zeros(6), 1e-8, jnp.asarray(0.0), jnp.asarray(0.0),
-                                   jnp.asarray(False))
+    dw, _, ok = inertia_correction(
+        DenseKKTSolver(),
+        opt,
+        jnp.asarray(H),
+        jnp.asarray(J),
+        jnp.zeros(6),
+        1e-8,
+        jnp.asarray(0.0),
+        jnp.asarray(0.0),
+        jnp.asarray(False),
+    )
     assert not bool(ok) and float(dw) > opt.delta_w_max
 
 
 def test_idle_factors_once():
     H, J = _indefinite(1)
-    dw, _, ok = inertia_correction(DenseKKTSolver(), OPT, jnp.asarray(H), jnp.asarray(J),
-                                   jnp.zeros(6), 1e-8, jnp.asarray(0.0), jnp.asarray(0.0),
-                                   jnp.asarray(True))
+    dw, _, ok = inertia_correction(
+        DenseKKTSolver(),
+        OPT,
+        jnp.asarray(H),
+        jnp.asarray(J),
+        jnp.zeros(6),
+        1e-8,
+        jnp.asarray(0.0),
+        jnp.asarray(0.0),
+        jnp.asarray(True),
+    )
     assert float(dw) == 0.0 and not bool(ok)

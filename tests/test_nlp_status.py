@@ -7,9 +7,17 @@ import pytest
 from jaxbiped import nlp
 from jaxbiped.nlp import STATUS_NAMES, Status, minimize, status_name
 
-CODES = {"RUNNING": -1, "CONVERGED": 0, "MAX_ITERATIONS": 1, "INFEASIBLE": 2, "NONFINITE": 3,
-         "LINE_SEARCH_FAILED": 4, "RESTORATION_FAILED": 5, "LINEAR_SOLVER_FAILED": 6,
-         "DIVERGING": 7}
+CODES = {
+    "RUNNING": -1,
+    "CONVERGED": 0,
+    "MAX_ITERATIONS": 1,
+    "INFEASIBLE": 2,
+    "NONFINITE": 3,
+    "LINE_SEARCH_FAILED": 4,
+    "RESTORATION_FAILED": 5,
+    "LINEAR_SOLVER_FAILED": 6,
+    "DIVERGING": 7,
+}
 
 
 def test_codes_are_unchanged():

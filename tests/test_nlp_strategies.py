@@ -51,9 +51,9 @@ def test_a_minimal_solver_plugs_in():
             d, dc = fac
             return r_x / d, -r_c / dc
 
-    (dx, dy), ok = Diagonal().factor_and_solve(jnp.eye(2) * 2.0, jnp.zeros((1, 2)),
-                                                jnp.zeros(2), 0.0, 0.5, jnp.ones(2),
-                                                jnp.ones(1))
+    (dx, dy), ok = Diagonal().factor_and_solve(
+        jnp.eye(2) * 2.0, jnp.zeros((1, 2)), jnp.zeros(2), 0.0, 0.5, jnp.ones(2), jnp.ones(1)
+    )
     assert bool(ok)
     np.testing.assert_allclose(dx, [0.5, 0.5])
     np.testing.assert_allclose(dy, [-2.0])
@@ -75,6 +75,7 @@ def test_strategies_are_hashable_configuration():
     assert SolverOptions() == SolverOptions() and hash(SolverOptions()) == hash(SolverOptions())
     assert repr(StructuredKKTSolver()) == (
         "StructuredKKTSolver(refinement_steps=3, refinement_tol=1e-12, krylov_steps=0, "
-        "precond_delta_c=1e-08, krylov_tol=0.0, elimination='sequential')")
+        "precond_delta_c=1e-08, krylov_tol=0.0, elimination='sequential')"
+    )
     d = dataclasses.replace(StructuredKKTSolver(), krylov_steps=4)
     assert d.krylov_steps == 4

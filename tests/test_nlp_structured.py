@@ -52,8 +52,13 @@ def chain_problem(K=7, b=3, seed=0, neg=0.0, dup_row=False, border_var=False):
     def fun(x):
         X = blocks(x)
         U, V = X[:-1], X[1:]
-        tot = (jnp.sum(U**2) + 0.5 * jnp.sum(jnp.sin(U) * jnp.einsum("kij,kj->ki", Q, V))
-               + 0.1 * jnp.sum(U**4) + jnp.sum(X[-1] ** 2) - neg * jnp.sum(x[:nchain] ** 2))
+        tot = (
+            jnp.sum(U**2)
+            + 0.5 * jnp.sum(jnp.sin(U) * jnp.einsum("kij,kj->ki", Q, V))
+            + 0.1 * jnp.sum(U**4)
+            + jnp.sum(X[-1] ** 2)
+            - neg * jnp.sum(x[:nchain] ** 2)
+        )
         if border_var:
             tot = tot + (x[-1] - 1.0) ** 2 + 0.1 * x[-1] * jnp.sum(jnp.cos(x[:nchain]))
         return tot
@@ -61,9 +66,13 @@ def chain_problem(K=7, b=3, seed=0, neg=0.0, dup_row=False, border_var=False):
     def eq(x):
         X = blocks(x)
         U, V = X[:-1], X[1:]
-        links = (jnp.einsum("kri,ki->kr", A, jnp.tanh(U)) + jnp.einsum("kri,ki->kr", B, V)
-                 + 0.1 * (U[:, 0] * V[:, 1])[:, None] - 0.2
-                 + 0.3 * glob(x) * jnp.sum(U, axis=1)[:, None]).ravel()
+        links = (
+            jnp.einsum("kri,ki->kr", A, jnp.tanh(U))
+            + jnp.einsum("kri,ki->kr", B, V)
+            + 0.1 * (U[:, 0] * V[:, 1])[:, None]
+            - 0.2
+            + 0.3 * glob(x) * jnp.sum(U, axis=1)[:, None]
+        ).ravel()
         rows = [links, jnp.atleast_1d(P[0] @ X[0] - P[1] @ jnp.sin(X[-1]) - 0.1)]
         if dup_row:
             rows.append(links[:1])
@@ -82,7 +91,7 @@ def pendulum_problem(N=12, h=0.1):
     stacked per knot: q_0..q_N, w_0..w_N, u_0..u_N."""
 
     def split(x):
-        return x[:N + 1], x[N + 1:2 * (N + 1)], x[2 * (N + 1):]
+        return x[: N + 1], x[N + 1 : 2 * (N + 1)], x[2 * (N + 1) :]
 
     def acc(q, w, u):
         return -9.81 * jnp.sin(q) - 0.1 * w + u
@@ -97,15 +106,17 @@ def pendulum_problem(N=12, h=0.1):
         dq = q[1:] - q[:-1] - 0.5 * h * (w[1:] + w[:-1])
         dw = w[1:] - w[:-1] - 0.5 * h * (a[1:] + a[:-1])
         per = jnp.stack([q[N] - q[0], w[N] - w[0]])
-        return jnp.concatenate([jnp.stack([dq, dw], axis=1).ravel(), per,
-                                jnp.atleast_1d(q[N // 2] - 0.8)])
+        return jnp.concatenate(
+            [jnp.stack([dq, dw], axis=1).ravel(), per, jnp.atleast_1d(q[N // 2] - 0.8)]
+        )
 
     def ineq(x):
         q, w, u = split(x)
         return jnp.concatenate([400.0 - u**2, 1.5 - q[1:N]])
 
-    x0 = jnp.concatenate([0.3 * jnp.sin(jnp.arange(N + 1.0)), 0.1 * jnp.ones(N + 1),
-                          jnp.zeros(N + 1)])
+    x0 = jnp.concatenate(
+        [0.3 * jnp.sin(jnp.arange(N + 1.0)), 0.1 * jnp.ones(N + 1), jnp.zeros(N + 1)]
+    )
     vb = stacked_var_block((N + 1, 1), (N + 1, 1), (N + 1, 1))
     return fun, eq, ineq, np.asarray(x0), vb
 
@@ -146,19 +157,33 @@ def case(kind):
     rng = np.random.default_rng(0)
     n, mi = S.n, S.m_in
     f, c, lag, me = z_functions(fun, eq, ineq, n, mi, rng)
-    z = jnp.asarray(np.concatenate([x0 + 0.2 * rng.standard_normal(n),
-                                    rng.uniform(0.1, 1, mi)]))
+    z = jnp.asarray(np.concatenate([x0 + 0.2 * rng.standard_normal(n), rng.uniform(0.1, 1, mi)]))
     SD, DD = StructuredDerivatives(S), DenseDerivatives()
 
     @jax.jit
     def evaluate(z_):
         Js, Hs = SD.jacobian(c, z_), SD.hessian(lag, z_)
-        return (Js, Hs, Js._todense(), Hs._todense(), DD.jacobian(c, z_),
-                DD.hessian(lag, z_), SD.gradient(f, z_), DD.gradient(f, z_))
+        return (
+            Js,
+            Hs,
+            Js._todense(),
+            Hs._todense(),
+            DD.jacobian(c, z_),
+            DD.hessian(lag, z_),
+            SD.gradient(f, z_),
+            DD.gradient(f, z_),
+        )
 
-    return dict(S=S, SD=SD, z=z, c=c, lag=lag, ev=evaluate(z),
-                skkt=jax.jit(StructuredKKTSolver().factor_and_solve),
-                dkkt=jax.jit(DenseKKTSolver().factor_and_solve))
+    return dict(
+        S=S,
+        SD=SD,
+        z=z,
+        c=c,
+        lag=lag,
+        ev=evaluate(z),
+        skkt=jax.jit(StructuredKKTSolver().factor_and_solve),
+        dkkt=jax.jit(DenseKKTSolver().factor_and_solve),
+    )
 
 
 # --------------------------------------------------------------------------
@@ -229,8 +254,7 @@ def test_strict_border_raises_and_bad_inputs():
         BlockStructure.from_patterns(pat, vb, border=None)
     with pytest.raises(ValueError, match="max_border"):
         # a scrambled var_block breaks the chain
-        BlockStructure.from_patterns(pat, np.random.default_rng(1).permutation(vb),
-                                     max_border=2)
+        BlockStructure.from_patterns(pat, np.random.default_rng(1).permutation(vb), max_border=2)
     with pytest.raises(ValueError, match="shape"):
         BlockStructure.from_patterns(pat, vb[:-1])
     with pytest.raises(ValueError, match=">= -1"):
@@ -283,8 +307,13 @@ def inertia_ok_exact(Kmat, N, m):
 
 def make_indefinite(Hs, S, shift):
     real = jnp.asarray(S.var_idx < S.n, float)  # not on padding slots
-    return type(Hs)(Hs.Hd - shift * jax.vmap(jnp.diag)(real), Hs.Ho, Hs.HB,
-                    Hs.HBB - shift * jnp.eye(S.nborder), S)
+    return type(Hs)(
+        Hs.Hd - shift * jax.vmap(jnp.diag)(real),
+        Hs.Ho,
+        Hs.HB,
+        Hs.HBB - shift * jnp.eye(S.nborder),
+        S,
+    )
 
 
 def kkt_system(kind, seed):
@@ -312,8 +341,11 @@ def test_kkt_solve_and_inertia_match_dense(kind, elimination):
     indefinite) and True for large delta_w. Both chain eliminations (the
     chains have 6 to 11 blocks: the cyclic one pads them to a power of two)."""
     C = case(kind)
-    skkt = (C["skkt"] if elimination == "sequential" else
-            jax.jit(StructuredKKTSolver(elimination=elimination).factor_and_solve))
+    skkt = (
+        C["skkt"]
+        if elimination == "sequential"
+        else jax.jit(StructuredKKTSolver(elimination=elimination).factor_and_solve)
+    )
     Js, Hs, Jd, Hd, sigma, r_x, r_c = kkt_system(kind, seed=5)
     N, m = Hd.shape[0], Jd.shape[0]
     flags = []
@@ -329,16 +361,26 @@ def test_kkt_solve_and_inertia_match_dense(kind, elimination):
                 ref = np.linalg.lstsq(Km, rhs, rcond=None)[0]
                 res = Km @ np.concatenate([dx, dy]) - rhs
                 assert np.max(np.abs(res)) < 1e-7 * (1 + np.max(np.abs(ref))), (dw, dc)
-                np.testing.assert_allclose(dx, dx0, rtol=1e-6,
-                                           atol=1e-7 * (1 + np.max(np.abs(dx0))))
+                np.testing.assert_allclose(
+                    dx, dx0, rtol=1e-6, atol=1e-7 * (1 + np.max(np.abs(dx0)))
+                )
     assert not flags[0] and flags[-1]
 
 
-@pytest.mark.parametrize("field, value", [("elimination", "nested"), ("krylov_steps", -1),
-                                          ("krylov_steps", 2.5), ("krylov_tol", -1e-12),
-                                          ("krylov_tol", "tight"), ("krylov_steps", True),
-                                          ("precond_delta_c", 0.0), ("refinement_steps", -1),
-                                          ("refinement_tol", float("nan"))])
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("elimination", "nested"),
+        ("krylov_steps", -1),
+        ("krylov_steps", 2.5),
+        ("krylov_tol", -1e-12),
+        ("krylov_tol", "tight"),
+        ("krylov_steps", True),
+        ("precond_delta_c", 0.0),
+        ("refinement_steps", -1),
+        ("refinement_tol", float("nan")),
+    ],
+)
 def test_bad_kkt_solver_field_raises(field, value):
     with pytest.raises(ValueError, match=field):
         StructuredKKTSolver(**{field: value})
@@ -441,11 +483,10 @@ def test_structured_implicit_tangent_matches_pinv_and_finite_differences():
     pinv = SolverOptions(implicit_diff="pinv")
 
     n = x0.shape[0]
-    upper = jnp.full(n, jnp.inf).at[2 * 11:].set(8.0)
+    upper = jnp.full(n, jnp.inf).at[2 * 11 :].set(8.0)
 
     def xstar(p, opts):
-        r = minimize(f_p, jnp.asarray(x0), eq=eq_p, ineq=in_p, upper=upper, args=(p,),
-                     options=opts)
+        r = minimize(f_p, jnp.asarray(x0), eq=eq_p, ineq=in_p, upper=upper, args=(p,), options=opts)
         return r.x, r.converged, r.multipliers.upper
 
     p0 = 0.8
@@ -508,6 +549,7 @@ def test_krylov_kkt_solve_matches_the_system_asked_for(kind, tol):
             ref = np.linalg.solve(Km, rhs)
             res = Km @ np.concatenate([dx, dy]) - rhs
             assert np.max(np.abs(res)) < 1e-9 * (1 + np.max(np.abs(ref))), (dw, dc)
-            np.testing.assert_allclose(np.concatenate([dx, dy]), ref, rtol=1e-6,
-                                       atol=1e-8 * (1 + np.max(np.abs(ref))))
+            np.testing.assert_allclose(
+                np.concatenate([dx, dy]), ref, rtol=1e-6, atol=1e-8 * (1 + np.max(np.abs(ref)))
+            )
     assert bool(solve(Hs, Js, sigma, 100.0, 1e-13, r_x, r_c)[1])

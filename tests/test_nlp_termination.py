@@ -17,11 +17,16 @@ def _point(zl_mult, shift=0.0, y=(0.0,), c=(0.0,)):
     """min x0^2 + x1 s.t. x1 >= 0 (bound) at x = (0, 1e-9 + shift): the
     gradient is (0, 1), balanced by the bound multiplier zl_mult."""
     spec = _Spec(lambda x: x[0] ** 2 + x[1], lambda x: x[:1] * 0.0, None, 2, 1, 0)
-    p = make_problem(spec, (), jnp.asarray([-jnp.inf, 0.0]), jnp.asarray([jnp.inf, jnp.inf]),
-                     OPT.feas_tol)
+    p = make_problem(
+        spec, (), jnp.asarray([-jnp.inf, 0.0]), jnp.asarray([jnp.inf, jnp.inf]), OPT.feas_tol
+    )
     z = jnp.asarray([0.0, 1e-9 + shift])
-    st = types.SimpleNamespace(y=jnp.asarray(y), z_lower=jnp.asarray([0.0, zl_mult]),
-                               z_upper=jnp.zeros(2), c=jnp.asarray(c))
+    st = types.SimpleNamespace(
+        y=jnp.asarray(y),
+        z_lower=jnp.asarray([0.0, zl_mult]),
+        z_upper=jnp.zeros(2),
+        c=jnp.asarray(c),
+    )
     g = jnp.asarray([0.0, 1.0])
     dL, dU = p.distances(z)
     meas = optimality_measures(p, OPT, st, g, jnp.zeros(2), dL, dU)
@@ -57,8 +62,7 @@ def test_the_dual_error_is_scaled_by_the_multipliers():
     assert float(meas.error(0.0)) <= OPT.tol
     assert bool(converged(meas, jnp.asarray(0.0), 1.0, OPT))
     # the unscaled dual tolerance still applies
-    assert not bool(converged(meas, jnp.asarray(0.0), 1.0,
-                              SolverOptions(dual_inf_tol=1e-8)))
+    assert not bool(converged(meas, jnp.asarray(0.0), 1.0, SolverOptions(dual_inf_tol=1e-8)))
 
 
 def test_barrier_error_measures_complementarity_against_mu():

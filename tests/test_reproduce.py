@@ -18,14 +18,25 @@ from jaxbiped.studies import repro_stages, reproduce
 from jaxbiped.studies.repro_config import SETS, ReproConfig, expected_seconds
 from jaxbiped.studies.repro_store import StageStore
 
-TINY = ReproConfig(knots=12, exempt=2, gains=(60.0, 80.0, 100.0), energy_gains=(60.0, 100.0),
-                   energy_steps=2, warmup_steps=2, push_steps=4, lqr_steps=3,
-                   femur_masses=(6.0, 7.0, 8.0), tibia_masses=(3.0, 4.0, 5.0))
+TINY = ReproConfig(
+    knots=12,
+    exempt=2,
+    gains=(60.0, 80.0, 100.0),
+    energy_gains=(60.0, 100.0),
+    energy_steps=2,
+    warmup_steps=2,
+    push_steps=4,
+    lqr_steps=3,
+    femur_masses=(6.0, 7.0, 8.0),
+    tibia_masses=(3.0, 4.0, 5.0),
+)
 
 
 def _gaits(cots, failed=()):
-    return {k: dict(converged=k not in failed, cot=c, status="failed" if k in failed else "converged")
-            for k, c in cots.items()}
+    return {
+        k: dict(converged=k not in failed, cot=c, status="failed" if k in failed else "converged")
+        for k, c in cots.items()
+    }
 
 
 def _row(wn, lam, cot, found=True, step=0.6):
@@ -49,18 +60,25 @@ def test_pareto_mask_against_brute_force(rng):
     x, y = rng.random(40), rng.random(40)
     mask = cl.pareto_mask(x, y)
     for i in range(40):
-        dominated = any(x[j] <= x[i] and y[j] <= y[i] and (x[j] < x[i] or y[j] < y[i]) for j in range(40))
+        dominated = any(
+            x[j] <= x[i] and y[j] <= y[i] and (x[j] < x[i] or y[j] < y[i]) for j in range(40)
+        )
         assert mask[i] == (not dominated)
     assert cl.pareto_mask([1, 1], [2, 2]).all()  # ties dominate nothing
 
 
 def test_pareto_sets_and_fastest_convergence():
-    closed = {2: [_row(60, 0.2, 0.30), _row(80, 0.25, 0.25)],
-              3: [_row(60, 0.4, 0.20)],
-              5: [_row(60, 0.6, 0.10)],
-              1: [_row(60, 0.5, 0.35), _row(80, 0.1, 0.9, found=False),  # no fixed point: ignored
-                  _row(100, 0.05, -3.0, step=-0.2)],  # an orbit stepping backwards: ignored
-              4: [_row(60, 0.7, 0.40)]}
+    closed = {
+        2: [_row(60, 0.2, 0.30), _row(80, 0.25, 0.25)],
+        3: [_row(60, 0.4, 0.20)],
+        5: [_row(60, 0.6, 0.10)],
+        1: [
+            _row(60, 0.5, 0.35),
+            _row(80, 0.1, 0.9, found=False),  # no fixed point: ignored
+            _row(100, 0.05, -3.0, step=-0.2),
+        ],  # an orbit stepping backwards: ignored
+        4: [_row(60, 0.7, 0.40)],
+    }
     assert cl.pareto_sets(closed).verdict == cl.REPRODUCED
     assert cl.fastest_convergence(closed).verdict == cl.REPRODUCED
     closed[4] = [_row(60, 0.1, 0.40)]
@@ -164,11 +182,21 @@ class FakeStages:
         self.calls.append(("gait", k))
         n = cfg.knots
         conv = k != self.failed_set
-        rec = dict(masses=[1.0] * 5, status="converged" if conv else "max_iterations", converged=conv,
-                   iterations=100 + k, cot=PAPER_LIKE[k], cot_unregularised=PAPER_LIKE[k] * 0.99,
-                   max_violation=1e-9 if conv else 1e-2, solve_seconds=1.0, compile_seconds=0.0,
-                   t=np.linspace(0, 0.6, n + 1).tolist(), q=np.zeros((n + 1, 5)).tolist(),
-                   dq=np.zeros((n + 1, 5)).tolist(), u=np.zeros((n, 4)).tolist())
+        rec = dict(
+            masses=[1.0] * 5,
+            status="converged" if conv else "max_iterations",
+            converged=conv,
+            iterations=100 + k,
+            cot=PAPER_LIKE[k],
+            cot_unregularised=PAPER_LIKE[k] * 0.99,
+            max_violation=1e-9 if conv else 1e-2,
+            solve_seconds=1.0,
+            compile_seconds=0.0,
+            t=np.linspace(0, 0.6, n + 1).tolist(),
+            q=np.zeros((n + 1, 5)).tolist(),
+            dq=np.zeros((n + 1, 5)).tolist(),
+            u=np.zeros((n, 4)).tolist(),
+        )
         return rec, object()
 
     def closed_loop(self, cfg, rec):
@@ -179,32 +207,74 @@ class FakeStages:
         rows = []
         for wn in cfg.gains:
             r = _row(wn, 0.2 + 0.05 * k + 0.001 * wn, rec["cot"] * (3 - wn / 100))
-            r.update(hold="still", fixed_point_residual=1e-12, step_duration_s=0.6,
-                     early_work_fraction=0.2, walk_from_nominal_fell=False, early_fraction=0.1,
-                     walk_from_nominal_cot=[rec["cot"] * 1.1], walk_from_nominal_duration_s=[0.6])
+            r.update(
+                hold="still",
+                fixed_point_residual=1e-12,
+                step_duration_s=0.6,
+                early_work_fraction=0.2,
+                walk_from_nominal_fell=False,
+                early_fraction=0.1,
+                walk_from_nominal_cot=[rec["cot"] * 1.1],
+                walk_from_nominal_duration_s=[0.6],
+            )
             for p in ("hip", "knee", "torso"):
-                r.update({f"push_{p}_fell_at_step": None, f"push_{p}_final_error": 1e-4,
-                          f"push_{p}_recovered": True, f"push_{p}_decay": r["lambda"]})
+                r.update(
+                    {
+                        f"push_{p}_fell_at_step": None,
+                        f"push_{p}_final_error": 1e-4,
+                        f"push_{p}_recovered": True,
+                        f"push_{p}_decay": r["lambda"],
+                    }
+                )
             rows.append(r)
         return rows
 
     def energy_traces(self, cfg, rec):
         self.calls.append(("energy",))
         t = np.linspace(0, 1.2, 20)
-        return [dict(wn=wn, t=t.tolist(), energy=(300 + t).tolist(), work=(wn * t).tolist(), fell=False,
-                     cot_per_step=[0.1, 0.1]) for wn in cfg.energy_gains]
+        return [
+            dict(
+                wn=wn,
+                t=t.tolist(),
+                energy=(300 + t).tolist(),
+                work=(wn * t).tolist(),
+                fell=False,
+                cot_per_step=[0.1, 0.1],
+            )
+            for wn in cfg.energy_gains
+        ]
 
     def lqr_walk(self, cfg, rec):
         self.calls.append(("lqr",))
-        return dict(steps=cfg.lqr_steps, steps_before_fall=2, fell=[False, False, True],
-                    step_duration=[0.6, 0.61, 0.4], cot_per_step=[0.1, 0.2, 0.3])
+        return dict(
+            steps=cfg.lqr_steps,
+            steps_before_fall=2,
+            fell=[False, False, True],
+            step_duration=[0.6, 0.61, 0.4],
+            cot_per_step=[0.1, 0.2, 0.3],
+        )
 
     def mass_sweep(self, cfg, masses, anchor, out_dir=None, progress=True):
         self.calls.append(("sweep",))
-        rows = [dict(masses=m, status="converged" if i else "max_iterations", converged=bool(i),
-                     iterations=10, cot=0.05 + 0.002 * m[2], start="warm") for i, m in enumerate(masses)]
-        return dict(masses=[r["masses"] for r in rows], converged=[r["converged"] for r in rows],
-                    cot=[r["cot"] for r in rows], rows=rows, wall_seconds=1.0, compile_seconds=0.0)
+        rows = [
+            dict(
+                masses=m,
+                status="converged" if i else "max_iterations",
+                converged=bool(i),
+                iterations=10,
+                cot=0.05 + 0.002 * m[2],
+                start="warm",
+            )
+            for i, m in enumerate(masses)
+        ]
+        return dict(
+            masses=[r["masses"] for r in rows],
+            converged=[r["converged"] for r in rows],
+            cot=[r["cot"] for r in rows],
+            rows=rows,
+            wall_seconds=1.0,
+            compile_seconds=0.0,
+        )
 
 
 PAPER_LIKE_BY_COT = {v: k for k, v in PAPER_LIKE.items()}
@@ -221,15 +291,24 @@ def test_reproduce_report_and_resume(tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         reproduce(tmp_path, config=TINY, progress=False)
     done = sorted(p.name for p in (tmp_path / "stages").glob("*.json"))
-    assert done == ["closed_loop_set1.json", "closed_loop_set2.json"] + [f"gait_set{k}.json" for k in SETS]
+    assert done == ["closed_loop_set1.json", "closed_loop_set2.json"] + [
+        f"gait_set{k}.json" for k in SETS
+    ]
 
     fake2 = FakeStages(failed_set=4)
     _install(monkeypatch, fake2)
     res = reproduce(tmp_path, config=TINY, progress=False)
     # finished stages were loaded, not recomputed; the failed set's closed loop is skipped;
     # the anchor's gait is re-solved once (in memory) to warm-start the sweeps
-    assert fake2.calls == [("closed", 3), ("closed", 5), ("energy",), ("lqr",), ("gait", 5), ("sweep",),
-                           ("sweep",)]
+    assert fake2.calls == [
+        ("closed", 3),
+        ("closed", 5),
+        ("energy",),
+        ("lqr",),
+        ("gait", 5),
+        ("sweep",),
+        ("sweep",),
+    ]
     text = (tmp_path / "report.md").read_text()
     assert "| 4 | 5/5/5/5/50 | max_iterations |" in text and "failed" in text  # failed set kept
     assert "Set 4: skipped" in text
@@ -238,7 +317,11 @@ def test_reproduce_report_and_resume(tmp_path, monkeypatch):
         png = next((tmp_path / "figures").glob(f"{fig}_*.png"))
         assert png.read_bytes()[:4] == b"\x89PNG"
     verdicts = {c.text: c.verdict for c in res["claims"]}
-    assert len(verdicts) == 8 and set(verdicts.values()) <= {cl.REPRODUCED, cl.NOT_REPRODUCED, cl.INCONCLUSIVE}
+    assert len(verdicts) == 8 and set(verdicts.values()) <= {
+        cl.REPRODUCED,
+        cl.NOT_REPRODUCED,
+        cl.INCONCLUSIVE,
+    }
     assert all(c.text in text for c in res["claims"])
 
     fake3 = FakeStages(failed_set=4)
@@ -258,8 +341,13 @@ def test_lqr_stage_on_a_real_gait():
     optimized step (its duration T and its COT, up to the collocation error
     of N = 60 against the adaptive simulation), and the record is plain data."""
     data = np.load(Path(__file__).parent / "data" / "set5_gait.npz")
-    rec = dict(masses=list(PAPER_MASSES_5), t=data["t"].tolist(), q=data["q"].tolist(),
-               dq=data["dq"].tolist(), u=data["u"].tolist())
+    rec = dict(
+        masses=list(PAPER_MASSES_5),
+        t=data["t"].tolist(),
+        q=data["q"].tolist(),
+        dq=data["dq"].tolist(),
+        u=data["u"].tolist(),
+    )
     cfg = ReproConfig(lqr_steps=2)
     out = repro_stages.lqr_walk(cfg, rec)
     json.dumps(out)  # JSON-ready
@@ -275,8 +363,13 @@ def test_lqr_stage_on_a_real_gait():
 def test_energy_stage_on_a_real_gait():
     """Fig. 8's data: one PFL step of the set-5 optimum; time increases, work accrues, energy finite."""
     data = np.load(Path(__file__).parent / "data" / "set5_gait.npz")
-    rec = dict(masses=list(PAPER_MASSES_5), t=data["t"].tolist(), q=data["q"].tolist(),
-               dq=data["dq"].tolist(), u=data["u"].tolist())
+    rec = dict(
+        masses=list(PAPER_MASSES_5),
+        t=data["t"].tolist(),
+        q=data["q"].tolist(),
+        dq=data["dq"].tolist(),
+        u=data["u"].tolist(),
+    )
     (tr,) = repro_stages.energy_traces(ReproConfig(energy_gains=(80.0,), energy_steps=1), rec)
     json.dumps(tr)
     t, w, e = (np.asarray(tr[k]) for k in ("t", "work", "energy"))

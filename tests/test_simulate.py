@@ -54,7 +54,7 @@ def test_pfl_linearises_the_outputs(rng):
         ddq = m.forward_dynamics(q, dq, u, PARAMS)
         q_des, dq_des = ref.state(t, k)
         ddq_ref = m.forward_dynamics(q_des, dq_des, ref.u[k], PARAMS)
-        v = -70.0**2 * S @ (q - q_des) - 2 * 70.0 * S @ (dq - dq_des)
+        v = -(70.0**2) * S @ (q - q_des) - 2 * 70.0 * S @ (dq - dq_des)
         np.testing.assert_allclose(S @ ddq, S @ ddq_ref + v, rtol=1e-9, atol=1e-7)
 
 
@@ -89,8 +89,11 @@ def test_push_at_a_time_between_knots():
     pushing 5 ms earlier, or not at all, must not."""
     x0 = jnp.array([3.3, 2.9, -0.2, -0.4, 0.1, 0.5, -1.0, 2.0, 0.3, -0.2])
     shifted = TK.at[10].set(0.105)  # same shape: one compilation for all calls
-    run = jax.jit(lambda tk, tp: sim.simulate_step(
-        PARAMS, Passive(), x0, tk, push=sim.make_push("torso", 10.0, (1.0, 0.5), time=tp)))
+    run = jax.jit(
+        lambda tk, tp: sim.simulate_step(
+            PARAMS, Passive(), x0, tk, push=sim.make_push("torso", 10.0, (1.0, 0.5), time=tp)
+        )
+    )
     a, b = run(TK, 0.105), run(shifted, 0.105)
     early, none = run(TK, 0.1), run(TK, -1.0)
     assert bool(a.fell) and float(a.duration) > 0.2, "the step runs well past the push"
@@ -142,9 +145,29 @@ def test_simulate_cli_json(capsys, tmp_path):
 
     from jaxbiped import cli
 
-    assert cli.main(["simulate", "--gait", GAIT_FILE, "--steps", "2", "--wn", "80", "--json",
-                     "--push", "torso", "--push-impulse", "2", "--push-time", "0.105",
-                     "--out", str(tmp_path)]) == 0
+    assert (
+        cli.main(
+            [
+                "simulate",
+                "--gait",
+                GAIT_FILE,
+                "--steps",
+                "2",
+                "--wn",
+                "80",
+                "--json",
+                "--push",
+                "torso",
+                "--push-impulse",
+                "2",
+                "--push-time",
+                "0.105",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
     assert len(out["steps"]) == 2
     assert out["push"]["time_s"] == 0.105 and out["push"]["impulse_Ns"] == [2.0, 0.0]
@@ -172,7 +195,6 @@ def test_simulate_cli_bad_input(tmp_path, capsys):
         cli.main(["simulate", "--gait", GAIT_FILE, "--push", "elbow"])
 
 
-
 def _self_generated_reference(sub=20, window=0.25):
     """A trajectory of the model itself: the set-5 gait's zero-order-hold torques,
     integrated open loop from its initial state by scipy's DOP853 at 1e-12 (an
@@ -190,12 +212,20 @@ def _self_generated_reference(sub=20, window=0.25):
     n = int(round(window / h))
     t = h * np.arange(n + 1)
     u = np.repeat(np.asarray(gait.u), sub, axis=0)[:n]  # u_k held on its sub-intervals
-    rhs = jax.jit(lambda x, uk: jnp.concatenate([x[5:], m.forward_dynamics(x[:5], x[5:], uk, PARAMS)]))
+    rhs = jax.jit(
+        lambda x, uk: jnp.concatenate([x[5:], m.forward_dynamics(x[:5], x[5:], uk, PARAMS)])
+    )
     x = np.concatenate([gait.q[0], gait.dq[0]])
     xs = [x]
     for k in range(n):  # interval by interval: the torque jumps only at the knots
-        sol = solve_ivp(lambda _, y: np.asarray(rhs(y, u[k])), (t[k], t[k + 1]), x,
-                        method="DOP853", rtol=1e-12, atol=1e-12)
+        sol = solve_ivp(
+            lambda _, y: np.asarray(rhs(y, u[k])),
+            (t[k], t[k + 1]),
+            x,
+            method="DOP853",
+            rtol=1e-12,
+            atol=1e-12,
+        )
         x = sol.y[:, -1]
         xs.append(x)
     return t, np.array(xs), u

@@ -26,10 +26,17 @@ TIGHT = sim.SimOptions(rtol=1e-12, atol=1e-12)
 def test_poincare_jacobian_autodiff_vs_finite_differences_and_saltation():
     ctrl = PFL(REF, wn=80.0)
     P = jax.jit(lambda x: st.poincare_map(PARAMS, ctrl, x, TK, TIGHT))
-    J_ad = np.asarray(jax.jit(jax.jacfwd(lambda x: st.poincare_map(PARAMS, ctrl, x, TK, TIGHT)))(X0))
+    J_ad = np.asarray(
+        jax.jit(jax.jacfwd(lambda x: st.poincare_map(PARAMS, ctrl, x, TK, TIGHT)))(X0)
+    )
     eps = 1e-5
-    J_fd = np.stack([(np.asarray(P(X0 + eps * e)) - np.asarray(P(X0 - eps * e))) / (2 * eps)
-                     for e in np.eye(10)], axis=1)
+    J_fd = np.stack(
+        [
+            (np.asarray(P(X0 + eps * e)) - np.asarray(P(X0 - eps * e))) / (2 * eps)
+            for e in np.eye(10)
+        ],
+        axis=1,
+    )
     scale = np.abs(J_fd).max()
     assert scale > 1.0, "the map is not trivial"
     np.testing.assert_allclose(J_ad, J_fd, atol=1e-5 * scale)

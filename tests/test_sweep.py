@@ -37,8 +37,9 @@ def _env(devices=None):
 @pytest.fixture(scope="module")
 def batched(tmp_path_factory):
     out = tmp_path_factory.mktemp("batched") / "out.json"
-    subprocess.run([sys.executable, str(WORKER), "batched", str(out)], env=_env(2), check=True,
-                   timeout=1500)
+    subprocess.run(
+        [sys.executable, str(WORKER), "batched", str(out)], env=_env(2), check=True, timeout=1500
+    )
     return json.loads(out.read_text())
 
 
@@ -123,8 +124,12 @@ def test_fallback_parks_converged_points_at_their_optimum(batched):
 def test_killed_sweep_resumes_without_losing_points(tmp_path):
     out = tmp_path / "sweep"
     first = out / "points" / "00000.npz"
-    proc = subprocess.Popen([sys.executable, str(WORKER), "resumable", str(out)],
-                            env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, str(WORKER), "resumable", str(out)],
+        env=_env(),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         t0 = time.time()
         while not first.exists():
@@ -142,7 +147,10 @@ def test_killed_sweep_resumes_without_losing_points(tmp_path):
     res = sweep_gaits(masses, sweep_worker.SPEC, chunk=1, out_dir=out, progress=False)
     assert first.stat().st_mtime_ns == stamp  # the finished point was loaded, not redone
     assert sorted(p.name for p in (out / "points").glob("*.npz")) == [
-        "00000.npz", "00001.npz", "00002.npz"]
+        "00000.npz",
+        "00001.npz",
+        "00002.npz",
+    ]
     # the loaded points are the killed process's results, as it wrote them
     k = len(done_before)
     for i in range(k):
@@ -169,8 +177,13 @@ def test_bad_masses():
         sweep_gaits(-np.ones((2, 5)))
 
 
-@pytest.mark.parametrize("kw, msg", [(dict(chunk=2, vectorize=False), "one point per device"),
-                                     (dict(vectorize="no"), "vectorize must be")])
+@pytest.mark.parametrize(
+    "kw, msg",
+    [
+        (dict(chunk=2, vectorize=False), "one point per device"),
+        (dict(vectorize="no"), "vectorize must be"),
+    ],
+)
 def test_bad_vectorize_raises(kw, msg):
     if len(jax.devices()) != 1:
         pytest.skip("written for one device")
@@ -192,9 +205,14 @@ def test_per_device_path_solves_unbatched(monkeypatch):
 
     spec, p = sweep_worker.SPEC, jb.from_masses(sweep_worker.SET5)
     one = lambda t: jax.tree_util.tree_map(lambda a: jnp.asarray(a)[None], t)  # noqa: E731
-    args = (one(p), one(tr.flatten(jb.default_guess(p, spec))),
-            jnp.array([1.0, 0.0, 0.01]), one(neutral_multipliers(p, spec)),
-            jnp.array([1e-4]), jnp.array([1e-2]))  # barrier and push: one per point
+    args = (
+        one(p),
+        one(tr.flatten(jb.default_guess(p, spec))),
+        jnp.array([1.0, 0.0, 0.01]),
+        one(neutral_multipliers(p, spec)),
+        jnp.array([1e-4]),
+        jnp.array([1e-2]),
+    )  # barrier and push: one per point
     seen, real = [], sw.solve_stage
 
     def spy(*a, **k):

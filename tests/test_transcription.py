@@ -23,8 +23,16 @@ def _exact_trajectory(spec, u_of_interval):
 
     def one(x, u):
         sol = diffrax.diffeqsolve(
-            term, diffrax.Dopri8(), 0.0, h, h / 4, x, args=u, max_steps=10_000,
-            stepsize_controller=diffrax.PIDController(rtol=1e-13, atol=1e-13))
+            term,
+            diffrax.Dopri8(),
+            0.0,
+            h,
+            h / 4,
+            x,
+            args=u,
+            max_steps=10_000,
+            stepsize_controller=diffrax.PIDController(rtol=1e-13, atol=1e-13),
+        )
         x1 = sol.ys[-1]
         return x1, x1
 
@@ -105,9 +113,16 @@ def test_cot_regularised_bounds_the_exact_value():
 
 @pytest.mark.parametrize(
     "kwargs, field",
-    [(dict(duration=0.0), "duration"), (dict(duration=-1.0), "duration"), (dict(knots=5), "knots"),
-     (dict(scheme="rk4"), "scheme"), (dict(cost="energy"), "cost"), (dict(stride=float("nan")), "stride"),
-     (dict(friction=-0.2), "friction"), (dict(eps2=0.0), "eps2")],
+    [
+        (dict(duration=0.0), "duration"),
+        (dict(duration=-1.0), "duration"),
+        (dict(knots=5), "knots"),
+        (dict(scheme="rk4"), "scheme"),
+        (dict(cost="energy"), "cost"),
+        (dict(stride=float("nan")), "stride"),
+        (dict(friction=-0.2), "friction"),
+        (dict(eps2=0.0), "eps2"),
+    ],
 )
 def test_bad_spec_raises(kwargs, field):
     with pytest.raises(ValueError, match=field):

@@ -33,12 +33,19 @@ from jaxbiped.studies.closed_loop import (
 from ..tables import md_table
 
 NAME = "gain_table"
-COMPARES = ("jaxbiped's own set-5 optimum in closed loop against the PFL gain wn: the Poincare "
-            "map's largest eigenvalue at the fixed point, the simulated COT, how early the work is "
-            "done, and 10 N s pushes at the hip, stance knee and torso; then the paper's TV-LQR "
-            "baseline walked from the gait's initial state for four weightings.")
-FULL = {"mass_set": 5, "knots": 60, "gains": [60.0, 70.0, 80.0, 90.0, 100.0], "holds": ["still"],
-        "lqr_steps": 20}
+COMPARES = (
+    "jaxbiped's own set-5 optimum in closed loop against the PFL gain wn: the Poincare "
+    "map's largest eigenvalue at the fixed point, the simulated COT, how early the work is "
+    "done, and 10 N s pushes at the hip, stance knee and torso; then the paper's TV-LQR "
+    "baseline walked from the gait's initial state for four weightings."
+)
+FULL = {
+    "mass_set": 5,
+    "knots": 60,
+    "gains": [60.0, 70.0, 80.0, 90.0, 100.0],
+    "holds": ["still"],
+    "lqr_steps": 20,
+}
 QUICK = {"mass_set": 5, "knots": 20, "gains": [80.0], "holds": ["still"], "lqr_steps": 2}
 
 
@@ -60,26 +67,41 @@ def lqr_walks(params, t, traj, steps, weights=LQR_WEIGHTS, hold="still"):
     for w in weights:
         r = run(jnp.asarray(w))
         fell = np.asarray(r.fell)
-        out.append({"q_weight": w[0], "dq_weight": w[1], "r_weight": w[2], "hold": hold,
-                    "steps": steps, "fell_at_step": int(np.argmax(fell)) if fell.any() else None,
-                    "touchdown": np.asarray(r.touchdown).tolist(),
-                    "duration_s": np.asarray(r.duration).tolist(),
-                    "step_length_m": np.asarray(r.step_length).tolist(),
-                    "cot": [None if f else float(c) for f, c in zip(fell, np.asarray(r.cot), strict=False)]})
+        out.append(
+            {
+                "q_weight": w[0],
+                "dq_weight": w[1],
+                "r_weight": w[2],
+                "hold": hold,
+                "steps": steps,
+                "fell_at_step": int(np.argmax(fell)) if fell.any() else None,
+                "touchdown": np.asarray(r.touchdown).tolist(),
+                "duration_s": np.asarray(r.duration).tolist(),
+                "step_length_m": np.asarray(r.step_length).tolist(),
+                "cot": [
+                    None if f else float(c) for f, c in zip(fell, np.asarray(r.cot), strict=False)
+                ],
+            }
+        )
     return out
 
 
 def run(mass_set, knots, gains, holds, lqr_steps):
     params = model.paper_params(mass_set)
-    spec = GaitSpec() if knots == 60 else GaitSpec(knots=knots, exempt=max(1, round(5 * knots / 60)))
+    spec = (
+        GaitSpec() if knots == 60 else GaitSpec(knots=knots, exempt=max(1, round(5 * knots / 60)))
+    )
     sol = optimize(params, spec)
     if not sol.converged:
         raise RuntimeError(f"gait optimization failed: {sol.message()}")
     t, traj, cot_opt = np.asarray(sol.t), sol.trajectory, float(sol.cot)
-    res = {"gait": f"jaxbiped.gait.optimize, paper set {mass_set}, N = {knots}", "set": mass_set,
-           "cot_optimized": cot_opt,
-           "nominal_early_work_fraction": nominal_work_fraction(t, traj.dq, traj.u, 0.1),
-           "studies": {}}
+    res = {
+        "gait": f"jaxbiped.gait.optimize, paper set {mass_set}, N = {knots}",
+        "set": mass_set,
+        "cot_optimized": cot_opt,
+        "nominal_early_work_fraction": nominal_work_fraction(t, traj.dq, traj.u, 0.1),
+        "studies": {},
+    }
     t0 = time.perf_counter()
     res["lqr"] = lqr_walks(params, t, traj, lqr_steps)
     res["lqr_seconds_with_compilation"] = time.perf_counter() - t0
@@ -92,22 +114,36 @@ def run(mass_set, knots, gains, holds, lqr_steps):
 
 
 def table(res):
-    out = [f"Gait: {res['gait']}, optimizer COT {res['cot_optimized']:.5f}; the optimizer's own "
-           f"trajectory does {100 * res['nominal_early_work_fraction']:.0f} % of its work in the "
-           "first 10 % of T."]
+    out = [
+        f"Gait: {res['gait']}, optimizer COT {res['cot_optimized']:.5f}; the optimizer's own "
+        f"trajectory does {100 * res['nominal_early_work_fraction']:.0f} % of its work in the "
+        "first 10 % of T."
+    ]
     for _hold, st in res["studies"].items():
         out.append(markdown_table(st["rows"], res["cot_optimized"]).rstrip())
-    rows = [(f"{r['q_weight']:g}", f"{r['dq_weight']:g}", f"{r['r_weight']:g}",
-             "no fall" if r["fell_at_step"] is None else f"fell in step {r['fell_at_step']} (from 0)",
-             ", ".join(f"{v:.3f}" for v in r["step_length_m"][:6]))
-            for r in res["lqr"]]
-    out.append(f"TV-LQR, Q = diag(q (x5), dq (x5)), R = r I, walked {res['lqr'][0]['steps']} steps:\n\n"
-               + md_table(["q", "dq", "r", "outcome", "step lengths (m), steps 0-5"], rows))
+    rows = [
+        (
+            f"{r['q_weight']:g}",
+            f"{r['dq_weight']:g}",
+            f"{r['r_weight']:g}",
+            "no fall"
+            if r["fell_at_step"] is None
+            else f"fell in step {r['fell_at_step']} (from 0)",
+            ", ".join(f"{v:.3f}" for v in r["step_length_m"][:6]),
+        )
+        for r in res["lqr"]
+    ]
+    out.append(
+        f"TV-LQR, Q = diag(q (x5), dq (x5)), R = r I, walked {res['lqr'][0]['steps']} steps:\n\n"
+        + md_table(["q", "dq", "r", "outcome", "step lengths (m), steps 0-5"], rows)
+    )
     return "\n\n".join(out)
 
 
 def headline(res):
     rows = next(iter(res["studies"].values()))["rows"]
     lam = [r["lambda"] for r in rows]
-    return (f"PFL on jaxbiped's set-5 optimum: lambda {min(lam):.2f}-{max(lam):.2f} over "
-            f"wn {rows[0]['wn']:g}-{rows[-1]['wn']:g}")
+    return (
+        f"PFL on jaxbiped's set-5 optimum: lambda {min(lam):.2f}-{max(lam):.2f} over "
+        f"wn {rows[0]['wn']:g}-{rows[-1]['wn']:g}"
+    )

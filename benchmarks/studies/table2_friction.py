@@ -18,9 +18,11 @@ from jaxbiped.gait import GaitSpec, optimize
 from jaxbiped.gait.optimize import solver_options
 
 NAME = "table2_friction"
-COMPARES = ("Table II (optimal COT of the five paper mass sets) solved by jaxbiped with a friction "
-            "cone, mu = 0.25, beside the paper's COT_opt: status, iterations, COT, the largest "
-            "torque.")
+COMPARES = (
+    "Table II (optimal COT of the five paper mass sets) solved by jaxbiped with a friction "
+    "cone, mu = 0.25, beside the paper's COT_opt: status, iterations, COT, the largest "
+    "torque."
+)
 FULL = {"sets": [1, 2, 3, 4, 5], "knots": 60, "friction": 0.25}
 QUICK = {"sets": [5], "knots": 20, "friction": 0.25}
 
@@ -36,13 +38,22 @@ def run(sets, knots, friction):
         t0 = time.perf_counter()
         sol = optimize(model.paper_params(s), spec, options=opts)
         paper = float(model.PAPER_COT[s])
-        rows.append({"set": s, "status": sol.status, "converged": sol.converged,
-                     "iterations": sol.iterations, "cot": sol.cot,
-                     "cot_unregularised": sol.cot_unregularised, "paper_cot": paper,
-                     "ratio": sol.cot / paper, "max_violation": sol.report.max_violation,
-                     "max_abs_torque_Nm": float(abs(sol.u).max()),
-                     "solve_seconds": sol.solve_seconds,
-                     "wall_seconds_incl_compile": time.perf_counter() - t0})
+        rows.append(
+            {
+                "set": s,
+                "status": sol.status,
+                "converged": sol.converged,
+                "iterations": sol.iterations,
+                "cot": sol.cot,
+                "cot_unregularised": sol.cot_unregularised,
+                "paper_cot": paper,
+                "ratio": sol.cot / paper,
+                "max_violation": sol.report.max_violation,
+                "max_abs_torque_Nm": float(abs(sol.u).max()),
+                "solve_seconds": sol.solve_seconds,
+                "wall_seconds_incl_compile": time.perf_counter() - t0,
+            }
+        )
         print(f"set {s}: {sol.message()}", flush=True)
     return {"spec": spec.options_summary(), "kkt_solver": repr(opts.kkt_solver), "rows": rows}
 
@@ -50,16 +61,22 @@ def run(sets, knots, friction):
 def table(res):
     lines = [HEADER, "|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
-        lines.append(f"| {r['set']} | {r['status']} | {r['iterations']} | {r['cot']:.4f} | "
-                     f"{r['cot_unregularised']:.4f} | {r['paper_cot']:.4f} | {r['ratio']:.2f} | "
-                     f"{r['max_abs_torque_Nm']:.0f} |")
+        lines.append(
+            f"| {r['set']} | {r['status']} | {r['iterations']} | {r['cot']:.4f} | "
+            f"{r['cot_unregularised']:.4f} | {r['paper_cot']:.4f} | {r['ratio']:.2f} | "
+            f"{r['max_abs_torque_Nm']:.0f} |"
+        )
     spec = res["spec"]
     extra = f" (GMRES steps {res['krylov_steps']})" if "krylov_steps" in res else ""
-    return (f"Friction coefficient {spec.get('friction')}, N = {spec.get('knots')}{extra}.\n\n"
-            + "\n".join(lines))
+    return (
+        f"Friction coefficient {spec.get('friction')}, N = {spec.get('knots')}{extra}.\n\n"
+        + "\n".join(lines)
+    )
 
 
 def headline(res):
     ok = sum(r["converged"] for r in res["rows"])
     lo, hi = min(r["ratio"] for r in res["rows"]), max(r["ratio"] for r in res["rows"])
-    return f"with friction 0.25: {ok}/{len(res['rows'])} sets converged, COT / paper {lo:.2f}-{hi:.2f}"
+    return (
+        f"with friction 0.25: {ok}/{len(res['rows'])} sets converged, COT / paper {lo:.2f}-{hi:.2f}"
+    )

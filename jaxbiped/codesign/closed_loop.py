@@ -81,9 +81,17 @@ def _stop(tree):
     return jax.tree_util.tree_map(lambda a: _sg(a) if eqx.is_inexact_array(a) else a, tree)
 
 
-def closed_loop_metrics(params, controller, x_guess, t_knots, *, warmup_steps: int = 0,
-                        tol: float = 1e-10, max_steps: int = 30,
-                        options: SimOptions = SimOptions()) -> ClosedLoopMetrics:
+def closed_loop_metrics(
+    params,
+    controller,
+    x_guess,
+    t_knots,
+    *,
+    warmup_steps: int = 0,
+    tol: float = 1e-10,
+    max_steps: int = 30,
+    options: SimOptions = SimOptions(),
+) -> ClosedLoopMetrics:
     """lambda and the simulated COT at the fixed point of the closed-loop step map.
 
     Args:
@@ -110,8 +118,9 @@ def closed_loop_metrics(params, controller, x_guess, t_knots, *, warmup_steps: i
 
     if warmup_steps > 0:
         x0 = walk(p0, c0, x0, t_knots, warmup_steps, options=options).x_plus[-1]
-    x_new, successful = fixed_point_newton(lambda x, _: step_at(p0, c0, x)[0], x0, tol=tol,
-                                           max_steps=max_steps)
+    x_new, successful = fixed_point_newton(
+        lambda x, _: step_at(p0, c0, x)[0], x0, tol=tol, max_steps=max_steps
+    )
     xs = _sg(jnp.where(jnp.all(jnp.isfinite(x_new)), x_new, x0))
     # J = dP/dx and cot_x at x*, constants of the surrogates
     J, cot_x = map_jacobian(lambda x: step_at(p0, c0, x), xs)
@@ -131,8 +140,15 @@ def closed_loop_metrics(params, controller, x_guess, t_knots, *, warmup_steps: i
     lam = jnp.abs(jnp.dot(v, Ju) / jnp.dot(v, u))
 
     residual = jnp.max(jnp.abs(_sg(step.x_plus) - xs))
-    ok = (successful & (residual < 1e3 * tol) & ~step.fell
-          & (step.step_length > 0))
-    return ClosedLoopMetrics(lam=lam, cot=cot, fixed_point=x, eigenvalues=eigenvalues, gap=gap,
-                             residual=residual, step_duration=_sg(step.duration),
-                             step_length=_sg(step.step_length), converged=ok)
+    ok = successful & (residual < 1e3 * tol) & ~step.fell & (step.step_length > 0)
+    return ClosedLoopMetrics(
+        lam=lam,
+        cot=cot,
+        fixed_point=x,
+        eigenvalues=eigenvalues,
+        gap=gap,
+        residual=residual,
+        step_duration=_sg(step.duration),
+        step_length=_sg(step.step_length),
+        converged=ok,
+    )

@@ -54,11 +54,13 @@ class DesignBounds(eqx.Module):
         if not self.min_link_mass > 0:
             raise ValueError(f"DesignBounds.min_link_mass must be > 0, got {self.min_link_mass}")
         if not self.total_mass > 5 * self.min_link_mass:
-            raise ValueError(f"DesignBounds.total_mass must exceed 5 min_link_mass, "
-                             f"got {self.total_mass}")
+            raise ValueError(
+                f"DesignBounds.total_mass must exceed 5 min_link_mass, got {self.total_mass}"
+            )
         if not 0 < self.wn_min < self.wn_max:
-            raise ValueError(f"DesignBounds needs 0 < wn_min < wn_max, got "
-                             f"{self.wn_min}, {self.wn_max}")
+            raise ValueError(
+                f"DesignBounds needs 0 < wn_min < wn_max, got {self.wn_min}, {self.wn_max}"
+            )
 
     def masses(self, design):
         """Five link masses (5,) kg of a design (3,) (traceable)."""
@@ -69,7 +71,9 @@ class DesignBounds(eqx.Module):
         """Raise `ValueError` naming the offending field of a concrete design."""
         d = np.asarray(design, float)
         if d.shape != (3,):
-            raise ValueError(f"design must have shape (3,) (femur_mass, tibia_mass, wn), got {d.shape}")
+            raise ValueError(
+                f"design must have shape (3,) (femur_mass, tibia_mass, wn), got {d.shape}"
+            )
         if not np.all(np.isfinite(d)):
             raise ValueError(f"design must be finite, got {d.tolist()}")
         lo = self.min_link_mass
@@ -78,7 +82,9 @@ class DesignBounds(eqx.Module):
                 raise ValueError(f"{name} must be >= {lo} kg, got {d[i]}")
         torso = self.total_mass - 2 * d[0] - 2 * d[1]
         if torso < lo:
-            raise ValueError(f"torso mass (total - 2 femur - 2 tibia) must be >= {lo} kg, got {torso}")
+            raise ValueError(
+                f"torso mass (total - 2 femur - 2 tibia) must be >= {lo} kg, got {torso}"
+            )
         if not self.wn_min <= d[2] <= self.wn_max:
             raise ValueError(f"wn must be in [{self.wn_min}, {self.wn_max}] rad/s, got {d[2]}")
         return d
@@ -116,8 +122,12 @@ class GaitState(eqx.Module):
     def from_solution(cls, sol: GaitSolution) -> GaitState:
         if not isinstance(sol, GaitSolution):
             raise ValueError(f"warm must be a GaitSolution or GaitState, got {type(sol).__name__}")
-        return cls(z=tr.flatten(sol.trajectory), multipliers=sol.result.multipliers,
-                   t=jnp.asarray(sol.t, float), spec=sol.spec)
+        return cls(
+            z=tr.flatten(sol.trajectory),
+            multipliers=sol.result.multipliers,
+            t=jnp.asarray(sol.t, float),
+            spec=sol.spec,
+        )
 
 
 class DesignMetrics(eqx.Module):
@@ -158,8 +168,14 @@ def _gait_sensitivity(design, z0, mult, *, spec, options, warm_mu, bounds):
     """Re-solved optimum z* and d(z*, COT*)/d(femur, tibia) (n, 2), (2,)."""
 
     def f(mm):
-        fun, res = warm_solve(bounds.masses(jnp.concatenate([mm, design[2:]])), z0, mult,
-                              spec=spec, options=options, warm_mu=warm_mu)
+        fun, res = warm_solve(
+            bounds.masses(jnp.concatenate([mm, design[2:]])),
+            z0,
+            mult,
+            spec=spec,
+            options=options,
+            warm_mu=warm_mu,
+        )
         return (res.x, fun), res
 
     (dz, dcot), res = jax.jacfwd(f, has_aux=True)(design[:2])
@@ -173,18 +189,31 @@ def _closed_loop(design, z, dz, t, x_guess, *, spec, bounds, warmup_steps, sim_o
     def f(d):
         traj = tr.unflatten(z + dz @ (d[:2] - d0[:2]), spec)
         ref = Reference(t=t, q=traj.q, dq=traj.dq, u=traj.u[: spec.knots])
-        m = closed_loop_metrics(from_masses(bounds.masses(d)), PFL(ref, d[2]), x_guess, t,
-                                warmup_steps=warmup_steps, options=sim_options)
+        m = closed_loop_metrics(
+            from_masses(bounds.masses(d)),
+            PFL(ref, d[2]),
+            x_guess,
+            t,
+            warmup_steps=warmup_steps,
+            options=sim_options,
+        )
         return jnp.stack([m.lam, m.cot]), m
 
     jac, m = jax.jacfwd(f, has_aux=True)(design)
     return m, jac
 
 
-def design_metrics(design, warm, *, x_guess=None, bounds: DesignBounds = DesignBounds(),
-                   warmup_steps: int = 0, options: nlp.SolverOptions | None = None,
-                   warm_mu: float = Continuation().warm_mu,
-                   sim_options: SimOptions = SimOptions()) -> DesignMetrics:
+def design_metrics(
+    design,
+    warm,
+    *,
+    x_guess=None,
+    bounds: DesignBounds = DesignBounds(),
+    warmup_steps: int = 0,
+    options: nlp.SolverOptions | None = None,
+    warm_mu: float = Continuation().warm_mu,
+    sim_options: SimOptions = SimOptions(),
+) -> DesignMetrics:
     """Metrics of `design` (3,) = (femur kg, tibia kg, wn rad/s) and their gradients.
 
     `warm`: a nearby converged `GaitSolution` or `GaitState` (its spec is used);
@@ -197,14 +226,42 @@ def design_metrics(design, warm, *, x_guess=None, bounds: DesignBounds = DesignB
     state = warm if isinstance(warm, GaitState) else GaitState.from_solution(warm)
     spec = state.spec
     options = solver_options(spec) if options is None else options
-    res, dz, dcot = _gait_sensitivity(d, state.z, state.multipliers, spec=spec, options=options,
-                                      warm_mu=float(warm_mu), bounds=bounds)
+    res, dz, dcot = _gait_sensitivity(
+        d,
+        state.z,
+        state.multipliers,
+        spec=spec,
+        options=options,
+        warm_mu=float(warm_mu),
+        bounds=bounds,
+    )
     traj = tr.unflatten(res.x, spec)
-    x0 = jnp.concatenate([traj.q[0], traj.dq[0]]) if x_guess is None else jnp.asarray(x_guess, float)
-    m, jac = _closed_loop(d, res.x, dz, state.t, x0, spec=spec, bounds=bounds,
-                          warmup_steps=warmup_steps, sim_options=sim_options)
+    x0 = (
+        jnp.concatenate([traj.q[0], traj.dq[0]]) if x_guess is None else jnp.asarray(x_guess, float)
+    )
+    m, jac = _closed_loop(
+        d,
+        res.x,
+        dz,
+        state.t,
+        x0,
+        spec=spec,
+        bounds=bounds,
+        warmup_steps=warmup_steps,
+        sim_options=sim_options,
+    )
     gait = GaitState(z=res.x, multipliers=res.multipliers, t=state.t, spec=spec)
-    return DesignMetrics(design=d, masses=bounds.masses(d), cot_opt=res.fun,
-                         grad_cot_opt=jnp.concatenate([dcot, jnp.zeros(1)]), lam=m.lam,
-                         grad_lam=jac[0], cot_sim=m.cot, grad_cot_sim=jac[1], closed_loop=m,
-                         gait=gait, gait_converged=res.converged, gait_iterations=res.iterations)
+    return DesignMetrics(
+        design=d,
+        masses=bounds.masses(d),
+        cot_opt=res.fun,
+        grad_cot_opt=jnp.concatenate([dcot, jnp.zeros(1)]),
+        lam=m.lam,
+        grad_lam=jac[0],
+        cot_sim=m.cot,
+        grad_cot_sim=jac[1],
+        closed_loop=m,
+        gait=gait,
+        gait_converged=res.converged,
+        gait_iterations=res.iterations,
+    )

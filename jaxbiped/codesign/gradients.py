@@ -35,14 +35,26 @@ def warm_solve(masses, z0, mult, *, spec, options, warm_mu):
     `masses` through the solver's implicit layer)."""
     a, b = (1.0, 0.0) if spec.cost == "u2" else (0.0, 1.0)
     w = jnp.array([a, b, spec.eps2], dtype=float)
-    res = solve_stage(from_masses(masses), spec, z0, w, options, mult,
-                      jnp.asarray(warm_mu, float),
-                      jnp.asarray(options.warm_start_bound_push, float))
+    res = solve_stage(
+        from_masses(masses),
+        spec,
+        z0,
+        w,
+        options,
+        mult,
+        jnp.asarray(warm_mu, float),
+        jnp.asarray(options.warm_start_bound_push, float),
+    )
     return res.fun, res
 
 
-def optimal_cot(masses, warm: GaitSolution, *, options: nlp.SolverOptions | None = None,
-                warm_mu: float = Continuation().warm_mu):
+def optimal_cot(
+    masses,
+    warm: GaitSolution,
+    *,
+    options: nlp.SolverOptions | None = None,
+    warm_mu: float = Continuation().warm_mu,
+):
     """Optimal objective (regularised COT for the default spec) at link masses
     `masses (5,)` kg, re-solved from `warm`; differentiable in `masses`
     (`jax.grad`, `jax.jacfwd`) by implicit differentiation.
@@ -58,8 +70,14 @@ def optimal_cot(masses, warm: GaitSolution, *, options: nlp.SolverOptions | None
     spec = warm.spec
     options = solver_options(spec) if options is None else options
     z0 = tr.flatten(warm.trajectory)
-    return warm_solve(jnp.asarray(masses, float), z0, warm.result.multipliers, spec=spec,
-                  options=options, warm_mu=float(warm_mu))
+    return warm_solve(
+        jnp.asarray(masses, float),
+        z0,
+        warm.result.multipliers,
+        spec=spec,
+        options=options,
+        warm_mu=float(warm_mu),
+    )
 
 
 @functools.partial(jax.jit, static_argnames=("spec",))
@@ -93,6 +111,9 @@ def optimal_cot_gradient(solution: GaitSolution):
     """
     if not isinstance(solution, GaitSolution):
         raise ValueError(f"solution must be a GaitSolution, got {type(solution).__name__}")
-    return _lagrangian_grad(jnp.asarray(solution.params.masses, float),
-                            tr.flatten(solution.trajectory), solution.result.multipliers,
-                            spec=solution.spec)
+    return _lagrangian_grad(
+        jnp.asarray(solution.params.masses, float),
+        tr.flatten(solution.trajectory),
+        solution.result.multipliers,
+        spec=solution.spec,
+    )

@@ -50,11 +50,15 @@ class Objective(eqx.Module):
         """(value, gradient (3,)) of the objective at the metrics `m`."""
         if self.lambda_max is None:
             w = float(self.weight)
-            return (w * float(m.cot_sim) + (1 - w) * float(m.lam),
-                    w * np.asarray(m.grad_cot_sim) + (1 - w) * np.asarray(m.grad_lam))
+            return (
+                w * float(m.cot_sim) + (1 - w) * float(m.lam),
+                w * np.asarray(m.grad_cot_sim) + (1 - w) * np.asarray(m.grad_lam),
+            )
         excess = max(0.0, float(m.lam) - float(self.lambda_max))
-        return (float(m.cot_sim) + self.penalty * excess**2,
-                np.asarray(m.grad_cot_sim) + 2 * self.penalty * excess * np.asarray(m.grad_lam))
+        return (
+            float(m.cot_sim) + self.penalty * excess**2,
+            np.asarray(m.grad_cot_sim) + 2 * self.penalty * excess * np.asarray(m.grad_lam),
+        )
 
     def describe(self) -> str:
         if self.lambda_max is None:
@@ -128,35 +132,61 @@ class CodesignResult(eqx.Module):
         """The path as JSON-ready dicts."""
         out = []
         for i in range(len(self.objective)):
-            out.append({"iteration": i, **{n: float(v) for n, v in zip(DESIGN_NAMES, self.designs[i], strict=True)},
-                        "torso_mass": float(self.masses[i, 4]), "objective": float(self.objective[i]),
-                        "cot_sim": float(self.cot_sim[i]), "lambda": float(self.lam[i]),
-                        "cot_opt": float(self.cot_opt[i]), "gap": float(self.gap[i])})
+            out.append(
+                {
+                    "iteration": i,
+                    **{n: float(v) for n, v in zip(DESIGN_NAMES, self.designs[i], strict=True)},
+                    "torso_mass": float(self.masses[i, 4]),
+                    "objective": float(self.objective[i]),
+                    "cot_sim": float(self.cot_sim[i]),
+                    "lambda": float(self.lam[i]),
+                    "cot_opt": float(self.cot_opt[i]),
+                    "gap": float(self.gap[i]),
+                }
+            )
         return out
 
 
 def _fmt(i, n, f, m: DesignMetrics, note, t):
     d = np.asarray(m.design)
-    return (f"[{i:3d}/{n}] f={f:.6f}  COT_sim={float(m.cot_sim):.5f}  lambda={float(m.lam):.5f}  "
-            f"COT*={float(m.cot_opt):.5f}  femur={d[0]:.3f} tibia={d[1]:.3f} wn={d[2]:.2f}  "
-            f"{note}  ({t:.0f} s)")
+    return (
+        f"[{i:3d}/{n}] f={f:.6f}  COT_sim={float(m.cot_sim):.5f}  lambda={float(m.lam):.5f}  "
+        f"COT*={float(m.cot_opt):.5f}  femur={d[0]:.3f} tibia={d[1]:.3f} wn={d[2]:.2f}  "
+        f"{note}  ({t:.0f} s)"
+    )
 
 
 def _evaluate(design, warm, x_guess, bounds, warmup_steps, sim_options):
     try:
-        m = jax.block_until_ready(design_metrics(design, warm, x_guess=x_guess, bounds=bounds,
-                                                 warmup_steps=warmup_steps,
-                                                 sim_options=sim_options))
+        m = jax.block_until_ready(
+            design_metrics(
+                design,
+                warm,
+                x_guess=x_guess,
+                bounds=bounds,
+                warmup_steps=warmup_steps,
+                sim_options=sim_options,
+            )
+        )
     except jax.errors.JaxRuntimeError:  # a runtime check inside the solvers fired
         return None, False
     ok = m.converged and np.isfinite(float(m.lam)) and np.isfinite(float(m.cot_sim))
     return m, ok
 
 
-def codesign(objective: Objective, init, bounds: DesignBounds = DesignBounds(), *,
-             warm=None, spec: GaitSpec | None = None, x_guess=None,
-             options: CodesignOptions = CodesignOptions(), sim_options=None,
-             verbose: bool = True, print_fn=print) -> CodesignResult:
+def codesign(
+    objective: Objective,
+    init,
+    bounds: DesignBounds = DesignBounds(),
+    *,
+    warm=None,
+    spec: GaitSpec | None = None,
+    x_guess=None,
+    options: CodesignOptions = CodesignOptions(),
+    sim_options=None,
+    verbose: bool = True,
+    print_fn=print,
+) -> CodesignResult:
     """Minimise `objective` over designs (femur kg, tibia kg, wn rad/s) from `init` (3,).
 
     `warm`: a converged `GaitSolution`/`GaitState` near `init`'s masses (default:
@@ -186,8 +216,18 @@ def codesign(objective: Objective, init, bounds: DesignBounds = DesignBounds(), 
 
     def record(m):
         f, g = objective.value_and_grad(m)
-        path.append((np.asarray(m.design), np.asarray(m.masses), f, float(m.cot_sim), float(m.lam),
-                     float(m.cot_opt), float(m.closed_loop.gap), g))
+        path.append(
+            (
+                np.asarray(m.design),
+                np.asarray(m.masses),
+                f,
+                float(m.cot_sim),
+                float(m.lam),
+                float(m.cot_opt),
+                float(m.closed_loop.gap),
+                g,
+            )
+        )
         return f, g
 
     if m is None:
@@ -236,8 +276,18 @@ def codesign(objective: Objective, init, bounds: DesignBounds = DesignBounds(), 
 
 def _result(path, trials, status, m, objective, t0):
     cols = list(zip(*path, strict=True))
-    return CodesignResult(designs=np.stack(cols[0]), masses=np.stack(cols[1]),
-                          objective=np.array(cols[2]), cot_sim=np.array(cols[3]),
-                          lam=np.array(cols[4]), cot_opt=np.array(cols[5]), gap=np.array(cols[6]),
-                          grad=np.stack(cols[7]), trials=trials, status=status, final=m,
-                          objective_name=objective.describe(), seconds=time.perf_counter() - t0)
+    return CodesignResult(
+        designs=np.stack(cols[0]),
+        masses=np.stack(cols[1]),
+        objective=np.array(cols[2]),
+        cot_sim=np.array(cols[3]),
+        lam=np.array(cols[4]),
+        cot_opt=np.array(cols[5]),
+        gap=np.array(cols[6]),
+        grad=np.stack(cols[7]),
+        trials=trials,
+        status=status,
+        final=m,
+        objective_name=objective.describe(),
+        seconds=time.perf_counter() - t0,
+    )

@@ -21,25 +21,50 @@ from .design import DesignBounds, design_metrics
 from .outer import CodesignOptions, CodesignResult, Objective, codesign
 
 
-def pareto_front(weights, init, bounds: DesignBounds = DesignBounds(), *, spec: GaitSpec,
-                 warm=None, options: CodesignOptions = CodesignOptions(), verbose=True,
-                 print_fn=print) -> list[CodesignResult]:
+def pareto_front(
+    weights,
+    init,
+    bounds: DesignBounds = DesignBounds(),
+    *,
+    spec: GaitSpec,
+    warm=None,
+    options: CodesignOptions = CodesignOptions(),
+    verbose=True,
+    print_fn=print,
+) -> list[CodesignResult]:
     """`codesign` of ``w * COT_sim + (1 - w) * lambda`` for each w in `weights`
     (in the order given), each run starting from the previous run's design."""
     out, design, x_guess = [], np.asarray(init, float), None
     for i, w in enumerate(weights):
         if verbose:
             print_fn(f"== Pareto point {i + 1}/{len(weights)}: weight {float(w):.3f} ==")
-        r = codesign(Objective(weight=float(w)), design, bounds, warm=warm, spec=spec,
-                     x_guess=x_guess, options=options, verbose=verbose, print_fn=print_fn)
+        r = codesign(
+            Objective(weight=float(w)),
+            design,
+            bounds,
+            warm=warm,
+            spec=spec,
+            x_guess=x_guess,
+            options=options,
+            verbose=verbose,
+            print_fn=print_fn,
+        )
         out.append(r)
         if r.status != "start_failed":
             design, warm, x_guess = r.design, r.final.gait, r.final.closed_loop.fixed_point
     return out
 
 
-def paper_designs(gains, *, spec: GaitSpec, bounds: DesignBounds = DesignBounds(), sets=(1, 2, 3, 4, 5),
-                  warmup_steps: int = 0, verbose=True, print_fn=print) -> list[dict]:
+def paper_designs(
+    gains,
+    *,
+    spec: GaitSpec,
+    bounds: DesignBounds = DesignBounds(),
+    sets=(1, 2, 3, 4, 5),
+    warmup_steps: int = 0,
+    verbose=True,
+    print_fn=print,
+) -> list[dict]:
     """Rows (set, wn, COT_sim, lambda, COT*, converged) of the paper's mass sets
     over `gains` (rad/s), each set's gait optimized cold with `spec`."""
     rows = []
@@ -50,24 +75,41 @@ def paper_designs(gains, *, spec: GaitSpec, bounds: DesignBounds = DesignBounds(
             print_fn(f"set {k}: gait {sol.message()}")
         for wn in gains:
             d = np.array([m[0], m[2], float(wn)])
-            row = {"set": k, "femur_mass": m[0], "tibia_mass": m[2], "torso_mass": m[4],
-                   "wn": float(wn), "gait_converged": sol.converged}
+            row = {
+                "set": k,
+                "femur_mass": m[0],
+                "tibia_mass": m[2],
+                "torso_mass": m[4],
+                "wn": float(wn),
+                "gait_converged": sol.converged,
+            }
             dm = None
             if sol.converged:
                 try:
                     dm = jax.block_until_ready(
-                        design_metrics(d, sol, bounds=bounds, warmup_steps=warmup_steps))
+                        design_metrics(d, sol, bounds=bounds, warmup_steps=warmup_steps)
+                    )
                 except jax.errors.JaxRuntimeError:  # a runtime check inside the solvers fired
                     dm = None
             if dm is not None:
-                row |= {"cot_sim": float(dm.cot_sim), "lambda": float(dm.lam),
-                        "cot_opt": float(dm.cot_opt), "converged": dm.converged}
+                row |= {
+                    "cot_sim": float(dm.cot_sim),
+                    "lambda": float(dm.lam),
+                    "cot_opt": float(dm.cot_opt),
+                    "converged": dm.converged,
+                }
             else:
-                row |= {"cot_sim": float("nan"), "lambda": float("nan"),
-                        "cot_opt": float("nan"), "converged": False}
+                row |= {
+                    "cot_sim": float("nan"),
+                    "lambda": float("nan"),
+                    "cot_opt": float("nan"),
+                    "converged": False,
+                }
             if verbose:
-                print_fn(f"  set {k} wn {wn:6.1f}: COT_sim {row['cot_sim']:.5f} lambda "
-                         f"{row['lambda']:.5f} {'ok' if row['converged'] else 'FAILED'}")
+                print_fn(
+                    f"  set {k} wn {wn:6.1f}: COT_sim {row['cot_sim']:.5f} lambda "
+                    f"{row['lambda']:.5f} {'ok' if row['converged'] else 'FAILED'}"
+                )
             rows.append(row)
     return rows
 
@@ -105,16 +147,27 @@ def plot_pareto(front: list[dict], paper_rows: list[dict], paper_best: list[dict
     for k in sorted({r["set"] for r in paper_rows}):
         rs = [r for r in paper_rows if r["set"] == k and r["converged"]]
         if rs:
-            line, = ax.plot([r["lambda"] for r in rs], [r["cot_sim"] for r in rs], "-", lw=0.8,
-                            alpha=0.6)
+            (line,) = ax.plot(
+                [r["lambda"] for r in rs], [r["cot_sim"] for r in rs], "-", lw=0.8, alpha=0.6
+            )
             b = [r for r in paper_best if r["set"] == k]
             if b:
-                ax.plot(b[0]["lambda"], b[0]["cot_sim"], "s", color=line.get_color(),
-                        label=f"set {k} (best wn {b[0]['wn']:.0f})")
+                ax.plot(
+                    b[0]["lambda"],
+                    b[0]["cot_sim"],
+                    "s",
+                    color=line.get_color(),
+                    label=f"set {k} (best wn {b[0]['wn']:.0f})",
+                )
     pts = sorted(front, key=lambda p: p["lambda"])
     if pts:
-        ax.plot([p["lambda"] for p in pts], [p["cot_sim"] for p in pts], "k*-", ms=9,
-                label="co-designed")
+        ax.plot(
+            [p["lambda"] for p in pts],
+            [p["cot_sim"] for p in pts],
+            "k*-",
+            ms=9,
+            label="co-designed",
+        )
     vals = [(r["lambda"], r["cot_sim"]) for r in paper_rows if r["converged"]]
     vals += [(p["lambda"], p["cot_sim"]) for p in pts]
     if vals and all(a > 0 and c > 0 for a, c in vals):

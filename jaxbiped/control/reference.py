@@ -54,8 +54,14 @@ class Reference(eqx.Module):
     def from_solution(cls, sol, hold="still", interpolation="linear"):
         """Reference of a `GaitSolution` (zero-order-hold torques)."""
         u = jnp.asarray(sol.u)[: sol.q.shape[0] - 1]
-        return cls(t=jnp.asarray(sol.t), q=jnp.asarray(sol.q), dq=jnp.asarray(sol.dq), u=u,
-                   hold=hold, interpolation=interpolation)
+        return cls(
+            t=jnp.asarray(sol.t),
+            q=jnp.asarray(sol.q),
+            dq=jnp.asarray(sol.dq),
+            u=u,
+            hold=hold,
+            interpolation=interpolation,
+        )
 
     @property
     def knots(self) -> int:

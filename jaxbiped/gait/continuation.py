@@ -58,8 +58,9 @@ class Continuation(eqx.Module):
         """[(warm_mu, warm_push)] of each run of the schedule: the first, then one
         per fallback barrier (with `options.warm_start_bound_push`)."""
         first = options.warm_start_bound_push if self.warm_push is None else self.warm_push
-        return [(self.warm_mu, first)] + [(mu, options.warm_start_bound_push)
-                                          for mu in self.fallback_warm_mu]
+        return [(self.warm_mu, first)] + [
+            (mu, options.warm_start_bound_push) for mu in self.fallback_warm_mu
+        ]
 
     def stages(self, spec: GaitSpec):
         """[(a, b, eps2)] weights of the u^2 and COT terms per stage."""
@@ -83,8 +84,9 @@ NO_CONTINUATION = Continuation(eps2=(), start_with_u2=False, fallback_warm_mu=()
 #: start far from the new optimum the small barrier can end in a different local
 #: optimum than the default warm settings would; pass
 #: `continuation=NO_CONTINUATION` to avoid it.
-WARM_RESOLVE = Continuation(eps2=(), start_with_u2=False, warm_mu=1e-8, warm_push=1e-8,
-                            fallback_warm_mu=(1e-4, 1e-2))
+WARM_RESOLVE = Continuation(
+    eps2=(), start_with_u2=False, warm_mu=1e-8, warm_push=1e-8, fallback_warm_mu=(1e-4, 1e-2)
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -127,8 +129,8 @@ def _where_points(mask, new, old):
     """Per point (the leading axes of `mask`), `new` where `mask` holds, else `old` (pytrees)."""
     sel = jnp.asarray(mask)
     return jax.tree_util.tree_map(
-        lambda a, b: jnp.where(sel.reshape(sel.shape + (1,) * (a.ndim - sel.ndim)), a, b),
-        new, old)
+        lambda a, b: jnp.where(sel.reshape(sel.shape + (1,) * (a.ndim - sel.ndim)), a, b), new, old
+    )
 
 
 def _same_place(tree, points: bool):
@@ -183,8 +185,9 @@ def run_continuation(
         z, mult, n_it = z0, multipliers0, np.zeros(points, int)
         park = failed is not None and len(stages) == 1
         if park:
-            z, mult = place(_where_points(failed, (z0, multipliers0), (res.x, res.multipliers)),
-                            True)
+            z, mult = place(
+                _where_points(failed, (z0, multipliers0), (res.x, res.multipliers)), True
+            )
         for s, (a, b, e2) in enumerate(stages):
             first_cold = s == 0 and cold
             w = place(jnp.array([a, b, e2], float), False)
@@ -197,8 +200,16 @@ def run_continuation(
             solve = program(z, w, mult, mu, push)
             t0 = time.perf_counter()
             r = jax.block_until_ready(solve(z, w, mult, mu, push))
-            log.append(StageRun(attempt=attempt, stage=s, weights=(a, b, e2), warm_mu=warm_mu,
-                                result=r, seconds=time.perf_counter() - t0))
+            log.append(
+                StageRun(
+                    attempt=attempt,
+                    stage=s,
+                    weights=(a, b, e2),
+                    warm_mu=warm_mu,
+                    result=r,
+                    seconds=time.perf_counter() - t0,
+                )
+            )
             if on_stage is not None:
                 on_stage(log[-1])
             n_it = n_it + np.asarray(r.iterations)
@@ -209,5 +220,10 @@ def run_continuation(
             res = _where_points(failed, r, res)
             iters = iters + np.where(failed, n_it, 0)
             tries = np.where(failed, attempt + 1, tries)
-    return ContinuationRun(result=res, iterations=iters, attempts=tries, stages=tuple(log),
-                           wall_seconds=float(sum(run.seconds for run in log)))
+    return ContinuationRun(
+        result=res,
+        iterations=iters,
+        attempts=tries,
+        stages=tuple(log),
+        wall_seconds=float(sum(run.seconds for run in log)),
+    )

@@ -26,9 +26,19 @@ from .continuation import NO_CONTINUATION, WARM_RESOLVE, Continuation, run_conti
 from .solution import GaitSolution, StageInfo, report_from_numbers, solution_numbers
 from .spec import GaitSpec, Trajectory
 
-__all__ = ["NO_CONTINUATION", "WARM_RESOLVE", "Continuation", "build_solution",
-           "constraint_function", "neutral_multipliers", "optimize", "problem_functions",
-           "solve_stage", "solver_options", "static_key"]
+__all__ = [
+    "NO_CONTINUATION",
+    "WARM_RESOLVE",
+    "Continuation",
+    "build_solution",
+    "constraint_function",
+    "neutral_multipliers",
+    "optimize",
+    "problem_functions",
+    "solve_stage",
+    "solver_options",
+    "static_key",
+]
 
 
 def static_key(spec: GaitSpec):
@@ -109,14 +119,17 @@ def _find_structure(key):
     # Kept on disk beside JAX's cache, when it is on (`cached_sparsity`).
     pattern = cached_sparsity(
         f"gait {key!r}",
-        lambda: detect_sparsity(fun, eq, ineq, z0, (data, jnp.array([0.5, 0.5, 0.1])),
-                                hessian="detect"),
-        n=z0.shape[0])
+        lambda: detect_sparsity(
+            fun, eq, ineq, z0, (data, jnp.array([0.5, 0.5, 0.1])), hessian="detect"
+        ),
+        n=z0.shape[0],
+    )
     return BlockStructure.from_patterns(pattern, var_block)
 
 
-def solver_options(spec: GaitSpec, *, structured: bool = True, krylov_steps: int | None = None,
-                   **overrides) -> nlp.SolverOptions:
+def solver_options(
+    spec: GaitSpec, *, structured: bool = True, krylov_steps: int | None = None, **overrides
+) -> nlp.SolverOptions:
     """Default `SolverOptions` for the gait problem (override any field).
 
     `structured`: exploit the knot-by-knot sparsity (colored derivatives and a
@@ -142,10 +155,14 @@ def solver_options(spec: GaitSpec, *, structured: bool = True, krylov_steps: int
         # some stage of some paper set stalls near feasibility at every change
         # of round-off; with it every stage of sets 1-5 converges, and its
         # solve costs 1.9 ms against 1.5 ms (benchmarks/iteration_cost.py).
-        opts |= {"derivatives": StructuredDerivatives(
-                     S, hvp_batch=1, jvp_batch=-(-(S.n_jac_colors + 1) // 2)),
-                 "kkt_solver": StructuredKKTSolver(
-                     krylov_steps=20 if krylov_steps is None else krylov_steps, krylov_tol=1e-12)}
+        opts |= {
+            "derivatives": StructuredDerivatives(
+                S, hvp_batch=1, jvp_batch=-(-(S.n_jac_colors + 1) // 2)
+            ),
+            "kkt_solver": StructuredKKTSolver(
+                krylov_steps=20 if krylov_steps is None else krylov_steps, krylov_tol=1e-12
+            ),
+        }
     return nlp.SolverOptions(**(opts | overrides))
 
 
@@ -173,8 +190,9 @@ def _check_init(init, spec: GaitSpec) -> Trajectory:
             raise ValueError(f"init.{name} must have shape {shape} for this spec, got {arr.shape}")
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"init.{name} contains non-finite values")
-    return Trajectory(q=jnp.asarray(init.q, float), dq=jnp.asarray(init.dq, float),
-                      u=jnp.asarray(init.u, float))
+    return Trajectory(
+        q=jnp.asarray(init.q, float), dq=jnp.asarray(init.dq, float), u=jnp.asarray(init.u, float)
+    )
 
 
 def neutral_multipliers(params: BipedParams, spec: GaitSpec) -> nlp.Multipliers:
@@ -186,13 +204,17 @@ def neutral_multipliers(params: BipedParams, spec: GaitSpec) -> nlp.Multipliers:
     lower, upper = tr.bounds(spec)
     z, data = tr.flatten(tr.zero_trajectory(spec)), tr.GaitData.make(params, spec)
     m_eq, m_in = (s.shape[0] for s in jax.eval_shape(tr.constraints, z, data, spec))
-    return nlp.Multipliers(eq=jnp.zeros(m_eq), ineq=jnp.ones(m_in),
-                           lower=jnp.where(jnp.isfinite(lower), 1.0, 0.0),
-                           upper=jnp.where(jnp.isfinite(upper), 1.0, 0.0))
+    return nlp.Multipliers(
+        eq=jnp.zeros(m_eq),
+        ineq=jnp.ones(m_in),
+        lower=jnp.where(jnp.isfinite(lower), 1.0, 0.0),
+        upper=jnp.where(jnp.isfinite(upper), 1.0, 0.0),
+    )
 
 
-def solve_stage(params: BipedParams, spec: GaitSpec, z0, weights, options, multipliers,
-                mu_init, bound_push):
+def solve_stage(
+    params: BipedParams, spec: GaitSpec, z0, weights, options, multipliers, mu_init, bound_push
+):
     """Traceable core: one solve of the blended objective with `weights` = (a, b, eps2),
     started from `multipliers` with barrier `mu_init` and push `bound_push`."""
     key = static_key(spec)
@@ -200,9 +222,19 @@ def solve_stage(params: BipedParams, spec: GaitSpec, z0, weights, options, multi
     lower, upper = tr.bounds(spec)
     data = tr.GaitData.make(params, spec)
     # the rows share the dynamics: one pair function, so they are formed once
-    return nlp.minimize(fun, z0, constraints=constraint_function(key), lower=lower, upper=upper,
-                        args=(data, weights), options=options, init_multipliers=multipliers,
-                        mu_init=mu_init, bound_push=bound_push, x_scale=_x_scale(spec))
+    return nlp.minimize(
+        fun,
+        z0,
+        constraints=constraint_function(key),
+        lower=lower,
+        upper=upper,
+        args=(data, weights),
+        options=options,
+        init_multipliers=multipliers,
+        mu_init=mu_init,
+        bound_push=bound_push,
+        x_scale=_x_scale(spec),
+    )
 
 
 def _x_scale(spec: GaitSpec):
@@ -211,8 +243,13 @@ def _x_scale(spec: GaitSpec):
     if spec.torque_scale == 1.0:
         return None
     zero = tr.zero_trajectory(spec)
-    return tr.flatten(Trajectory(q=jnp.ones_like(zero.q), dq=jnp.ones_like(zero.dq),
-                                 u=jnp.full_like(zero.u, spec.torque_scale)))
+    return tr.flatten(
+        Trajectory(
+            q=jnp.ones_like(zero.q),
+            dq=jnp.ones_like(zero.dq),
+            u=jnp.full_like(zero.u, spec.torque_scale),
+        )
+    )
 
 
 _solve_stage_jit = jax.jit(solve_stage, static_argnames=("options",))
@@ -273,8 +310,10 @@ def optimize(
     if options is None:
         finding = _pattern_key(spec) not in _STRUCTURES
         if finding:
-            say("finding the sparsity pattern (read from disk when an earlier run "
-                "kept it: see jaxbiped.cache)")
+            say(
+                "finding the sparsity pattern (read from disk when an earlier run "
+                "kept it: see jaxbiped.cache)"
+            )
         t0 = time.perf_counter()
         options = solver_options(spec)
         if finding:
@@ -295,11 +334,14 @@ def optimize(
             key = (static_key(spec), options, jax.tree_util.tree_structure(params))
             compiled = _COMPILED.get(key)
             if compiled is None:
-                say(f"compiling the stage solve, N={spec.knots} (or loading it from JAX's "
-                    "compilation cache, when that is on and holds it)")
+                say(
+                    f"compiling the stage solve, N={spec.knots} (or loading it from JAX's "
+                    "compilation cache, when that is on and holds it)"
+                )
                 t0 = time.perf_counter()
-                compiled = _solve_stage_jit.lower(params, spec, z, w, options, mult, mu,
-                                                  push).compile()
+                compiled = _solve_stage_jit.lower(
+                    params, spec, z, w, options, mult, mu, push
+                ).compile()
                 compile_seconds += time.perf_counter() - t0
                 _COMPILED.put(key, compiled)
                 say(f"compiled in {compile_seconds:.1f} s")
@@ -309,28 +351,48 @@ def optimize(
         a, _, e2 = run.weights
         res = run.result
         rerun = f", fallback run from barrier {run.warm_mu:g}" if run.attempt else ""
-        say(f"stage {run.stage + 1}/{len(stages)} ({'u2' if a > 0 else 'cot'}, eps2={e2:g}"
+        say(
+            f"stage {run.stage + 1}/{len(stages)} ({'u2' if a > 0 else 'cot'}, eps2={e2:g}"
             f"{rerun}): {nlp.status_name(res.status)}, {int(res.iterations)} iterations, "
-            f"objective {float(res.fun):.6g}, {run.seconds:.2f} s")
+            f"objective {float(res.fun):.6g}, {run.seconds:.2f} s"
+        )
 
     # (a warm start never needs them: 12 ms, a third of a warm re-solve)
     cold = multipliers is None
-    run = run_continuation(program, z0, neutral_multipliers(params, spec) if cold else multipliers,
-                           stages, continuation.attempts(options), cold=cold,
-                           cold_start=(options.mu_init, options.bound_push), on_stage=report)
-    return build_solution(params, spec, [r.result for r in run.stages],
-                          [r.weights for r in run.stages], wall_seconds=run.wall_seconds,
-                          compile_seconds=compile_seconds)
+    run = run_continuation(
+        program,
+        z0,
+        neutral_multipliers(params, spec) if cold else multipliers,
+        stages,
+        continuation.attempts(options),
+        cold=cold,
+        cold_start=(options.mu_init, options.bound_push),
+        on_stage=report,
+    )
+    return build_solution(
+        params,
+        spec,
+        [r.result for r in run.stages],
+        [r.weights for r in run.stages],
+        wall_seconds=run.wall_seconds,
+        compile_seconds=compile_seconds,
+    )
 
 
-def build_solution(params, spec, results, stages, wall_seconds=float("nan"),
-                   compile_seconds=float("nan")) -> GaitSolution:
+def build_solution(
+    params, spec, results, stages, wall_seconds=float("nan"), compile_seconds=float("nan")
+) -> GaitSolution:
     """Assemble a `GaitSolution` from the stage results (concrete values)."""
     final = results[-1]
     nums = solution_numbers(final.x, tr.GaitData.make(params, spec), spec)
     info = tuple(
-        StageInfo(cost="u2" if a > 0 else "cot", eps2=e2, status=nlp.status_name(r.status),
-                  iterations=int(r.iterations), objective=float(r.fun))
+        StageInfo(
+            cost="u2" if a > 0 else "cot",
+            eps2=e2,
+            status=nlp.status_name(r.status),
+            iterations=int(r.iterations),
+            objective=float(r.fun),
+        )
         for (a, _, e2), r in zip(stages, results, strict=True)
     )
     return GaitSolution(

@@ -60,9 +60,12 @@ def _labels(spec: GaitSpec) -> tuple:
     full = dataclasses.replace(spec, redundant_constraints=True)
     eq_labels, in_labels = tr.constraint_labels(full)
     zero = tr.zero_trajectory(spec)
-    bound_labels = [f"bound, {name}[{r}, {c}]" for name in ("q", "dq", "u")
-                    for r in range(getattr(zero, name).shape[0])
-                    for c in range(getattr(zero, name).shape[1])]
+    bound_labels = [
+        f"bound, {name}[{r}, {c}]"
+        for name in ("q", "dq", "u")
+        for r in range(getattr(zero, name).shape[0])
+        for c in range(getattr(zero, name).shape[1])
+    ]
     return tuple(eq_labels + in_labels + bound_labels)
 
 
@@ -81,10 +84,15 @@ def _numbers(traj: Trajectory, data, spec: GaitSpec):
     viol = jnp.concatenate([jnp.abs(eq), jnp.maximum(-ineq, 0.0), bound])
     imp = model.impact(traj.q[-1], traj.dq[-1], data.params)
     periodic = jnp.concatenate([imp.q_plus - traj.q[0], imp.dq_plus - traj.dq[0]])
-    return dict(viol=viol, feet=tr.foot_heights(traj, data),
-                lower=tr._height_lower(spec, data.clearance),
-                forces=tr.normal_forces(traj, data, spec), periodic=periodic,
-                impulse=imp.impulse[1], liftoff=imp.liftoff_velocity[1])
+    return dict(
+        viol=viol,
+        feet=tr.foot_heights(traj, data),
+        lower=tr._height_lower(spec, data.clearance),
+        forces=tr.normal_forces(traj, data, spec),
+        periodic=periodic,
+        impulse=imp.impulse[1],
+        liftoff=imp.liftoff_velocity[1],
+    )
 
 
 _report_numbers = eqx.filter_jit(_numbers)
@@ -97,9 +105,15 @@ def solution_numbers(z, data, spec: GaitSpec) -> dict:
     times `t` and both COTs. (Op by op, the trajectory and the COTs alone took
     about 4 ms, as much as a tenth of a warm re-solve.)"""
     traj = tr.unflatten(z, spec)
-    return dict(_numbers(traj, data, spec), q=traj.q, dq=traj.dq, u=traj.u,
-                t=traj.times(data.duration), cot=tr.cot(traj, data, spec),
-                cot_unregularised=tr.cot_unregularised(traj, data, spec))
+    return dict(
+        _numbers(traj, data, spec),
+        q=traj.q,
+        dq=traj.dq,
+        u=traj.u,
+        t=traj.times(data.duration),
+        cot=tr.cot(traj, data, spec),
+        cot_unregularised=tr.cot_unregularised(traj, data, spec),
+    )
 
 
 def constraint_report(traj: Trajectory, data, spec: GaitSpec, result=None) -> ConstraintReport:
@@ -172,5 +186,7 @@ class GaitSolution:
         """One readable line: status, and on failure the worst residuals in words."""
         if self.converged:
             return f"converged in {self.iterations} iterations, COT {self.cot:.5f}"
-        return (f"{self.status} after {self.iterations} iterations "
-                f"(max violation {self.report.max_violation:.2e}): {self.report.describe()}")
+        return (
+            f"{self.status} after {self.iterations} iterations "
+            f"(max violation {self.report.max_violation:.2e}): {self.report.describe()}"
+        )

@@ -108,10 +108,17 @@ class GaitSpec(eqx.Module):
     def options_summary(self) -> dict:
         """The problem options as plain data, for reports and metadata files."""
         return {
-            "duration": float(self.duration), "stride": float(self.stride), "knots": self.knots,
-            "clearance": float(self.clearance), "exempt": self.exempt, "eps2": float(self.eps2),
-            "scheme": self.scheme, "cost": self.cost, "torque_rate_weight": self.rate_weight,
-            "friction": self.friction, "knee_limit": self.knee_limit,
+            "duration": float(self.duration),
+            "stride": float(self.stride),
+            "knots": self.knots,
+            "clearance": float(self.clearance),
+            "exempt": self.exempt,
+            "eps2": float(self.eps2),
+            "scheme": self.scheme,
+            "cost": self.cost,
+            "torque_rate_weight": self.rate_weight,
+            "friction": self.friction,
+            "knee_limit": self.knee_limit,
             "torque_bound": self.torque_bound,
             "redundant_constraints": self.redundant_constraints,
             "torque_scale": float(self.torque_scale),

@@ -51,7 +51,9 @@ class GaitData(eqx.Module):
 
 def zero_trajectory(spec: GaitSpec) -> Trajectory:
     n = spec.knots
-    return Trajectory(q=jnp.zeros((n + 1, 5)), dq=jnp.zeros((n + 1, 5)), u=jnp.zeros((spec.n_inputs, 4)))
+    return Trajectory(
+        q=jnp.zeros((n + 1, 5)), dq=jnp.zeros((n + 1, 5)), u=jnp.zeros((spec.n_inputs, 4))
+    )
 
 
 def _unravel_fn(spec: GaitSpec):
@@ -84,8 +86,7 @@ def _knot_accelerations(traj: Trajectory, p: BipedParams, spec: GaitSpec):
         us = cur_u[:, None]
     else:
         us = jnp.stack([jnp.concatenate([traj.u[:1], traj.u], axis=0), cur_u], axis=1)
-    acc = jax.vmap(model.forward_dynamics_inputs, in_axes=(0, 0, 0, None))(
-        traj.q, traj.dq, us, p)
+    acc = jax.vmap(model.forward_dynamics_inputs, in_axes=(0, 0, 0, None))(traj.q, traj.dq, us, p)
     return acc[:, 0], acc[:, -1]
 
 
@@ -157,9 +158,7 @@ def _blocks(traj: Trajectory, data: GaitData, spec: GaitSpec):
     eq = {
         "dynamics defect": defects(traj, data, spec, acc),
         "swing foot at end": (feet[-1] - jnp.stack([d, 0.0 * d]))[None],
-        "periodicity": jnp.concatenate(
-            [imp.q_plus - traj.q[0], imp.dq_plus - traj.dq[0]]
-        )[None],
+        "periodicity": jnp.concatenate([imp.q_plus - traj.q[0], imp.dq_plus - traj.dq[0]])[None],
     }
     if spec.redundant_constraints:
         eq["swing foot at start"] = (feet[0] - jnp.stack([-d, 0.0 * d]))[None]
@@ -172,9 +171,10 @@ def _blocks(traj: Trajectory, data: GaitData, spec: GaitSpec):
     }
     if spec.friction is not None:
         mu = spec.friction
-        ineq["friction cone"] = jnp.stack(
-            [mu * forces[:, 1] - forces[:, 0], mu * forces[:, 1] + forces[:, 0]], axis=1
-        ) / Mg
+        ineq["friction cone"] = (
+            jnp.stack([mu * forces[:, 1] - forces[:, 0], mu * forces[:, 1] + forces[:, 0]], axis=1)
+            / Mg
+        )
     return eq, ineq
 
 
@@ -313,8 +313,12 @@ def bounds(spec: GaitSpec):
     """(lower, upper) bounds on z, +-inf where there are none."""
     inf = jnp.inf
     lo = zero_trajectory(spec)
-    lower = Trajectory(q=jnp.full_like(lo.q, -inf), dq=jnp.full_like(lo.dq, -inf), u=jnp.full_like(lo.u, -inf))
-    upper = Trajectory(q=jnp.full_like(lo.q, inf), dq=jnp.full_like(lo.dq, inf), u=jnp.full_like(lo.u, inf))
+    lower = Trajectory(
+        q=jnp.full_like(lo.q, -inf), dq=jnp.full_like(lo.dq, -inf), u=jnp.full_like(lo.u, -inf)
+    )
+    upper = Trajectory(
+        q=jnp.full_like(lo.q, inf), dq=jnp.full_like(lo.dq, inf), u=jnp.full_like(lo.u, inf)
+    )
     if spec.knee_limit:
         upper = eqx.tree_at(lambda t: t.q, upper, upper.q.at[:, 2:4].set(0.0))
     if spec.torque_bound is not None:

@@ -125,7 +125,5 @@ def from_masses(masses, lengths=PAPER_LENGTHS, g: float = 9.81) -> BipedParams:
 def paper_params(mass_set: int) -> BipedParams:
     """Parameters of the paper's mass set 1..5 (Talele & Byl, Table I)."""
     if isinstance(mass_set, bool) or mass_set not in PAPER_MASS_SETS:
-        raise ValueError(
-            f"mass_set must be one of {sorted(PAPER_MASS_SETS)}, got {mass_set!r}"
-        )
+        raise ValueError(f"mass_set must be one of {sorted(PAPER_MASS_SETS)}, got {mass_set!r}")
     return from_masses(PAPER_MASS_SETS[mass_set])

@@ -82,13 +82,28 @@ def _pair_sizes(f, x0, args):
     shp = jax.eval_shape(lambda x, a: f(x, *a), x0, args)
     if not (isinstance(shp, (tuple, list)) and len(shp) == 2):
         raise ValueError("constraints(x, *args) must return a pair (eq values, ineq values)")
-    return tuple(_vector_size(f"constraints(x, *args)[{name!r}]", s)
-                 for name, s in zip(("eq", "ineq"), shp, strict=False))
+    return tuple(
+        _vector_size(f"constraints(x, *args)[{name!r}]", s)
+        for name, s in zip(("eq", "ineq"), shp, strict=False)
+    )
 
 
-def minimize(fun, x0, *, eq=None, ineq=None, lower=None, upper=None, args=(),
-             options=None, init_multipliers=None, mu_init=None, bound_push=None,
-             constraints=None, x_scale=None) -> Result:
+def minimize(
+    fun,
+    x0,
+    *,
+    eq=None,
+    ineq=None,
+    lower=None,
+    upper=None,
+    args=(),
+    options=None,
+    init_multipliers=None,
+    mu_init=None,
+    bound_push=None,
+    constraints=None,
+    x_scale=None,
+) -> Result:
     """Minimise ``fun(x, *args)`` s.t. ``eq(x, *args) == 0``,
     ``ineq(x, *args) >= 0`` and ``lower <= x <= upper``.
 
@@ -166,7 +181,8 @@ def minimize(fun, x0, *, eq=None, ineq=None, lower=None, upper=None, args=(),
             if got != shp:
                 raise ValueError(f"init_multipliers.{k} must have shape {shp}, got {got}")
         init_multipliers = jax.tree_util.tree_map(
-            lambda a: jnp.asarray(a, jnp.float64), init_multipliers)
+            lambda a: jnp.asarray(a, jnp.float64), init_multipliers
+        )
     for name, v in (("mu_init", mu_init), ("bound_push", bound_push)):
         if v is None:
             continue
@@ -179,42 +195,73 @@ def minimize(fun, x0, *, eq=None, ineq=None, lower=None, upper=None, args=(),
     else:
         spec = _Spec(fun, eq if me else None, ineq if mi else None, n, me, mi)
     if x_scale is None:
-        return _minimize_jit(spec, options, x0a, lo, up, init_multipliers, args, mu_init,
-                             bound_push)
+        return _minimize_jit(
+            spec, options, x0a, lo, up, init_multipliers, args, mu_init, bound_push
+        )
     xs = _check_vector("x_scale", x_scale, n)
     if _concrete(xs) and not np.all(np.isfinite(np.asarray(xs)) & (np.asarray(xs) > 0)):
         raise ValueError("x_scale must be finite and > 0")
     # the solver sees y = x / xs; d/dy = xs d/dx, so bound multipliers scale with xs
-    init_y = None if init_multipliers is None else dataclasses.replace(
-        init_multipliers, lower=init_multipliers.lower * xs, upper=init_multipliers.upper * xs)
-    res = _minimize_jit(_scaled_spec(spec), options, x0a / xs, lo / xs, up / xs, init_y,
-                        (xs,) + args, mu_init, bound_push)
+    init_y = (
+        None
+        if init_multipliers is None
+        else dataclasses.replace(
+            init_multipliers, lower=init_multipliers.lower * xs, upper=init_multipliers.upper * xs
+        )
+    )
+    res = _minimize_jit(
+        _scaled_spec(spec),
+        options,
+        x0a / xs,
+        lo / xs,
+        up / xs,
+        init_y,
+        (xs,) + args,
+        mu_init,
+        bound_push,
+    )
     m = res.multipliers
     return dataclasses.replace(
-        res, x=xs * res.x,
-        multipliers=dataclasses.replace(m, lower=m.lower / xs, upper=m.upper / xs))
+        res,
+        x=xs * res.x,
+        multipliers=dataclasses.replace(m, lower=m.lower / xs, upper=m.upper / xs),
+    )
 
 
 @functools.lru_cache(maxsize=64)
 def _scaled_spec(spec: _Spec) -> _Spec:
     """`spec` in y = x / xs, with xs passed as the first of the args; cached, so
     that the compiled solver is reused (its functions compare by identity)."""
+
     def in_y(f):
         return None if f is None else (lambda y, xs, *a: f(xs * y, *a))
 
-    return _Spec(in_y(spec.fun), in_y(spec.eq), in_y(spec.ineq), spec.n, spec.m_eq, spec.m_in,
-                 both=in_y(spec.both))
+    return _Spec(
+        in_y(spec.fun),
+        in_y(spec.eq),
+        in_y(spec.ineq),
+        spec.n,
+        spec.m_eq,
+        spec.m_in,
+        both=in_y(spec.both),
+    )
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1))
-def _minimize_jit(spec, options, x0, lower, upper, init, args, mu_init=None,
-                  bound_push=None):
+def _minimize_jit(spec, options, x0, lower, upper, init, args, mu_init=None, bound_push=None):
     sg = lax.stop_gradient
-    res = ipm.solve(spec, options, sg(x0), sg(lower), sg(upper),
-                    jax.tree_util.tree_map(sg, init),
-                    jax.tree_util.tree_map(sg, args),
-                    mu_init=None if mu_init is None else sg(mu_init),
-                    bound_push=None if bound_push is None else sg(bound_push))
-    x, f, mult = implicit_layer(spec, options, res.x, res.multipliers, sg(res.mu), args, lower,
-                                upper)
+    res = ipm.solve(
+        spec,
+        options,
+        sg(x0),
+        sg(lower),
+        sg(upper),
+        jax.tree_util.tree_map(sg, init),
+        jax.tree_util.tree_map(sg, args),
+        mu_init=None if mu_init is None else sg(mu_init),
+        bound_push=None if bound_push is None else sg(bound_push),
+    )
+    x, f, mult = implicit_layer(
+        spec, options, res.x, res.multipliers, sg(res.mu), args, lower, upper
+    )
     return eqx.tree_at(lambda r: (r.x, r.fun, r.multipliers), res, (x, f, mult))

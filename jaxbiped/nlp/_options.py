@@ -92,14 +92,17 @@ class SolverOptions:
             if not getattr(self, name) > 0:
                 raise ValueError(f"SolverOptions.{name} must be > 0")
         if self.implicit_diff not in ("auto", "pinv", "kkt"):
-            raise ValueError("SolverOptions.implicit_diff must be 'auto', 'pinv' or 'kkt', "
-                             f"got {self.implicit_diff!r}")
+            raise ValueError(
+                "SolverOptions.implicit_diff must be 'auto', 'pinv' or 'kkt', "
+                f"got {self.implicit_diff!r}"
+            )
         if int(self.max_iter) < 0:
             raise ValueError("SolverOptions.max_iter must be >= 0")
-        for name, base in (("kkt_solver", AbstractKKTSolver),
-                           ("derivatives", AbstractDerivatives)):
+        for name, base in (("kkt_solver", AbstractKKTSolver), ("derivatives", AbstractDerivatives)):
             if not isinstance(getattr(self, name), base):
-                raise ValueError(f"SolverOptions.{name} must be an instance of a subclass of "
-                                 f"{base.__name__}, got {type(getattr(self, name)).__name__}")
+                raise ValueError(
+                    f"SolverOptions.{name} must be an instance of a subclass of "
+                    f"{base.__name__}, got {type(getattr(self, name)).__name__}"
+                )
         if not (isinstance(self.max_soc, int) and self.max_soc >= 0):
             raise ValueError(f"SolverOptions.max_soc must be an int >= 0, got {self.max_soc!r}")

@@ -40,10 +40,13 @@ _MESSAGES = {
     Status.RUNNING: "the solve has not finished",
     Status.CONVERGED: "scaled KKT error <= tol and every unscaled tolerance met",
     Status.MAX_ITERATIONS: "iteration limit (max_iter) reached",
-    Status.INFEASIBLE: ("restoration stalled at a point of positive constraint violation "
-                        "(a local minimiser of infeasibility; see max_violation)"),
-    Status.NONFINITE: ("NaN or inf in f, c or their derivatives at an iterate, or at every "
-                       "line-search trial point"),
+    Status.INFEASIBLE: (
+        "restoration stalled at a point of positive constraint violation "
+        "(a local minimiser of infeasibility; see max_violation)"
+    ),
+    Status.NONFINITE: (
+        "NaN or inf in f, c or their derivatives at an iterate, or at every line-search trial point"
+    ),
     Status.LINE_SEARCH_FAILED: "feasible point at which no trial step is acceptable",
     Status.RESTORATION_FAILED: "restoration phase exceeded max_resto_iter",
     Status.LINEAR_SOLVER_FAILED: "inertia correction exceeded delta_w_max",

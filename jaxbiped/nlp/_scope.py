@@ -16,12 +16,26 @@ import jax
 #: The names `part` accepts, for tools that group operations by part (some
 #: decorated functions are nested in others and exist only while the solver
 #: traces, so the list is fixed here rather than collected).
-PARTS = frozenset({
-    "iterate", "scaling", "gradient", "jacobian", "hessian",  # derivatives at an iterate
-    "direction", "inertia_correction", "kkt_factor",  # the Newton step's factorisation
-    "kkt_solve", "gmres", "condensed_solve",  # and solve
-    "line_search", "trial_point", "accept_step", "restoration_step", "multiplier_estimate",
-})
+PARTS = frozenset(
+    {
+        "iterate",
+        "scaling",
+        "gradient",
+        "jacobian",
+        "hessian",  # derivatives at an iterate
+        "direction",
+        "inertia_correction",
+        "kkt_factor",  # the Newton step's factorisation
+        "kkt_solve",
+        "gmres",
+        "condensed_solve",  # and solve
+        "line_search",
+        "trial_point",
+        "accept_step",
+        "restoration_step",
+        "multiplier_estimate",
+    }
+)
 
 
 def part(name: str):

@@ -48,16 +48,17 @@ def _dense_by_chunks(f, n, chunk, *args):
     eye = np.eye(n)
     out = []
     for i in range(0, n, chunk):
-        E = eye[i:i + chunk]
+        E = eye[i : i + chunk]
         pad = chunk - E.shape[0]
         if pad:
             E = np.concatenate([E, np.zeros((pad, n))])
-        out.append(np.asarray(f(*args, jnp.asarray(E)))[:chunk - pad])
+        out.append(np.asarray(f(*args, jnp.asarray(E)))[: chunk - pad])
     return np.concatenate(out, axis=0)  # (n, out_dim)
 
 
-def detect_sparsity(fun, eq, ineq, x0, args=(), *, n_points=3, scale=0.1, seed=0,
-                    chunk=256, hessian="detect") -> SparsityPattern:
+def detect_sparsity(
+    fun, eq, ineq, x0, args=(), *, n_points=3, scale=0.1, seed=0, chunk=256, hessian="detect"
+) -> SparsityPattern:
     """Sparsity patterns of the constraint Jacobian and Lagrangian Hessian.
 
     Evaluates the dense Jacobian of ``[eq; ineq]`` and the dense Hessian of
@@ -102,9 +103,12 @@ def detect_sparsity(fun, eq, ineq, x0, args=(), *, n_points=3, scale=0.1, seed=0
 
     chunk = max(1, min(chunk, n))
     jvp_c = jax.jit(jax.vmap(lambda x, t: jax.jvp(c, (x,), (t,))[1], in_axes=(None, 0)))
-    hvp = jax.jit(jax.vmap(
-        lambda x, r, t: jax.jvp(lambda z: jax.grad(lag)(z, r), (x,), (t,))[1],
-        in_axes=(None, None, 0)))
+    hvp = jax.jit(
+        jax.vmap(
+            lambda x, r, t: jax.jvp(lambda z: jax.grad(lag)(z, r), (x,), (t,))[1],
+            in_axes=(None, None, 0),
+        )
+    )
     rng = np.random.default_rng(seed)
     jp = np.zeros((m, n), bool)
     hp = np.zeros((n, n), bool)
@@ -284,15 +288,16 @@ class BlockStructure:
         return int(self.hess_color.max(initial=-1)) + 1
 
     def __repr__(self):
-        return (f"BlockStructure(n={self.n}, m_eq={self.m_eq}, m_in={self.m_in}, "
-                f"blocks={self.nblocks}x{self.bsize} vars/{self.rsize} rows, "
-                f"border={self.nborder}, colors J={self.n_jac_colors} "
-                f"H={self.n_hess_colors})")
+        return (
+            f"BlockStructure(n={self.n}, m_eq={self.m_eq}, m_in={self.m_in}, "
+            f"blocks={self.nblocks}x{self.bsize} vars/{self.rsize} rows, "
+            f"border={self.nborder}, colors J={self.n_jac_colors} "
+            f"H={self.n_hess_colors})"
+        )
 
     # ---- construction -------------------------------------------------
     @classmethod
-    def from_patterns(cls, pattern: SparsityPattern, var_block, *, border="auto",
-                      max_border=128):
+    def from_patterns(cls, pattern: SparsityPattern, var_block, *, border="auto", max_border=128):
         """Build the structure from a `SparsityPattern` and the block
         index of every variable.
 
@@ -322,8 +327,10 @@ class BlockStructure:
             vb = vb.astype(np.int64)
         vb = vb.astype(np.int64).copy()
         if jp.shape != (m, n):
-            raise ValueError(f"jacobian pattern has shape {jp.shape}, expected "
-                             f"({m}, {n}) from m_eq + m_in and var_block")
+            raise ValueError(
+                f"jacobian pattern has shape {jp.shape}, expected "
+                f"({m}, {n}) from m_eq + m_in and var_block"
+            )
         if hp.shape != (n, n):
             raise ValueError(f"hessian pattern has shape {hp.shape}, expected ({n}, {n})")
         if np.any(vb < -1):
@@ -360,17 +367,24 @@ class BlockStructure:
             msg = []
             if bad_rows:
                 r = bad_rows[0]
-                msg.append(f"{len(bad_rows)} constraint row(s) touch variables of blocks "
-                           f"more than one apart (first: row {r} touches blocks "
-                           f"{sorted(set(vb[jp[r] & (vb >= 0)].tolist()))})")
+                msg.append(
+                    f"{len(bad_rows)} constraint row(s) touch variables of blocks "
+                    f"more than one apart (first: row {r} touches blocks "
+                    f"{sorted(set(vb[jp[r] & (vb >= 0)].tolist()))})"
+                )
             if bad_h:
                 i, j = bad_h[0]
-                msg.append(f"{len(bad_h)} Hessian entries couple blocks more than one "
-                           f"apart (first: variables {i} (block {vb[i]}) and {j} "
-                           f"(block {vb[j]}))")
-            raise ValueError("pattern is not block-tridiagonal for this var_block: "
-                             + "; ".join(msg) + ". Use border='auto' or mark the "
-                             "coupling variables with var_block = -1.")
+                msg.append(
+                    f"{len(bad_h)} Hessian entries couple blocks more than one "
+                    f"apart (first: variables {i} (block {vb[i]}) and {j} "
+                    f"(block {vb[j]}))"
+                )
+            raise ValueError(
+                "pattern is not block-tridiagonal for this var_block: "
+                + "; ".join(msg)
+                + ". Use border='auto' or mark the "
+                "coupling variables with var_block = -1."
+            )
         if edges:
             if border != "auto":
                 raise ValueError("border must be 'auto' or None")
@@ -391,14 +405,15 @@ class BlockStructure:
                 f"the border would need {nB} variables (> max_border={max_border}): "
                 f"{len(bad_rows)} rows and {len(bad_h)} Hessian entries couple blocks more "
                 "than one apart. The pattern does not look block-tridiagonal for this "
-                "var_block (check the variable-to-block assignment).")
+                "var_block (check the variable-to-block assignment)."
+            )
 
         # Variables into blocks (natural order within a block).
         blocks = [np.flatnonzero(vb == k) for k in range(K)]
         b = max(1, max(len(v) for v in blocks))
         var_idx = np.full((K, b), n, np.int64)
         for k, v in enumerate(blocks):
-            var_idx[k, :len(v)] = v
+            var_idx[k, : len(v)] = v
         # Rows into blocks.  A row touching chain blocks k and k+1 goes to
         # block k; a row touching only block k may go to k (on its own
         # variables) or k-1 (on its "next" variables): pick the less loaded,
@@ -428,18 +443,31 @@ class BlockStructure:
         R = max(1, max(len(v) for v in rows)) if m else 1
         row_idx = np.full((K, R), m, np.int64)
         for k, v in enumerate(rows):
-            row_idx[k, :len(v)] = v
+            row_idx[k, : len(v)] = v
 
         jc = greedy_column_coloring(jp) if m else -np.ones(n, np.int64)
         hc = greedy_star_coloring(hp)
-        return cls(n=n, m_eq=me, m_in=mi, nblocks=K, bsize=b, rsize=R, nborder=nB,
-                   var_idx=var_idx, border_idx=border_idx, row_idx=row_idx,
-                   jac_pattern=jp, hess_pattern=hp, jac_color=jc, hess_color=hc)
+        return cls(
+            n=n,
+            m_eq=me,
+            m_in=mi,
+            nblocks=K,
+            bsize=b,
+            rsize=R,
+            nborder=nB,
+            var_idx=var_idx,
+            border_idx=border_idx,
+            row_idx=row_idx,
+            jac_pattern=jp,
+            hess_pattern=hp,
+            jac_color=jc,
+            hess_color=hc,
+        )
 
 
-def block_structure(fun, eq, ineq, x0, var_block, args=(), *, border="auto",
-                    max_border=128, **detect_kw) -> BlockStructure:
+def block_structure(
+    fun, eq, ineq, x0, var_block, args=(), *, border="auto", max_border=128, **detect_kw
+) -> BlockStructure:
     """`detect_sparsity` followed by `BlockStructure.from_patterns`."""
     pat = detect_sparsity(fun, eq, ineq, x0, args, **detect_kw)
-    return BlockStructure.from_patterns(pat, var_block, border=border,
-                                        max_border=max_border)
+    return BlockStructure.from_patterns(pat, var_block, border=border, max_border=max_border)

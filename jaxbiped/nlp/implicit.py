@@ -117,8 +117,12 @@ def _kkt_tangent(spec, options, x, mult, mu, args, lower, upper, dargs, dl, du):
     # The distance to a bound at the barrier solution is ~mu / multiplier; use
     # that where rounding (or a fixed variable's relaxation) makes it <= 0.
     tiny = jnp.maximum(mu, 1e-300)
-    dL = jnp.where(hasL, jnp.maximum(z - jnp.where(hasL, xl, 0.0), tiny / jnp.maximum(zl, 1e-300)), 1.0)
-    dU = jnp.where(hasU, jnp.maximum(jnp.where(hasU, xu, 0.0) - z, tiny / jnp.maximum(zu, 1e-300)), 1.0)
+    dL = jnp.where(
+        hasL, jnp.maximum(z - jnp.where(hasL, xl, 0.0), tiny / jnp.maximum(zl, 1e-300)), 1.0
+    )
+    dU = jnp.where(
+        hasU, jnp.maximum(jnp.where(hasU, xu, 0.0) - z, tiny / jnp.maximum(zu, 1e-300)), 1.0
+    )
     sigL = jnp.where(hasL, zl / dL, 0.0)
     sigU = jnp.where(hasU, zu / dU, 0.0)
     # The solve's gradient-based scaling (here evaluated at the solution), so
@@ -182,18 +186,17 @@ def _pinv_tangent(spec, x, mult, args, lower, upper, dargs, dl, du):
         # Masking nu here makes M = dF/d(x, nu) symmetric (inactive columns
         # vanish), so the cheaper Hermitian (eigh-based) pseudo-inverse applies.
         def lag(xx):
-            return spec.fun(xx, *args_) + jnp.dot(jnp.where(mask, nu_, 0.0),
-                                                                G(xx, args_, l_, u_))
+            return spec.fun(xx, *args_) + jnp.dot(jnp.where(mask, nu_, 0.0), G(xx, args_, l_, u_))
+
         return jnp.concatenate([jax.grad(lag)(x_), jnp.where(mask, G(x_, args_, l_, u_), nu_)])
 
-    M = jax.jacobian(lambda v: F(v[:n], v[n:], args, lower, upper))(
-        jnp.concatenate([x, nu]))
-    _, rhs = jax.jvp(lambda a, l_, u_: F(x, nu, a, l_, u_), (args, lower, upper),
-                     (dargs, dl, du))
+    M = jax.jacobian(lambda v: F(v[:n], v[n:], args, lower, upper))(jnp.concatenate([x, nu]))
+    _, rhs = jax.jvp(lambda a, l_, u_: F(x, nu, a, l_, u_), (args, lower, upper), (dargs, dl, du))
     M = 0.5 * (M + M.T)  # symmetric up to rounding
     d = -jnp.linalg.pinv(M, rtol=1e-12, hermitian=True) @ rhs
     dx, dnu = d[:n], jnp.where(mask, d[n:], 0.0)
     dlam = -dnu[me:]
-    dmult = R.Multipliers(eq=dnu[:me], ineq=dlam[:mi], lower=dlam[mi:mi + n],
-                          upper=dlam[mi + n:])
+    dmult = R.Multipliers(
+        eq=dnu[:me], ineq=dlam[:mi], lower=dlam[mi : mi + n], upper=dlam[mi + n :]
+    )
     return dx, dmult

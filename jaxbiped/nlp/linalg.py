@@ -40,8 +40,7 @@ class _Strategy(eqx.Module):
     """Common base: a one-line repr of the configuration fields."""
 
     def __repr__(self):
-        fields = ", ".join(f"{f.name}={getattr(self, f.name)!r}"
-                           for f in dataclasses.fields(self))
+        fields = ", ".join(f"{f.name}={getattr(self, f.name)!r}" for f in dataclasses.fields(self))
         return f"{type(self).__name__}({fields})"
 
 
@@ -141,7 +140,8 @@ class DenseDerivatives(AbstractDerivatives):
     def value_and_jacobian(self, c, x):
         # jacfwd's own pushforward, keeping the primal it computes anyway
         v, J = jax.vmap(lambda t: jax.jvp(c, (x,), (t,)), out_axes=(None, 1))(
-            jnp.eye(x.shape[0], dtype=x.dtype))
+            jnp.eye(x.shape[0], dtype=x.dtype)
+        )
         return v, J
 
     @part("hessian")
@@ -267,7 +267,8 @@ def gmres(matvec, precond, b, k, restarts=2, rtol=0.0):
             return j + 1, V, Z, W, R, Q, g
 
         j, _, Z, W, R, _, g = lax.while_loop(
-            more, arnoldi, (jnp.asarray(0, jnp.int32), V, Z, W, R, Q, g))
+            more, arnoldi, (jnp.asarray(0, jnp.int32), V, Z, W, R, Q, g)
+        )
         # the steps not taken become identity rows with a zero right-hand side
         taken = below[:k] < j
         Rk = jnp.where(taken[:, None] & taken[None, :], R[:k], jnp.eye(k, dtype=dt))

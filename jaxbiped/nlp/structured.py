@@ -86,10 +86,18 @@ from ._structured_pattern import (
 from .linalg import AbstractDerivatives, AbstractKKTSolver, gmres
 
 __all__ = [
-    "BlockStructure", "SparsityPattern", "detect_sparsity", "block_structure",
-    "stacked_var_block", "greedy_column_coloring", "greedy_star_coloring",
-    "symmetric_recovery", "StructuredDerivatives",
-    "StructuredKKTSolver", "StructuredJacobian", "StructuredHessian",
+    "BlockStructure",
+    "SparsityPattern",
+    "detect_sparsity",
+    "block_structure",
+    "stacked_var_block",
+    "greedy_column_coloring",
+    "greedy_star_coloring",
+    "symmetric_recovery",
+    "StructuredDerivatives",
+    "StructuredKKTSolver",
+    "StructuredJacobian",
+    "StructuredHessian",
 ]
 
 
@@ -139,7 +147,7 @@ def _tables(S: BlockStructure):
     # Seeds in x-space.
     t["jseed"] = (np.arange(ncj)[:, None] == S.jac_color[None, :]).astype(np.float64)
     t["hseed"] = (np.arange(nch)[:, None] == S.hess_color[None, :]).astype(np.float64)
-    t["var_pad"] = (vi >= n)
+    t["var_pad"] = vi >= n
     t["row_ineq"] = np.concatenate([np.zeros(S.m_eq, bool), np.ones(S.m_in, bool)])
     _TABLES[key] = (S, t)
     return t
@@ -202,14 +210,16 @@ class StructuredJacobian:
     def scale_rows(self, v):
         v = jnp.reshape(v, (-1,))
         vb = _rows_to_blocks(self.structure, v)[..., None]
-        return StructuredJacobian(self.Ja * vb, self.Jb * vb, self.JB * vb, self.d * v,
-                                  self.structure)
+        return StructuredJacobian(
+            self.Ja * vb, self.Jb * vb, self.JB * vb, self.d * v, self.structure
+        )
 
     def __rmul__(self, other):
         other = jnp.asarray(other)
         if other.ndim == 0:
-            return StructuredJacobian(self.Ja * other, self.Jb * other, self.JB * other,
-                                      self.d * other, self.structure)
+            return StructuredJacobian(
+                self.Ja * other, self.Jb * other, self.JB * other, self.d * other, self.structure
+            )
         if other.shape not in ((self.structure.m,), (self.structure.m, 1)):
             raise ValueError(f"cannot scale a StructuredJacobian by shape {other.shape}")
         return self.scale_rows(other)
@@ -218,14 +228,17 @@ class StructuredJacobian:
 
     def x_matvec(self, vb, vB):
         """``J_x v`` in row blocks ``(K, R)`` from blocked ``v``."""
-        return (jnp.einsum("krb,kb->kr", self.Ja, vb)
-                + jnp.einsum("krb,kb->kr", self.Jb, _shift_up(vb))
-                + jnp.einsum("krl,l->kr", self.JB, vB))
+        return (
+            jnp.einsum("krb,kb->kr", self.Ja, vb)
+            + jnp.einsum("krb,kb->kr", self.Jb, _shift_up(vb))
+            + jnp.einsum("krl,l->kr", self.JB, vB)
+        )
 
     def x_rmatvec(self, wb):
         """``J_x^T w`` in variable blocks from row blocks ``wb (K, R)``."""
-        xb = (jnp.einsum("krb,kr->kb", self.Ja, wb)
-              + _shift_down(jnp.einsum("krb,kr->kb", self.Jb, wb)))
+        xb = jnp.einsum("krb,kr->kb", self.Ja, wb) + _shift_down(
+            jnp.einsum("krb,kr->kb", self.Jb, wb)
+        )
         xB = jnp.einsum("krl,kr->l", self.JB, wb)
         return xb, xB
 
@@ -240,15 +253,20 @@ class StructuredJacobian:
         ri = S.row_idx[:, :, None]
         vi = S.var_idx[:, None, :]
         vn = np.concatenate([S.var_idx[1:], np.full((1, S.bsize), n)])[:, None, :]
-        out = out.at[np.broadcast_to(ri, self.Ja.shape),
-                     np.broadcast_to(vi, self.Ja.shape)].add(self.Ja)
-        out = out.at[np.broadcast_to(ri, self.Jb.shape),
-                     np.broadcast_to(vn, self.Jb.shape)].add(self.Jb)
+        out = out.at[np.broadcast_to(ri, self.Ja.shape), np.broadcast_to(vi, self.Ja.shape)].add(
+            self.Ja
+        )
+        out = out.at[np.broadcast_to(ri, self.Jb.shape), np.broadcast_to(vn, self.Jb.shape)].add(
+            self.Jb
+        )
         bi = np.broadcast_to(S.border_idx[None, None, :], self.JB.shape)
         out = out.at[np.broadcast_to(ri, self.JB.shape), bi].add(self.JB)
         Jx = out[:m, :n]
-        Js = jnp.zeros((m, S.m_in), Jx.dtype).at[me + np.arange(S.m_in),
-                                                  np.arange(S.m_in)].set(self.d[me:])
+        Js = (
+            jnp.zeros((m, S.m_in), Jx.dtype)
+            .at[me + np.arange(S.m_in), np.arange(S.m_in)]
+            .set(self.d[me:])
+        )
         return jnp.concatenate([Jx, Js], axis=1)
 
 
@@ -270,10 +288,12 @@ class StructuredHessian:
         return cls(*leaves, aux)
 
     def matvec(self, vb, vB):
-        yb = (jnp.einsum("kij,kj->ki", self.Hd, vb)
-              + jnp.einsum("kij,kj->ki", self.Ho, _shift_up(vb))
-              + _shift_down(jnp.einsum("kij,ki->kj", self.Ho, vb))
-              + jnp.einsum("kil,l->ki", self.HB, vB))
+        yb = (
+            jnp.einsum("kij,kj->ki", self.Hd, vb)
+            + jnp.einsum("kij,kj->ki", self.Ho, _shift_up(vb))
+            + _shift_down(jnp.einsum("kij,ki->kj", self.Ho, vb))
+            + jnp.einsum("kil,l->ki", self.HB, vB)
+        )
         yB = jnp.einsum("kil,ki->l", self.HB, vb) + self.HBB @ vB
         return yb, yB
 
@@ -285,6 +305,7 @@ class StructuredHessian:
         S = self.structure
         n = S.n
         N = n + S.m_in
+
         def col(e):
             return _x_from_blocks(S, *self.matvec(*_x_to_blocks(S, e)))
 
@@ -298,7 +319,7 @@ class StructuredHessian:
 def _hess_vec(H, v):
     """H @ v for v over (x, s) (the slack block of H is zero)."""
     S = H.structure
-    vb, vB = _x_to_blocks(S, v[:S.n])
+    vb, vB = _x_to_blocks(S, v[: S.n])
     yb, yB = H.matvec(vb, vB)
     return jnp.concatenate([_x_from_blocks(S, yb, yB), jnp.zeros(S.m_in, v.dtype)])
 
@@ -306,9 +327,9 @@ def _hess_vec(H, v):
 def _jac_vec(J, v):
     """J @ v for v over (x, s)."""
     S = J.structure
-    vb, vB = _x_to_blocks(S, v[:S.n])
+    vb, vB = _x_to_blocks(S, v[: S.n])
     out = _rows_from_blocks(S, J.x_matvec(vb, vB))
-    vs = jnp.concatenate([jnp.zeros(S.m_eq, v.dtype), v[S.n:]])
+    vs = jnp.concatenate([jnp.zeros(S.m_eq, v.dtype), v[S.n :]])
     return out + J.d * vs
 
 
@@ -316,7 +337,7 @@ def _jac_t_vec(J, w):
     """J^T @ w over (x, s)."""
     S = J.structure
     xb, xB = J.x_rmatvec(_rows_to_blocks(S, w))
-    return jnp.concatenate([_x_from_blocks(S, xb, xB), (J.d * w)[S.m_eq:]])
+    return jnp.concatenate([_x_from_blocks(S, xb, xB), (J.d * w)[S.m_eq :]])
 
 
 class StructuredDerivatives(AbstractDerivatives):
@@ -353,8 +374,9 @@ class StructuredDerivatives(AbstractDerivatives):
     def _check(self, z):
         S = self.structure
         if z.shape != (S.n + S.m_in,):
-            raise ValueError(f"StructuredDerivatives built for n={S.n}, m_in={S.m_in}, "
-                             f"got z of shape {z.shape}")
+            raise ValueError(
+                f"StructuredDerivatives built for n={S.n}, m_in={S.m_in}, got z of shape {z.shape}"
+            )
 
     @part("gradient")
     def gradient(self, f, x):
@@ -375,8 +397,9 @@ class StructuredDerivatives(AbstractDerivatives):
         seeds[-1, n:] = 1.0
         seeds = jnp.asarray(seeds, z.dtype)
         # every pushforward computes c(z) too: keep one (no extra copy of c)
-        vals, out = self._push(lambda v: jax.jvp(c, (z,), (v,)), seeds,
-                               self.jvp_batch)  # (nc + 1, m) each
+        vals, out = self._push(
+            lambda v: jax.jvp(c, (z,), (v,)), seeds, self.jvp_batch
+        )  # (nc + 1, m) each
         d = jnp.where(t["row_ineq"], out[-1], 0.0)
         flat = jnp.concatenate([out[:-1].ravel(), jnp.zeros(1, out.dtype)])
         return vals[0], StructuredJacobian(flat[t["Ja"]], flat[t["Jb"]], flat[t["JB"]], d, S)
@@ -392,8 +415,7 @@ class StructuredDerivatives(AbstractDerivatives):
         seeds = jnp.asarray(seeds, z.dtype)
         g = jax.grad(lag)
         if S.n_hess_colors:
-            out = self._push(lambda v: jax.jvp(g, (z,), (v,))[1], seeds,
-                             self.hvp_batch)[:, :n]
+            out = self._push(lambda v: jax.jvp(g, (z,), (v,))[1], seeds, self.hvp_batch)[:, :n]
         else:  # linear Lagrangian
             out = jnp.zeros((0, n), z.dtype)
         flat = jnp.concatenate([out.ravel(), jnp.zeros(1, out.dtype)])
@@ -416,8 +438,9 @@ class StructuredDerivatives(AbstractDerivatives):
 
     def jac_row_max_abs(self, J):
         S = J.structure
-        rb = jnp.maximum(jnp.max(jnp.abs(J.Ja), axis=2, initial=0.0),
-                         jnp.max(jnp.abs(J.Jb), axis=2, initial=0.0))
+        rb = jnp.maximum(
+            jnp.max(jnp.abs(J.Ja), axis=2, initial=0.0), jnp.max(jnp.abs(J.Jb), axis=2, initial=0.0)
+        )
         rb = jnp.maximum(rb, jnp.max(jnp.abs(J.JB), axis=2, initial=0.0))
         return jnp.maximum(_rows_from_blocks(S, rb), jnp.abs(J.d))
 
@@ -490,14 +513,25 @@ def _cyclic_factor(Cd, Co, CkB, CBB):
     while D.shape[0] > 1:
         L = jnp.linalg.cholesky(D[1::2])
         k = L.shape[0]
-        R = _tri(L, jnp.concatenate([jnp.broadcast_to(eye, (k, b, b)),
-                                     jnp.swapaxes(E[0::2], 1, 2), E[1::2], B[1::2]], axis=2))
-        Linv, X, Y, Z = R[..., :b], R[..., b:2 * b], R[..., 2 * b:3 * b], R[..., 3 * b:]
-        D = (D[0::2] - jnp.einsum("kij,kil->kjl", X, X)
-             - _shift_down(jnp.einsum("kij,kil->kjl", Y, Y)))
+        R = _tri(
+            L,
+            jnp.concatenate(
+                [jnp.broadcast_to(eye, (k, b, b)), jnp.swapaxes(E[0::2], 1, 2), E[1::2], B[1::2]],
+                axis=2,
+            ),
+        )
+        Linv, X, Y, Z = R[..., :b], R[..., b : 2 * b], R[..., 2 * b : 3 * b], R[..., 3 * b :]
+        D = (
+            D[0::2]
+            - jnp.einsum("kij,kil->kjl", X, X)
+            - _shift_down(jnp.einsum("kij,kil->kjl", Y, Y))
+        )
         E = -jnp.einsum("kij,kil->kjl", X, Y)
-        B = (B[0::2] - jnp.einsum("kij,kil->kjl", X, Z)
-             - _shift_down(jnp.einsum("kij,kil->kjl", Y, Z)))
+        B = (
+            B[0::2]
+            - jnp.einsum("kij,kil->kjl", X, Z)
+            - _shift_down(jnp.einsum("kij,kil->kjl", Y, Z))
+        )
         SB = SB - jnp.einsum("kij,kil->jl", Z, Z)
         ok = ok & jnp.all(jnp.isfinite(L))
         levels.append(dict(Linv=Linv, X=X, Y=Y, Z=Z))
@@ -512,12 +546,13 @@ def _cyclic_factor(Cd, Co, CkB, CBB):
 
 def _finite_factor(chain, ok):
     """Replace a failed factor by identity pivots and zero couplings."""
+
     def fix(path, a):
         name = path[-1].key
         if name in ("L", "LBB", "Linv", "L0inv", "LBBinv"):
-            return jnp.where(ok, a, jnp.broadcast_to(jnp.eye(a.shape[-1], dtype=a.dtype),
-                                                     a.shape))
+            return jnp.where(ok, a, jnp.broadcast_to(jnp.eye(a.shape[-1], dtype=a.dtype), a.shape))
         return jnp.where(ok, a, 0.0)
+
     return jax.tree_util.tree_map_with_path(fix, chain)
 
 
@@ -541,8 +576,7 @@ def _sequential_solve(chain, rb, rB):
         x = _tri(Lk, tk - Lsn.T @ xn, trans=True)
         return x, x
 
-    _, x = lax.scan(bwd, jnp.zeros(rb.shape[1], rb.dtype), (L, _shift_up(Lsub), tt),
-                    reverse=True)
+    _, x = lax.scan(bwd, jnp.zeros(rb.shape[1], rb.dtype), (L, _shift_up(Lsub), tt), reverse=True)
     return x, xB
 
 
@@ -581,8 +615,10 @@ def _cyclic_solve(chain, rb, rB):
 
 
 #: chain elimination name -> (factor, solve)
-_ELIMINATIONS = {"sequential": (_sequential_factor, _sequential_solve),
-                 "cyclic": (_cyclic_factor, _cyclic_solve)}
+_ELIMINATIONS = {
+    "sequential": (_sequential_factor, _sequential_solve),
+    "cyclic": (_cyclic_factor, _cyclic_solve),
+}
 
 
 class StructuredKKTSolver(AbstractKKTSolver):
@@ -622,17 +658,24 @@ class StructuredKKTSolver(AbstractKKTSolver):
             return isinstance(v, numbers.Integral) and not isinstance(v, bool) and v >= 0
 
         def real(v, positive):
-            return (isinstance(v, numbers.Real) and not isinstance(v, bool)
-                    and (v > 0 if positive else v >= 0))
+            return (
+                isinstance(v, numbers.Real)
+                and not isinstance(v, bool)
+                and (v > 0 if positive else v >= 0)
+            )
 
         for name, ok, want in [
-                ("elimination", lambda v: isinstance(v, str) and v in _ELIMINATIONS,
-                 f"one of {sorted(_ELIMINATIONS)}"),
-                ("refinement_steps", count, "a non-negative integer"),
-                ("krylov_steps", count, "a non-negative integer"),
-                ("refinement_tol", lambda v: real(v, False), ">= 0"),
-                ("krylov_tol", lambda v: real(v, False), ">= 0"),
-                ("precond_delta_c", lambda v: real(v, True), "> 0")]:
+            (
+                "elimination",
+                lambda v: isinstance(v, str) and v in _ELIMINATIONS,
+                f"one of {sorted(_ELIMINATIONS)}",
+            ),
+            ("refinement_steps", count, "a non-negative integer"),
+            ("krylov_steps", count, "a non-negative integer"),
+            ("refinement_tol", lambda v: real(v, False), ">= 0"),
+            ("krylov_tol", lambda v: real(v, False), ">= 0"),
+            ("precond_delta_c", lambda v: real(v, True), "> 0"),
+        ]:
             if not ok(getattr(self, name)):
                 raise ValueError(f"{name} must be {want}, got {getattr(self, name)!r}")
 
@@ -668,11 +711,18 @@ class StructuredKKTSolver(AbstractKKTSolver):
             Hd, Ho, HB, HBB = H.Hd, H.Ho, H.HB, H.HBB
         Ja, Jb, JB = J.Ja, J.Jb, J.JB
         JaE, JbE = Ja * eb, Jb * eb
-        Cd = (Hd + jax.vmap(jnp.diag)(wx_b) + jnp.einsum("kri,krj->kij", JaE, Ja)
-              + _shift_down(jnp.einsum("kri,krj->kij", JbE, Jb)))
+        Cd = (
+            Hd
+            + jax.vmap(jnp.diag)(wx_b)
+            + jnp.einsum("kri,krj->kij", JaE, Ja)
+            + _shift_down(jnp.einsum("kri,krj->kij", JbE, Jb))
+        )
         Co = Ho + jnp.einsum("kri,krj->kij", JaE, Jb)  # C[k, k+1]
-        CkB = (HB + jnp.einsum("kri,krl->kil", JaE, JB)
-               + _shift_down(jnp.einsum("kri,krl->kil", JbE, JB)))
+        CkB = (
+            HB
+            + jnp.einsum("kri,krl->kil", JaE, JB)
+            + _shift_down(jnp.einsum("kri,krl->kil", JbE, JB))
+        )
         CBB = HBB + jnp.diag(wx_B) + jnp.einsum("krl,krj->lj", JB * eb, JB)
 
         chain, ok = _ELIMINATIONS[self.elimination][0](Cd, Co, CkB, CBB)
@@ -680,8 +730,18 @@ class StructuredKKTSolver(AbstractKKTSolver):
         # Keep the pytree finite so a failed factor never poisons selects.
         chain = _finite_factor(chain, ok)
         Hs = StructuredHessian(Hd, Ho, HB, HBB, S)
-        fac = dict(chain=chain, J=J, H=Hs, wx_b=wx_b, wx_B=wx_B,
-                   w=w, p=p, dc=dc, dc_true=dc_true, sig_dw=sigma + dw)
+        fac = dict(
+            chain=chain,
+            J=J,
+            H=Hs,
+            wx_b=wx_b,
+            wx_B=wx_B,
+            w=w,
+            p=p,
+            dc=dc,
+            dc_true=dc_true,
+            sig_dw=sigma + dw,
+        )
         return fac, ok
 
     @part("condensed_solve")
@@ -715,8 +775,9 @@ class StructuredKKTSolver(AbstractKKTSolver):
             a, c = self._refined_solve(fac, v[:N], v[N:], steps=0)
             return jnp.concatenate([a, c])
 
-        sol = gmres(matvec, precond, jnp.concatenate([r_x, r_c]), self.krylov_steps,
-                    rtol=self.krylov_tol)
+        sol = gmres(
+            matvec, precond, jnp.concatenate([r_x, r_c]), self.krylov_steps, rtol=self.krylov_tol
+        )
         return sol[:N], sol[N:]
 
     def _refined_solve(self, fac, r_x, r_c, steps=None):
@@ -746,12 +807,12 @@ class StructuredKKTSolver(AbstractKKTSolver):
             c = self._reduced_solve(fac, S, *res)
             return tuple(a + b for a, b in zip(sol, c, strict=False))
 
-        zero = (jnp.zeros_like(rxb), jnp.zeros_like(rxB), jnp.zeros_like(rs),
-                jnp.zeros_like(r_c))
+        zero = (jnp.zeros_like(rxb), jnp.zeros_like(rxB), jnp.zeros_like(rs), jnp.zeros_like(r_c))
         rhs = (rxb, rxB, rs, r_c)  # the residual at zero
         if steps == 0:
             sol = correct(zero, rhs)
         else:
+
             def big(res):
                 return jnp.max(jnp.array([jnp.max(jnp.abs(a), initial=0.0) for a in res]))
 

@@ -53,16 +53,22 @@ def lowest_cot(gaits, expected=5) -> Claim:
         return Claim(text, INCONCLUSIVE, f"set {expected} did not converge{note}")
     best = min(cots, key=cots.get)
     ev = ", ".join(f"set {k}: {v:.4f}" for k, v in sorted(cots.items())) + note
-    return Claim(text, REPRODUCED if best == expected else NOT_REPRODUCED, f"lowest is set {best} ({ev})")
+    return Claim(
+        text, REPRODUCED if best == expected else NOT_REPRODUCED, f"lowest is set {best} ({ev})"
+    )
 
 
 def walking_orbit(row) -> bool:
     """A closed-loop row describes a walking orbit: a fixed point was found, with finite
     lambda and a forward step (step length > 0, so COT > 0). Newton can also converge to
     orbits that step backwards (negative step length and COT); those are not gaits."""
-    return (bool(row["fixed_point_found"]) and math.isfinite(row["lambda"])
-            and math.isfinite(row["cot_sim"]) and row["cot_sim"] > 0
-            and row.get("step_length_m", 1.0) > 0)
+    return (
+        bool(row["fixed_point_found"])
+        and math.isfinite(row["lambda"])
+        and math.isfinite(row["cot_sim"])
+        and row["cot_sim"] > 0
+        and row.get("step_length_m", 1.0) > 0
+    )
 
 
 def _valid_rows(rows):
@@ -84,10 +90,14 @@ def fastest_convergence(closed, expected=2) -> Claim:
     lam = mean_lambda(closed)
     text = f"Set {expected} converges fastest (smallest lambda, mean over wn)"
     if expected not in lam:
-        return Claim(text, INCONCLUSIVE, f"set {expected} has no walking closed-loop orbit at any gain")
+        return Claim(
+            text, INCONCLUSIVE, f"set {expected} has no walking closed-loop orbit at any gain"
+        )
     best = min(lam, key=lam.get)
     ev = ", ".join(f"set {k}: {v:.3f}" for k, v in sorted(lam.items()))
-    return Claim(text, REPRODUCED if best == expected else NOT_REPRODUCED, f"smallest is set {best} ({ev})")
+    return Claim(
+        text, REPRODUCED if best == expected else NOT_REPRODUCED, f"smallest is set {best} ({ev})"
+    )
 
 
 def pareto_mask(x, y):
@@ -102,8 +112,11 @@ def pareto_mask(x, y):
 
 def pareto_points(closed):
     """(set, wn, lambda, cot_sim, on_front) for every closed-loop point with a walking orbit."""
-    pts = [(k, r["wn"], r["lambda"], r["cot_sim"]) for k, rows in sorted(closed.items())
-           for r in _valid_rows(rows)]
+    pts = [
+        (k, r["wn"], r["lambda"], r["cot_sim"])
+        for k, rows in sorted(closed.items())
+        for r in _valid_rows(rows)
+    ]
     if not pts:
         return []
     mask = pareto_mask([p[2] for p in pts], [p[3] for p in pts])
@@ -150,8 +163,11 @@ def linear_in_tibia(sweep) -> Claim:
         return Claim(text, INCONCLUSIVE, f"{x.size} converged points (need {MIN_POINTS})")
     a, _, r2 = fit
     ok = a > 0 and r2 >= LINEAR_R2
-    return Claim(text, REPRODUCED if ok else NOT_REPRODUCED,
-                 f"slope {a:+.4f} per kg, R^2 {r2:.3f} over {x.size} points (need slope > 0, R^2 >= {LINEAR_R2})")
+    return Claim(
+        text,
+        REPRODUCED if ok else NOT_REPRODUCED,
+        f"slope {a:+.4f} per kg, R^2 {r2:.3f} over {x.size} points (need slope > 0, R^2 >= {LINEAR_R2})",
+    )
 
 
 def flat_in_femur(sweep) -> Claim:
@@ -162,9 +178,12 @@ def flat_in_femur(sweep) -> Claim:
         return Claim(text, INCONCLUSIVE, f"{x.size} converged points (need {MIN_POINTS})")
     a, _, r2 = fit
     change = abs(a) * float(np.ptp(x)) / float(np.mean(y))
-    return Claim(text, REPRODUCED if change < FLAT_RELATIVE_CHANGE else NOT_REPRODUCED,
-                 f"fitted change {100 * change:.1f}% of the mean COT over {np.ptp(x):g} kg "
-                 f"(slope {a:+.4f} per kg, {x.size} points; need < {100 * FLAT_RELATIVE_CHANGE:.0f}%)")
+    return Claim(
+        text,
+        REPRODUCED if change < FLAT_RELATIVE_CHANGE else NOT_REPRODUCED,
+        f"fitted change {100 * change:.1f}% of the mean COT over {np.ptp(x):g} kg "
+        f"(slope {a:+.4f} per kg, {x.size} points; need < {100 * FLAT_RELATIVE_CHANGE:.0f}%)",
+    )
 
 
 def cot_decreasing_in_wn(closed) -> Claim:
@@ -182,8 +201,11 @@ def cot_decreasing_in_wn(closed) -> Claim:
             bad.append(k)
     if not per_set:
         return Claim(text, INCONCLUSIVE, "no set has two gains with a walking orbit")
-    ev = (f"monotone for sets {[k for k in per_set if k not in bad]}, not for sets {bad}"
-          if bad else f"monotone for sets {per_set}")
+    ev = (
+        f"monotone for sets {[k for k in per_set if k not in bad]}, not for sets {bad}"
+        if bad
+        else f"monotone for sets {per_set}"
+    )
     return Claim(text, NOT_REPRODUCED if bad else REPRODUCED, ev)
 
 
@@ -197,10 +219,14 @@ def lowest_ratio(closed, gaits, expected=5) -> Claim:
         if v and g and g["converged"]:
             ratios[k] = float(np.mean([r["cot_sim"] for r in v])) / g["cot"]
     if expected not in ratios:
-        return Claim(text, INCONCLUSIVE, f"set {expected} has no converged gait with a walking orbit")
+        return Claim(
+            text, INCONCLUSIVE, f"set {expected} has no converged gait with a walking orbit"
+        )
     best = min(ratios, key=ratios.get)
     ev = ", ".join(f"set {k}: {v:.2f}" for k, v in sorted(ratios.items()))
-    return Claim(text, REPRODUCED if best == expected else NOT_REPRODUCED, f"lowest is set {best} ({ev})")
+    return Claim(
+        text, REPRODUCED if best == expected else NOT_REPRODUCED, f"lowest is set {best} ({ev})"
+    )
 
 
 def lqr_falls(lqr, low=3, high=6) -> Claim:
@@ -210,13 +236,22 @@ def lqr_falls(lqr, low=3, high=6) -> Claim:
     if not steps:
         return Claim(text, INCONCLUSIVE, "no LQR walk")
     within = all(s is not None and low <= s <= high for s in steps.values())
-    ev = ", ".join(f"set {k}: " + (f"fell after {s} steps" if s is not None else "did not fall")
-                   for k, s in sorted(steps.items()))
+    ev = ", ".join(
+        f"set {k}: " + (f"fell after {s} steps" if s is not None else "did not fall")
+        for k, s in sorted(steps.items())
+    )
     return Claim(text, REPRODUCED if within else NOT_REPRODUCED, ev)
 
 
 def all_claims(gaits, closed, femur_sweep, tibia_sweep, lqr):
     """Every claim, in the report's order."""
-    return [lowest_cot(gaits), lowest_ratio(closed, gaits), fastest_convergence(closed),
-            pareto_sets(closed), linear_in_tibia(tibia_sweep), flat_in_femur(femur_sweep),
-            cot_decreasing_in_wn(closed), lqr_falls(lqr)]
+    return [
+        lowest_cot(gaits),
+        lowest_ratio(closed, gaits),
+        fastest_convergence(closed),
+        pareto_sets(closed),
+        linear_in_tibia(tibia_sweep),
+        flat_in_femur(femur_sweep),
+        cot_decreasing_in_wn(closed),
+        lqr_falls(lqr),
+    ]

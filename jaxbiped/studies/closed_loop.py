@@ -46,8 +46,19 @@ def nominal_work_fraction(t, dq, u, fraction):
 
 
 @eqx.filter_jit
-def _study_batch(params, ref, x0, gains, push_impulse, push_time, k_early, *, warmup_steps,
-                 push_steps, push_points):
+def _study_batch(
+    params,
+    ref,
+    x0,
+    gains,
+    push_impulse,
+    push_time,
+    k_early,
+    *,
+    warmup_steps,
+    push_steps,
+    push_points,
+):
     # The gait, masses and push enter as arguments, not closed-over constants, so
     # one compilation serves every gait of the same knot count (and hold).
     def one(wn):
@@ -69,9 +80,23 @@ def _study_batch(params, ref, x0, gains, push_impulse, push_time, k_early, *, wa
     return jax.vmap(one)(gains)
 
 
-def gain_study(params, t, q, dq, u, gains, *, hold="still", warmup_steps=12,
-               push_points=("hip", "knee", "torso"), push_impulse=10.0, push_time=0.1,
-               push_steps=12, recover_tol=1e-3, early_fraction=0.1):
+def gain_study(
+    params,
+    t,
+    q,
+    dq,
+    u,
+    gains,
+    *,
+    hold="still",
+    warmup_steps=12,
+    push_points=("hip", "knee", "torso"),
+    push_impulse=10.0,
+    push_time=0.1,
+    push_steps=12,
+    recover_tol=1e-3,
+    early_fraction=0.1,
+):
     """Rows (one per gain, JSON-ready dicts). See the module docstring.
 
     `t` (N+1,) s, `q`, `dq` (N+1, 5), `u` (N, 4): the optimized gait.
@@ -80,25 +105,39 @@ def gain_study(params, t, q, dq, u, gains, *, hold="still", warmup_steps=12,
     x0 = jnp.concatenate([jnp.asarray(q[0]), jnp.asarray(dq[0])])
     k_early = int(round(early_fraction * ref.knots)) - 1  # sample index of t_{round(f N)}
     w0, fp, early, pushes = _study_batch(
-        params, ref, x0, jnp.asarray(gains, dtype=float), jnp.asarray(push_impulse, float),
-        jnp.asarray(push_time, float), jnp.asarray(k_early), warmup_steps=warmup_steps,
-        push_steps=push_steps, push_points=tuple(push_points))
+        params,
+        ref,
+        x0,
+        jnp.asarray(gains, dtype=float),
+        jnp.asarray(push_impulse, float),
+        jnp.asarray(push_time, float),
+        jnp.asarray(k_early),
+        warmup_steps=warmup_steps,
+        push_steps=push_steps,
+        push_points=tuple(push_points),
+    )
     rows = []
     for i, wn in enumerate(gains):
         walk_fell = np.asarray(w0.fell[i])
-        row = {"wn": float(wn), "hold": hold, "lambda": float(fp.spectral_radius[i]),
-               "fixed_point_found": bool(fp.converged[i]),
-               "fixed_point_residual": float(fp.residual[i]),
-               "cot_sim": float(fp.step.cot[i]),
-               "step_duration_s": float(fp.step.duration[i]),
-               "step_length_m": float(fp.step.step_length[i]),
-               "early_work_fraction": float(early[i]),
-               "walk_from_nominal_fell": bool(walk_fell.any()),
-               "early_fraction": early_fraction,
-               # steps after a fall carry meaningless numbers
-               "walk_from_nominal_cot": [None if f else float(c) for f, c in
-                                         zip(walk_fell, np.asarray(w0.cot[i]), strict=True)],
-               "walk_from_nominal_duration_s": np.asarray(w0.duration[i]).tolist()}
+        row = {
+            "wn": float(wn),
+            "hold": hold,
+            "lambda": float(fp.spectral_radius[i]),
+            "fixed_point_found": bool(fp.converged[i]),
+            "fixed_point_residual": float(fp.residual[i]),
+            "cot_sim": float(fp.step.cot[i]),
+            "step_duration_s": float(fp.step.duration[i]),
+            "step_length_m": float(fp.step.step_length[i]),
+            "early_work_fraction": float(early[i]),
+            "walk_from_nominal_fell": bool(walk_fell.any()),
+            "early_fraction": early_fraction,
+            # steps after a fall carry meaningless numbers
+            "walk_from_nominal_cot": [
+                None if f else float(c)
+                for f, c in zip(walk_fell, np.asarray(w0.cot[i]), strict=True)
+            ],
+            "walk_from_nominal_duration_s": np.asarray(w0.duration[i]).tolist(),
+        }
         for point, (fell, err) in pushes.items():
             f, e = np.asarray(fell[i]), np.asarray(err[i])
             fell_any = bool(f.any())
@@ -124,26 +163,39 @@ def markdown_table(rows, cot_opt):
     """A Markdown table of `gain_study` rows; `cot_opt` the optimizer's COT. Steps are
     numbered from 0; a negative step COT means the swing foot touched down behind
     the stance foot (a stumble the fall rules do not count)."""
-    points = [k[len("push_"):-len("_recovered")] for k in rows[0] if k.endswith("_recovered")]
-    head = ("| wn | hold | walk from the nominal state | lambda | COT_sim (orbit) | orbit / COT_opt | "
-            f"orbit: work in first {100 * rows[0]['early_fraction']:.0f} % of T | "
-            "COT_sim step 0 | step 0 / COT_opt | "
-            + " | ".join(f"push {p}" for p in points) + " |")
+    points = [k[len("push_") : -len("_recovered")] for k in rows[0] if k.endswith("_recovered")]
+    head = (
+        "| wn | hold | walk from the nominal state | lambda | COT_sim (orbit) | orbit / COT_opt | "
+        f"orbit: work in first {100 * rows[0]['early_fraction']:.0f} % of T | "
+        "COT_sim step 0 | step 0 / COT_opt | " + " | ".join(f"push {p}" for p in points) + " |"
+    )
     sep = "|" + "---|" * (9 + len(points))
     lines = [head, sep]
     for r in rows:
         found = r["fixed_point_found"]
         lam = f"{r['lambda']:.3f}" if found else "no fixed point"
         cots = r["walk_from_nominal_cot"]  # None from the step that fell on
-        walk = f"fell in step {cots.index(None)}" if None in cots else f"no fall in {len(cots)} steps"
-        back = [i for i, c in enumerate(cots) if c is not None and c < 0]  # touchdown behind the stance foot
+        walk = (
+            f"fell in step {cots.index(None)}" if None in cots else f"no fall in {len(cots)} steps"
+        )
+        back = [
+            i for i, c in enumerate(cots) if c is not None and c < 0
+        ]  # touchdown behind the stance foot
         walk += f" (steps back from step {back[0]})" if back else ""
         c1 = r["walk_from_nominal_cot"][0]
         c1 = float("nan") if c1 is None else c1
         # pushes start from the fixed point: without one they mean nothing
         push = " | ".join(_push_cell(r, p) if found else "-" for p in points)
-        orbit = (f"{r['cot_sim']:.4f} | {r['cot_sim'] / cot_opt:.2f} | "
-                 f"{100 * r['early_work_fraction']:.0f} %") if found else "- | - | -"
-        lines.append(f"| {r['wn']:.0f} | {r['hold']} | {walk} | {lam} | {orbit} | {c1:.4f} | "
-                     f"{c1 / cot_opt:.2f} | {push} |")
+        orbit = (
+            (
+                f"{r['cot_sim']:.4f} | {r['cot_sim'] / cot_opt:.2f} | "
+                f"{100 * r['early_work_fraction']:.0f} %"
+            )
+            if found
+            else "- | - | -"
+        )
+        lines.append(
+            f"| {r['wn']:.0f} | {r['hold']} | {walk} | {lam} | {orbit} | {c1:.4f} | "
+            f"{c1 / cot_opt:.2f} | {push} |"
+        )
     return "\n".join(lines)

@@ -47,8 +47,11 @@ def swing_foot_grazes(sol: GaitSolution, tol=1e-6) -> Feature:
     return Feature(
         "swing foot grazes the 2 cm clearance mid-step",
         found,
-        (f"clearance active at knots {active.tolist()} (of {n})" if found
-         else f"smallest gap in the middle half {gap[mid].min():.2e} m"),
+        (
+            f"clearance active at knots {active.tolist()} (of {n})"
+            if found
+            else f"smallest gap in the middle half {gap[mid].min():.2e} m"
+        ),
         {"active_knots": active.tolist(), "min_gap_mid_m": float(gap[mid].min())},
     )
 
@@ -89,7 +92,8 @@ def late_toe_off(sol: GaitSolution, ratio_min=2.0, tail=0.1) -> Feature:
         "stance-leg velocities rise sharply at the end of the step (toe-off)",
         best > ratio_min,
         "peak speed in the last 10% / peak over 10-90%: "
-        + ", ".join(f"{k} {v:.2f}" for k, v in vals.items()) + f" (threshold {ratio_min})",
+        + ", ".join(f"{k} {v:.2f}" for k, v in vals.items())
+        + f" (threshold {ratio_min})",
         vals,
     )
 
@@ -157,19 +161,31 @@ def foh_oscillatory(zoh_sol: GaitSolution, foh_sol: GaitSolution | None) -> Feat
         (o_f > o_z) and (r_f > r_z),
         f"sign changes of torque increments {o_f} (FOH, rate weight {w:g}) vs {o_z} (ZOH); "
         f"total variation {r_f:.0f} vs {r_z:.0f} N m",
-        {"oscillation_foh": o_f, "oscillation_zoh": o_z, "tv_foh": r_f, "tv_zoh": r_z,
-         "foh_rate_weight": w},
+        {
+            "oscillation_foh": o_f,
+            "oscillation_zoh": o_z,
+            "tv_foh": r_f,
+            "tv_zoh": r_z,
+            "foh_rate_weight": w,
+        },
     )
 
 
-def gait_features(sol: GaitSolution, *, u2: GaitSolution | None = None,
-                  foh: GaitSolution | None = None) -> list[Feature]:
+def gait_features(
+    sol: GaitSolution, *, u2: GaitSolution | None = None, foh: GaitSolution | None = None
+) -> list[Feature]:
     """All checks on the COT optimum `sol` (ZOH), with the u^2 and first-order-hold
     optima of the same masses for the comparisons (None: reported as not checked)."""
     if not isinstance(sol, GaitSolution):
         raise ValueError(f"sol must be a GaitSolution, got {type(sol).__name__}")
-    return [swing_foot_grazes(sol), com_flattens(sol), late_toe_off(sol),
-            stance_hip_torque_peak(sol), u2_smoother(sol, u2), foh_oscillatory(sol, foh)]
+    return [
+        swing_foot_grazes(sol),
+        com_flattens(sol),
+        late_toe_off(sol),
+        stance_hip_torque_peak(sol),
+        u2_smoother(sol, u2),
+        foh_oscillatory(sol, foh),
+    ]
 
 
 def markdown(features: list[Feature]) -> str:

@@ -82,7 +82,9 @@ def lambda_vs_wn(closed, path):
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("rate of convergence lambda")
     axes[0].legend(fontsize=8, loc="best")
-    fig.suptitle("Fig. 9: push-error decay per step (solid) and Poincare lambda (dotted), 10 N s pushes")
+    fig.suptitle(
+        "Fig. 9: push-error decay per step (solid) and Poincare lambda (dotted), 10 N s pushes"
+    )
     fig.tight_layout(rect=(0, 0, 1, 0.93))
     return _save(fig, path)
 
@@ -96,16 +98,34 @@ def cot_vs_lambda(closed, path):
         mine = sorted([p for p in pts if p[0] == k], key=lambda p: p[1])
         if not mine:
             continue
-        ax.plot([p[2] for p in mine], [p[3] for p in mine], "o-", color=_COLORS.get(k), label=f"set {k}")
-        ax.annotate(f"{mine[0][1]:g}", (mine[0][2], mine[0][3]), fontsize=7, xytext=(3, 3),
-                    textcoords="offset points")
-        ax.annotate(f"{mine[-1][1]:g}", (mine[-1][2], mine[-1][3]), fontsize=7, xytext=(3, 3),
-                    textcoords="offset points")
+        ax.plot(
+            [p[2] for p in mine], [p[3] for p in mine], "o-", color=_COLORS.get(k), label=f"set {k}"
+        )
+        ax.annotate(
+            f"{mine[0][1]:g}",
+            (mine[0][2], mine[0][3]),
+            fontsize=7,
+            xytext=(3, 3),
+            textcoords="offset points",
+        )
+        ax.annotate(
+            f"{mine[-1][1]:g}",
+            (mine[-1][2], mine[-1][3]),
+            fontsize=7,
+            xytext=(3, 3),
+            textcoords="offset points",
+        )
     front = sorted([p for p in pts if p[4]], key=lambda p: p[2])
     if front:
         ax.plot([p[2] for p in front], [p[3] for p in front], "k--", lw=1, zorder=0)
-        ax.scatter([p[2] for p in front], [p[3] for p in front], s=140, facecolors="none",
-                   edgecolors="k", label="Pareto frontier")
+        ax.scatter(
+            [p[2] for p in front],
+            [p[3] for p in front],
+            s=140,
+            facecolors="none",
+            edgecolors="k",
+            label="Pareto frontier",
+        )
     ax.set_xlabel("lambda (Poincare spectral radius)")
     ax.set_ylabel("simulated COT")
     ax.set_title("Fig. 10: COT against rate of convergence (labels: wn at the line ends)")
@@ -125,7 +145,9 @@ def cot_vs_leg_mass(femur, tibia, path):
         ok = np.asarray(sweep["converged"], bool)
         ax.plot(m[ok], cot[ok], "o", color="tab:purple", label="converged")
         if (~ok).any():
-            ax.plot(m[~ok], cot[~ok], "o", mfc="none", color="tab:red", label="failed (last iterate)")
+            ax.plot(
+                m[~ok], cot[~ok], "o", mfc="none", color="tab:red", label="failed (last iterate)"
+            )
         x, _, fit = sweep_trend(sweep, link)
         if fit is not None:
             xx = np.linspace(x.min(), x.max(), 2)

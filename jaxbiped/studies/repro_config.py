@@ -58,13 +58,19 @@ class ReproConfig:
         for name in ("gains", "energy_gains", "femur_masses", "tibia_masses"):
             vals = getattr(self, name)
             if len(vals) < 1 or any(not float(v) > 0 for v in vals):
-                raise ValueError(f"ReproConfig.{name} must be a non-empty tuple of positive numbers, "
-                                 f"got {vals!r}")
+                raise ValueError(
+                    f"ReproConfig.{name} must be a non-empty tuple of positive numbers, "
+                    f"got {vals!r}"
+                )
         for name in ("energy_steps", "warmup_steps", "push_steps", "lqr_steps"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
-                raise ValueError(f"ReproConfig.{name} must be an integer >= 1, got {getattr(self, name)!r}")
+                raise ValueError(
+                    f"ReproConfig.{name} must be an integer >= 1, got {getattr(self, name)!r}"
+                )
         if self.sweep_anchor not in SETS:
-            raise ValueError(f"ReproConfig.sweep_anchor must be one of {SETS}, got {self.sweep_anchor!r}")
+            raise ValueError(
+                f"ReproConfig.sweep_anchor must be one of {SETS}, got {self.sweep_anchor!r}"
+            )
         for m in self.femur_masses:
             _check_total(2 * m + 2 * self.fixed_tibia, "femur_masses")
         for m in self.tibia_masses:
@@ -78,9 +84,18 @@ class ReproConfig:
     @classmethod
     def quick(cls) -> ReproConfig:
         """A reduced grid: N = 20, three gains, three mass points per sweep, short walks."""
-        return cls(knots=20, exempt=2, gains=(60.0, 80.0, 100.0), energy_gains=(60.0, 100.0),
-                   energy_steps=3, warmup_steps=6, push_steps=6, lqr_steps=8,
-                   femur_masses=(6.0, 7.0, 8.0), tibia_masses=(3.0, 4.0, 5.0))
+        return cls(
+            knots=20,
+            exempt=2,
+            gains=(60.0, 80.0, 100.0),
+            energy_gains=(60.0, 100.0),
+            energy_steps=3,
+            warmup_steps=6,
+            push_steps=6,
+            lqr_steps=8,
+            femur_masses=(6.0, 7.0, 8.0),
+            tibia_masses=(3.0, 4.0, 5.0),
+        )
 
     def femur_sweep(self):
         """(P, 5) masses of the femur sweep (tibia and total fixed)."""
@@ -100,7 +115,9 @@ class ReproConfig:
 
 def _check_total(legs, name):
     if not legs < TOTAL_MASS:
-        raise ValueError(f"ReproConfig.{name}: legs of {legs} kg leave no torso mass out of {TOTAL_MASS} kg")
+        raise ValueError(
+            f"ReproConfig.{name}: legs of {legs} kg leave no torso mass out of {TOTAL_MASS} kg"
+        )
 
 
 def _masses(femur, tibia):
@@ -117,9 +134,16 @@ def paper_table():
 #: 2-core machine, one other job running): compilations are per process
 #: (the closed loop's once for all sets of one N), solves and walks scale
 #: roughly with N.
-_COST = dict(compile_gait=35.0, gait_per_knot=0.32, compile_closed_loop=120.0,
-             closed_loop_per_gain_knot=0.08, walk_compile=15.0, walk_step_knot=0.005,
-             sweep_compile=70.0, sweep_point_knot=0.24)
+_COST = dict(
+    compile_gait=35.0,
+    gait_per_knot=0.32,
+    compile_closed_loop=120.0,
+    closed_loop_per_gain_knot=0.08,
+    walk_compile=15.0,
+    walk_step_knot=0.005,
+    sweep_compile=70.0,
+    sweep_point_knot=0.24,
+)
 
 
 def expected_seconds(cfg: ReproConfig) -> float:
@@ -129,6 +153,9 @@ def expected_seconds(cfg: ReproConfig) -> float:
     per_gain = c["closed_loop_per_gain_knot"] * n * (cfg.warmup_steps + 3 * cfg.push_steps) / 48
     closed = c["compile_closed_loop"] + s * len(cfg.gains) * per_gain
     walks = 2 * c["walk_compile"] + c["walk_step_knot"] * n * (
-        len(cfg.energy_gains) * cfg.energy_steps + cfg.lqr_steps)
-    sweeps = c["sweep_compile"] + c["sweep_point_knot"] * n * (len(cfg.femur_masses) + len(cfg.tibia_masses))
+        len(cfg.energy_gains) * cfg.energy_steps + cfg.lqr_steps
+    )
+    sweeps = c["sweep_compile"] + c["sweep_point_knot"] * n * (
+        len(cfg.femur_masses) + len(cfg.tibia_masses)
+    )
     return gaits + closed + walks + sweeps

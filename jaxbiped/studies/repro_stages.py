@@ -31,13 +31,21 @@ def gait_spec(cfg: ReproConfig) -> GaitSpec:
 
 def gait_record(sol) -> dict:
     """A `GaitSolution` as plain data (status, COT, knot trajectory)."""
-    return dict(masses=np.asarray(sol.params.masses).tolist(), status=sol.status,
-                converged=sol.converged, iterations=int(sol.iterations), cot=float(sol.cot),
-                cot_unregularised=float(sol.cot_unregularised),
-                max_violation=float(sol.report.max_violation),
-                solve_seconds=float(sol.solve_seconds), compile_seconds=float(sol.compile_seconds),
-                t=np.asarray(sol.t).tolist(), q=np.asarray(sol.q).tolist(),
-                dq=np.asarray(sol.dq).tolist(), u=np.asarray(sol.u).tolist())
+    return dict(
+        masses=np.asarray(sol.params.masses).tolist(),
+        status=sol.status,
+        converged=sol.converged,
+        iterations=int(sol.iterations),
+        cot=float(sol.cot),
+        cot_unregularised=float(sol.cot_unregularised),
+        max_violation=float(sol.report.max_violation),
+        solve_seconds=float(sol.solve_seconds),
+        compile_seconds=float(sol.compile_seconds),
+        t=np.asarray(sol.t).tolist(),
+        q=np.asarray(sol.q).tolist(),
+        dq=np.asarray(sol.dq).tolist(),
+        u=np.asarray(sol.u).tolist(),
+    )
 
 
 def solve_set(cfg: ReproConfig, k: int):
@@ -47,15 +55,27 @@ def solve_set(cfg: ReproConfig, k: int):
 
 
 def _arrays(rec):
-    return (np.asarray(rec["t"]), np.asarray(rec["q"]), np.asarray(rec["dq"]),
-            np.asarray(rec["u"])[: len(rec["t"]) - 1])
+    return (
+        np.asarray(rec["t"]),
+        np.asarray(rec["q"]),
+        np.asarray(rec["dq"]),
+        np.asarray(rec["u"])[: len(rec["t"]) - 1],
+    )
 
 
 def closed_loop(cfg: ReproConfig, rec: dict) -> list:
     """`gain_study` rows (lambda, simulated COT, push recovery) for one gait over `cfg.gains`."""
     t, q, dq, u = _arrays(rec)
-    return gain_study(from_masses(rec["masses"]), t, q, dq, u, list(cfg.gains),
-                      warmup_steps=cfg.warmup_steps, push_steps=cfg.push_steps)
+    return gain_study(
+        from_masses(rec["masses"]),
+        t,
+        q,
+        dq,
+        u,
+        list(cfg.gains),
+        warmup_steps=cfg.warmup_steps,
+        push_steps=cfg.push_steps,
+    )
 
 
 def _concat_steps(res):
@@ -93,9 +113,16 @@ def energy_traces(cfg: ReproConfig, rec: dict) -> list:
     for i, wn in enumerate(cfg.energy_gains):
         r = jax.tree_util.tree_map(lambda a, i=i: a[i], res)
         ts, en, w = _concat_steps(r)
-        out.append(dict(wn=float(wn), t=ts.tolist(), energy=en.tolist(), work=w.tolist(),
-                        fell=bool(np.any(np.asarray(r.fell))),
-                        cot_per_step=np.asarray(r.cot).tolist()))
+        out.append(
+            dict(
+                wn=float(wn),
+                t=ts.tolist(),
+                energy=en.tolist(),
+                work=w.tolist(),
+                fell=bool(np.any(np.asarray(r.fell))),
+                cot_per_step=np.asarray(r.cot).tolist(),
+            )
+        )
     return out
 
 
@@ -112,11 +139,17 @@ def lqr_walk(cfg: ReproConfig, rec: dict) -> dict:
     ref = Reference(t=jnp.asarray(t), q=q, dq=dq, u=u)
     ctrl = jax.jit(TVLQR.build)(ref, params)
     x0 = jnp.concatenate([jnp.asarray(q[0]), jnp.asarray(dq[0])])
-    res = jax.block_until_ready(jax.jit(lambda x: sim.walk(params, ctrl, x, ref.t, cfg.lqr_steps))(x0))
+    res = jax.block_until_ready(
+        jax.jit(lambda x: sim.walk(params, ctrl, x, ref.t, cfg.lqr_steps))(x0)
+    )
     fell = np.asarray(res.fell)
-    return dict(steps=cfg.lqr_steps, steps_before_fall=steps_before_fall(fell),
-                fell=fell.tolist(), step_duration=np.asarray(res.duration).tolist(),
-                cot_per_step=np.asarray(res.cot).tolist())
+    return dict(
+        steps=cfg.lqr_steps,
+        steps_before_fall=steps_before_fall(fell),
+        fell=fell.tolist(),
+        step_duration=np.asarray(res.duration).tolist(),
+        cot_per_step=np.asarray(res.cot).tolist(),
+    )
 
 
 def mass_sweep(cfg: ReproConfig, masses, anchor, out_dir=None, progress=True) -> dict:
@@ -133,7 +166,9 @@ def mass_sweep(cfg: ReproConfig, masses, anchor, out_dir=None, progress=True) ->
     walls, compiles = [warm.wall_seconds], [warm.compile_seconds]
     failed = [int(i) for i in warm.failed]
     if failed:
-        cold = sweep_gaits([masses[i] for i in failed], spec, out_dir=sub("cold"), progress=progress)
+        cold = sweep_gaits(
+            [masses[i] for i in failed], spec, out_dir=sub("cold"), progress=progress
+        )
         for j, i in enumerate(failed):
             if cold.converged[j] or not math.isfinite(rows[i]["cot"]):
                 rows[i] = dict(cold.rows()[j], start="cold (warm start failed)")
@@ -141,6 +176,11 @@ def mass_sweep(cfg: ReproConfig, masses, anchor, out_dir=None, progress=True) ->
                 rows[i]["start"] = "warm (cold retry failed too)"
         walls.append(cold.wall_seconds)
         compiles.append(cold.compile_seconds)
-    return dict(masses=[r["masses"] for r in rows], converged=[r["converged"] for r in rows],
-                cot=[r["cot"] for r in rows], rows=rows, wall_seconds=float(sum(walls)),
-                compile_seconds=float(sum(compiles)))
+    return dict(
+        masses=[r["masses"] for r in rows],
+        converged=[r["converged"] for r in rows],
+        cot=[r["cot"] for r in rows],
+        rows=rows,
+        wall_seconds=float(sum(walls)),
+        compile_seconds=float(sum(compiles)),
+    )

@@ -41,7 +41,9 @@ def _anchor(cfg, gaits):
     return ok[0] if ok else None
 
 
-def reproduce(out_dir, quick: bool = False, progress: bool = True, config: ReproConfig | None = None):
+def reproduce(
+    out_dir, quick: bool = False, progress: bool = True, config: ReproConfig | None = None
+):
     """Run the section-IV studies and write ``out_dir/report.md`` (figures in ``out_dir/figures``).
 
     `quick` selects `ReproConfig.quick()` (N = 20, three gains, three mass
@@ -55,10 +57,12 @@ def reproduce(out_dir, quick: bool = False, progress: bool = True, config: Repro
     out = Path(out_dir)
     store = StageStore(out, progress)
     expected = expected_seconds(cfg)
-    store.log(f"grid N={cfg.knots}, {len(cfg.gains)} gains, "
-              f"{len(cfg.femur_masses) + len(cfg.tibia_masses)} sweep points; expected about "
-              f"{expected / 60:.0f} min on a 2-core machine (this one has {os.cpu_count()} cores; "
-              f"less for stages already saved in {out})")
+    store.log(
+        f"grid N={cfg.knots}, {len(cfg.gains)} gains, "
+        f"{len(cfg.femur_masses) + len(cfg.tibia_masses)} sweep points; expected about "
+        f"{expected / 60:.0f} min on a 2-core machine (this one has {os.cpu_count()} cores; "
+        f"less for stages already saved in {out})"
+    )
     t0 = time.perf_counter()
     gait_key = cfg.key("knots", "exempt")
 
@@ -75,7 +79,9 @@ def reproduce(out_dir, quick: bool = False, progress: bool = True, config: Repro
     closed = {}
     for k in SETS:
         if gaits[k]["converged"]:
-            closed[k] = store.run(f"closed_loop_set{k}", cl_key, lambda k=k: stages.closed_loop(cfg, gaits[k]))
+            closed[k] = store.run(
+                f"closed_loop_set{k}", cl_key, lambda k=k: stages.closed_loop(cfg, gaits[k])
+            )
         else:
             store.log(f"closed_loop_set{k}: skipped, the gait solve failed ({gaits[k]['status']})")
             closed[k] = []
@@ -84,10 +90,16 @@ def reproduce(out_dir, quick: bool = False, progress: bool = True, config: Repro
     energy, lqr = [], {}
     if anchor is not None:
         a_key = cfg.key("knots", "exempt", "sweep_anchor")
-        energy = store.run("energy", a_key + cfg.key("energy_gains", "energy_steps"),
-                           lambda: stages.energy_traces(cfg, gaits[anchor]))
-        lqr = {anchor: store.run("lqr", a_key + cfg.key("lqr_steps"),
-                                 lambda: stages.lqr_walk(cfg, gaits[anchor]))}
+        energy = store.run(
+            "energy",
+            a_key + cfg.key("energy_gains", "energy_steps"),
+            lambda: stages.energy_traces(cfg, gaits[anchor]),
+        )
+        lqr = {
+            anchor: store.run(
+                "lqr", a_key + cfg.key("lqr_steps"), lambda: stages.lqr_walk(cfg, gaits[anchor])
+            )
+        }
 
     def anchor_solution():
         if anchor is None:
@@ -100,26 +112,59 @@ def reproduce(out_dir, quick: bool = False, progress: bool = True, config: Repro
     sweeps = {}
     for link, masses in (("femur", cfg.femur_sweep()), ("tibia", cfg.tibia_sweep())):
         name = f"sweep_{link}"
-        key = cfg.key("knots", "exempt", "sweep_anchor", f"{link}_masses", "fixed_tibia", "fixed_femur")
-        sweeps[link] = store.run(name, key, lambda m=masses, n=name: stages.mass_sweep(
-            cfg, m, anchor_solution(), out_dir=str(store.dir / f"{n}_points"), progress=progress))
+        key = cfg.key(
+            "knots", "exempt", "sweep_anchor", f"{link}_masses", "fixed_tibia", "fixed_femur"
+        )
+        sweeps[link] = store.run(
+            name,
+            key,
+            lambda m=masses, n=name: stages.mass_sweep(
+                cfg, m, anchor_solution(), out_dir=str(store.dir / f"{n}_points"), progress=progress
+            ),
+        )
 
     claims = claims_mod.all_claims(gaits, closed, sweeps["femur"], sweeps["tibia"], lqr)
     figures = _figures(out / "figures", gaits, closed, energy, anchor, sweeps)
-    timing = dict(total=time.perf_counter() - t0, expected=expected, loaded=", ".join(store.loaded),
-                  stages=dict(store.seconds), quick=quick and config is None,
-                  cpus=os.cpu_count())
+    timing = dict(
+        total=time.perf_counter() - t0,
+        expected=expected,
+        loaded=", ".join(store.loaded),
+        stages=dict(store.seconds),
+        quick=quick and config is None,
+        cpus=os.cpu_count(),
+    )
     spec = stages.gait_spec(cfg).options_summary()
-    spec_text = (f"T = {spec['duration']} s, d = {spec['stride']} m, N = {spec['knots']}, "
-                 f"{spec['scheme']}, cost {spec['cost']} with eps^2 = {spec['eps2']}, clearance "
-                 f"{spec['clearance']} m except {spec['exempt']} knots at each end")
+    spec_text = (
+        f"T = {spec['duration']} s, d = {spec['stride']} m, N = {spec['knots']}, "
+        f"{spec['scheme']}, cost {spec['cost']} with eps^2 = {spec['eps2']}, clearance "
+        f"{spec['clearance']} m except {spec['exempt']} knots at each end"
+    )
     label = f"set {anchor}" if anchor is not None else "none"
-    text = report_md.build(cfg, spec_text, gaits, closed, label, lqr, sweeps["femur"], sweeps["tibia"],
-                           claims, {k: f"figures/{Path(v).name}" for k, v in figures.items()}, timing)
+    text = report_md.build(
+        cfg,
+        spec_text,
+        gaits,
+        closed,
+        label,
+        lqr,
+        sweeps["femur"],
+        sweeps["tibia"],
+        claims,
+        {k: f"figures/{Path(v).name}" for k, v in figures.items()},
+        timing,
+    )
     report = io.atomic_write_bytes(out / "report.md", text.encode())
     store.log(f"report written: {report}")
-    return dict(report=str(report), claims=claims, gaits=gaits, closed_loop=closed, energy=energy,
-                lqr=lqr, sweeps=sweeps, config=cfg)
+    return dict(
+        report=str(report),
+        claims=claims,
+        gaits=gaits,
+        closed_loop=closed,
+        energy=energy,
+        lqr=lqr,
+        sweeps=sweeps,
+        config=cfg,
+    )
 
 
 def _figures(fig_dir, gaits, closed, energy, anchor, sweeps):
@@ -130,18 +175,27 @@ def _figures(fig_dir, gaits, closed, energy, anchor, sweeps):
         figs["fig9"] = report_plots.lambda_vs_wn(closed, fig_dir / "fig9_lambda_vs_wn.png")
         figs["fig10"] = report_plots.cot_vs_lambda(closed, fig_dir / "fig10_cot_vs_lambda.png")
     if energy:
-        figs["fig8"] = report_plots.energy_over_time(energy, f"set {anchor}", fig_dir / "fig8_energy.png")
-    figs["fig12"] = report_plots.cot_vs_leg_mass(sweeps["femur"], sweeps["tibia"],
-                                                 fig_dir / "fig12_cot_vs_leg_mass.png")
+        figs["fig8"] = report_plots.energy_over_time(
+            energy, f"set {anchor}", fig_dir / "fig8_energy.png"
+        )
+    figs["fig12"] = report_plots.cot_vs_leg_mass(
+        sweeps["femur"], sweeps["tibia"], fig_dir / "fig12_cot_vs_leg_mass.png"
+    )
     return figs
 
 
 def add_parser(sub):
     """Register ``jaxbiped reproduce [--quick] [--out DIR]`` on an argparse sub-parser set."""
     p = sub.add_parser("reproduce", help="run the paper's section-IV studies and write a report")
-    p.add_argument("--quick", action="store_true", help="reduced grid (N = 20, 3 gains, 3 mass points)")
-    p.add_argument("--out", type=Path, default=Path("reproduce_out"),
-                   help="directory for the report, figures and saved stages (default reproduce_out)")
+    p.add_argument(
+        "--quick", action="store_true", help="reduced grid (N = 20, 3 gains, 3 mass points)"
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("reproduce_out"),
+        help="directory for the report, figures and saved stages (default reproduce_out)",
+    )
     p.set_defaults(func=_cmd_reproduce)
     return p
 

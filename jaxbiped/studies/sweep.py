@@ -80,12 +80,19 @@ class GaitSweep:
 
     def rows(self):
         """One dict per point (for tables and JSON)."""
-        return [dict(masses=self.masses[i].tolist(), status=self.status[i],
-                     converged=bool(self.converged[i]), iterations=int(self.iterations[i]),
-                     attempts=int(self.attempts[i]), cot=float(self.cot[i]),
-                     cot_unregularised=float(self.cot_unregularised[i]),
-                     max_violation=float(self.max_violation[i]))
-                for i in range(len(self.status))]
+        return [
+            dict(
+                masses=self.masses[i].tolist(),
+                status=self.status[i],
+                converged=bool(self.converged[i]),
+                iterations=int(self.iterations[i]),
+                attempts=int(self.attempts[i]),
+                cot=float(self.cot[i]),
+                cot_unregularised=float(self.cot_unregularised[i]),
+                max_violation=float(self.max_violation[i]),
+            )
+            for i in range(len(self.status))
+        ]
 
 
 def _check_masses(masses) -> np.ndarray:
@@ -106,7 +113,9 @@ def _stack(trees):
 def _sweep_key(masses_row, spec: GaitSpec, warm: bool) -> str:
     h = hashlib.sha1()
     h.update(np.asarray(masses_row, float).tobytes())
-    h.update(repr(sorted((f.name, getattr(spec, f.name)) for f in dataclasses.fields(spec))).encode())
+    h.update(
+        repr(sorted((f.name, getattr(spec, f.name)) for f in dataclasses.fields(spec))).encode()
+    )
     h.update(b"warm" if warm else b"cold")
     return h.hexdigest()[:16]
 
@@ -119,10 +128,18 @@ class _Progress:
 
     def __init__(self, total, done=0, failed=0, enabled=True):
         self.failed, self.compile_seconds = failed, 0.0
-        self.bar = tqdm(total=total, initial=done, unit="point", disable=not enabled, smoothing=0,
-                        file=sys.stderr, dynamic_ncols=True, postfix=self._note(),
-                        bar_format="{n_fmt}/{total_fmt} points |{bar}| {elapsed} solving, "
-                                   "{remaining} left{postfix}")
+        self.bar = tqdm(
+            total=total,
+            initial=done,
+            unit="point",
+            disable=not enabled,
+            smoothing=0,
+            file=sys.stderr,
+            dynamic_ncols=True,
+            postfix=self._note(),
+            bar_format="{n_fmt}/{total_fmt} points |{bar}| {elapsed} solving, "
+            "{remaining} left{postfix}",
+        )
         if done >= total:
             self.bar.close()
 
@@ -161,6 +178,7 @@ def _batched_solve(spec: GaitSpec, options, mesh=None):
     """The jitted stage solve over a leading points axis: `vmap`ped, or with
     `mesh` (one point per device) the unbatched solve on each device under
     `shard_map`, so that its loops and conditionals stay unbatched."""
+
     def one(params, z, w, mult, mu, push):
         return solve_stage(params, spec, z, w, options, mult, mu, push)
 
@@ -172,13 +190,21 @@ def _batched_solve(spec: GaitSpec, options, mesh=None):
 
     def per_device(params, z, w, mult, mu, push):
         # this device's block holds one point: drop its axis, and restore it
-        params, z, mult, mu, push = jax.tree_util.tree_map(lambda a: a[0],
-                                                           (params, z, mult, mu, push))
+        params, z, mult, mu, push = jax.tree_util.tree_map(
+            lambda a: a[0], (params, z, mult, mu, push)
+        )
         return jax.tree_util.tree_map(lambda a: a[None], one(params, z, w, mult, mu, push))
 
     # check_vma=False: the solver's loops start from unsharded constants
-    return jax.jit(jax.shard_map(per_device, mesh=mesh, in_specs=(pts, pts, rep, pts, pts, pts),
-                                 out_specs=pts, check_vma=False))
+    return jax.jit(
+        jax.shard_map(
+            per_device,
+            mesh=mesh,
+            in_specs=(pts, pts, rep, pts, pts, pts),
+            out_specs=pts,
+            check_vma=False,
+        )
+    )
 
 
 _BATCHED: dict = {}
@@ -188,6 +214,7 @@ _COMPILED = ProgramCache(maxsize=4)  # compiled batched solves by (problem, opti
 def _chunk_program(fn, ckey, pb, bar):
     """`run_continuation`'s `program` for one chunk with parameters `pb`: the
     compiled batched solve of `ckey`, compiled on first use (timed by `bar`)."""
+
     def program(z, w, mult, mu, push):
         prog = _COMPILED.get(ckey)
         if prog is None:
@@ -264,8 +291,10 @@ def sweep_gaits(
     if not isinstance(vectorize, (bool, np.bool_)):
         raise ValueError(f"vectorize must be True, False or None, got {vectorize!r}")
     if not vectorize and chunk != nd:
-        raise ValueError(f"vectorize=False needs one point per device: chunk = {nd} "
-                         f"(the device count), got chunk = {chunk}")
+        raise ValueError(
+            f"vectorize=False needs one point per device: chunk = {nd} "
+            f"(the device count), got chunk = {chunk}"
+        )
     options = solver_options(spec) if options is None else options
     if continuation is None:
         continuation = NO_CONTINUATION if init is not None else Continuation()
@@ -276,16 +305,30 @@ def sweep_gaits(
     if out_dir is not None:
         points = Path(out_dir) / "points"
         points.mkdir(parents=True, exist_ok=True)
-        io.atomic_write_json(Path(out_dir) / "sweep.json", dict(
-            masses=m, spec={f.name: getattr(spec, f.name) for f in dataclasses.fields(spec)},
-            warm_start=warm, stages=stages, versions=io.package_versions()))
+        io.atomic_write_json(
+            Path(out_dir) / "sweep.json",
+            dict(
+                masses=m,
+                spec={f.name: getattr(spec, f.name) for f in dataclasses.fields(spec)},
+                warm_start=warm,
+                stages=stages,
+                versions=io.package_versions(),
+            ),
+        )
 
     n1, ni = spec.knots + 1, spec.n_inputs
-    out = dict(status=[None] * P, converged=np.zeros(P, bool), iterations=np.zeros(P, int),
-               attempts=np.zeros(P, int), cot=np.full(P, np.nan),
-               cot_unregularised=np.full(P, np.nan),
-               max_violation=np.full(P, np.nan), q=np.full((P, n1, 5), np.nan),
-               dq=np.full((P, n1, 5), np.nan), u=np.full((P, ni, 4), np.nan))
+    out = dict(
+        status=[None] * P,
+        converged=np.zeros(P, bool),
+        iterations=np.zeros(P, int),
+        attempts=np.zeros(P, int),
+        cot=np.full(P, np.nan),
+        cot_unregularised=np.full(P, np.nan),
+        max_violation=np.full(P, np.nan),
+        q=np.full((P, n1, 5), np.nan),
+        dq=np.full((P, n1, 5), np.nan),
+        u=np.full((P, ni, 4), np.nan),
+    )
 
     def path(i):
         return points / f"{i:05d}.npz"
@@ -303,9 +346,14 @@ def sweep_gaits(
                     continue
         todo.append(i)
 
-    bar = _Progress(P, P - len(todo), enabled=progress,
-                    failed=int(sum(1 for i in range(P) if out["status"][i] is not None
-                                   and not out["converged"][i])))
+    bar = _Progress(
+        P,
+        P - len(todo),
+        enabled=progress,
+        failed=int(
+            sum(1 for i in range(P) if out["status"][i] is not None and not out["converged"][i])
+        ),
+    )
     mesh = Mesh(np.array(devices), ("points",))
     shard = NamedSharding(mesh, PartitionSpec("points"))
     rep = NamedSharding(mesh, PartitionSpec())
@@ -320,7 +368,7 @@ def sweep_gaits(
         return jax.device_put(tree, shard if per_point else rep)
 
     for c0 in range(0, len(todo), chunk):
-        idx = todo[c0:c0 + chunk]
+        idx = todo[c0 : c0 + chunk]
         padded = idx + [idx[-1]] * (chunk - len(idx))  # pad with copies, dropped below
         params = [from_masses(m[i]) for i in padded]
         if warm:
@@ -332,10 +380,17 @@ def sweep_gaits(
         pb = jax.device_put(_stack(params), shard)
         z0 = jax.device_put(jnp.stack(z), shard)
         mult0 = jax.device_put(_stack(mult), shard)
-        run = run_continuation(_chunk_program(fn, ckey, pb, bar), z0, mult0, stages,
-                               continuation.attempts(options),
-                               cold=not warm, cold_start=(options.mu_init, options.bound_push),
-                               points=(chunk,), place=place)
+        run = run_continuation(
+            _chunk_program(fn, ckey, pb, bar),
+            z0,
+            mult0,
+            stages,
+            continuation.attempts(options),
+            cold=not warm,
+            cold_start=(options.mu_init, options.bound_push),
+            points=(chunk,),
+            place=place,
+        )
         wall += run.wall_seconds
         res, iters, tries = run.result, run.iterations, run.attempts
         status = nlp.status_name(res.status)
@@ -346,21 +401,43 @@ def sweep_gaits(
         for j, i in enumerate(idx):
             p = params[j]
             traj, c, cu = _point_summary(spec, p, jnp.asarray(xs[j]))
-            row = dict(status=status[j], converged=bool(conv[j]), iterations=int(iters[j]),
-                       attempts=int(tries[j]), cot=float(c), cot_unregularised=float(cu),
-                       max_violation=float(viol[j]),
-                       q=np.asarray(traj.q), dq=np.asarray(traj.dq), u=np.asarray(traj.u))
+            row = dict(
+                status=status[j],
+                converged=bool(conv[j]),
+                iterations=int(iters[j]),
+                attempts=int(tries[j]),
+                cot=float(c),
+                cot_unregularised=float(cu),
+                max_violation=float(viol[j]),
+                q=np.asarray(traj.q),
+                dq=np.asarray(traj.dq),
+                u=np.asarray(traj.u),
+            )
             for k, v in row.items():
                 out[k][i] = v
             n_fail += not row["converged"]
             if points is not None:
-                io.atomic_savez(path(i), key=np.array(_sweep_key(m[i], spec, warm)),
-                                masses=m[i], **{k: np.asarray(v) for k, v in row.items()})
+                io.atomic_savez(
+                    path(i),
+                    key=np.array(_sweep_key(m[i], spec, warm)),
+                    masses=m[i],
+                    **{k: np.asarray(v) for k, v in row.items()},
+                )
         bar.update(len(idx), n_fail)
     bar.close()
 
-    return GaitSweep(masses=m, status=tuple(out["status"]), converged=out["converged"],
-                     iterations=out["iterations"], attempts=out["attempts"], cot=out["cot"],
-                     cot_unregularised=out["cot_unregularised"],
-                     max_violation=out["max_violation"], q=out["q"], dq=out["dq"], u=out["u"],
-                     wall_seconds=wall, compile_seconds=bar.compile_seconds)
+    return GaitSweep(
+        masses=m,
+        status=tuple(out["status"]),
+        converged=out["converged"],
+        iterations=out["iterations"],
+        attempts=out["attempts"],
+        cot=out["cot"],
+        cot_unregularised=out["cot_unregularised"],
+        max_violation=out["max_violation"],
+        q=out["q"],
+        dq=out["dq"],
+        u=out["u"],
+        wall_seconds=wall,
+        compile_seconds=bar.compile_seconds,
+    )

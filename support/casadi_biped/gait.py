@@ -145,7 +145,13 @@ def _bounds(N, redundant):
         ]
     )
     ubg = np.concatenate(
-        [np.zeros(10 * N), np.full(N + 1, np.inf), np.full(N - 1, np.inf), np.zeros(12), [np.inf, np.inf]]
+        [
+            np.zeros(10 * N),
+            np.full(N + 1, np.inf),
+            np.full(N - 1, np.inf),
+            np.zeros(12),
+            [np.inf, np.inf],
+        ]
     )
     if redundant:
         lbg = np.concatenate([lbg, np.zeros(4)])
@@ -175,9 +181,19 @@ def build_naive(N=N_DEFAULT, redundant=False):
         Fys.append(Fy)
         cots.append(c)
         u2s.append(s)
-    FyN, foot, periodic, Fimp, vlift = _endpoint_expr(q[0], dq[0], q[N], dq[N], u[N - 1], p, "solve")
+    FyN, foot, periodic, Fimp, vlift = _endpoint_expr(
+        q[0], dq[0], q[N], dq[N], u[N - 1], p, "solve"
+    )
     clear = [bm.point(q[k], bm._FOOT_COEFFS)[1] for k in range(1, N)]
-    g = [ca.vertcat(*defects), ca.vertcat(*Fys, FyN), ca.vertcat(*clear), foot, periodic, Fimp, vlift]
+    g = [
+        ca.vertcat(*defects),
+        ca.vertcat(*Fys, FyN),
+        ca.vertcat(*clear),
+        foot,
+        periodic,
+        Fimp,
+        vlift,
+    ]
     if redundant:
         g.append(_redundant_expr(q[0], q[N], p))
     f = p[6] * sum(cots) + p[7] * sum(u2s)
@@ -193,8 +209,13 @@ def interval_function(N=N_DEFAULT):
     uk = ca.SX.sym("uk", 4)
     ps = ca.SX.sym("p", NP)
     dft, Fy, c, s = _interval_expr(qk, dqk, qk1, dqk1, uk, ps, ps[8] / N, "chol")
-    return ca.Function("interval", [qk, dqk, qk1, dqk1, uk, ps], [dft, Fy, ca.vertcat(c, s)],
-                       ["qk", "dqk", "qk1", "dqk1", "uk", "p"], ["defect", "Fy", "cost"])
+    return ca.Function(
+        "interval",
+        [qk, dqk, qk1, dqk1, uk, ps],
+        [dft, Fy, ca.vertcat(c, s)],
+        ["qk", "dqk", "qk1", "dqk1", "uk", "p"],
+        ["defect", "Fy", "cost"],
+    )
 
 
 def build_strong(N=N_DEFAULT, redundant=False, epigraph=False):
@@ -270,7 +291,12 @@ def _eval_fn(N):
         P2 = U * DQ[:4, 1:]
         cot_abs = ca.sum1(ca.sum2(ca.fabs(P1) + ca.fabs(P2))) / 2 * h / (M * bm.G_ACC * p[9])
         eps2 = p[5]
-        cot_reg = ca.sum1(ca.sum2(ca.sqrt(P1**2 + eps2) + ca.sqrt(P2**2 + eps2))) / 2 * h / (M * bm.G_ACC * p[9])
+        cot_reg = (
+            ca.sum1(ca.sum2(ca.sqrt(P1**2 + eps2) + ca.sqrt(P2**2 + eps2)))
+            / 2
+            * h
+            / (M * bm.G_ACC * p[9])
+        )
         u2 = ca.sumsqr(U) * h
         _EVAL_CACHE[N] = ca.Function("gait_eval", [w, p], [nlp["g"], cot_reg, cot_abs, u2])
     return _EVAL_CACHE[N]
@@ -474,8 +500,15 @@ class GaitSolver:
     - max_wall_time: IPOPT wall-time limit per stage (s).
     """
 
-    def __init__(self, variant="strong", N=N_DEFAULT, redundant=False, epigraph=False, ipopt_options=None,
-                 max_wall_time=None):
+    def __init__(
+        self,
+        variant="strong",
+        N=N_DEFAULT,
+        redundant=False,
+        epigraph=False,
+        ipopt_options=None,
+        max_wall_time=None,
+    ):
         if variant not in ("naive", "strong"):
             raise ValueError(f"variant must be 'naive' or 'strong', got {variant!r}")
         self.variant = variant
@@ -514,11 +547,19 @@ class GaitSolver:
         if key not in self._solvers:
             ip = dict(self.base)
             if warm:
-                ip.update({k: v for k, v in WARM_IPOPT.items() if k not in self.base or k == "warm_start_init_point"})
+                ip.update(
+                    {
+                        k: v
+                        for k, v in WARM_IPOPT.items()
+                        if k not in self.base or k == "warm_start_init_point"
+                    }
+                )
                 if mu_init is not None:
                     ip["mu_init"] = float(mu_init)
             opts = {"ipopt": ip, "print_time": False}
-            self._solvers[key] = ca.nlpsol(f"{self.variant}_{int(warm)}", "ipopt", self.source, opts)
+            self._solvers[key] = ca.nlpsol(
+                f"{self.variant}_{int(warm)}", "ipopt", self.source, opts
+            )
         return self._solvers[key]
 
     def to_x(self, w, eps2):
@@ -526,8 +567,19 @@ class GaitSolver:
         w = np.asarray(w, float).ravel()
         return np.concatenate([w, epigraph_slacks(w, eps2, self.N)]) if self.epigraph else w
 
-    def solve_stage(self, x0, masses, eps2, w_cot, w_u2, lam_x0=None, lam_g0=None, T=T_DEFAULT, d=D_DEFAULT,
-                    mu_init=None):
+    def solve_stage(
+        self,
+        x0,
+        masses,
+        eps2,
+        w_cot,
+        w_u2,
+        lam_x0=None,
+        lam_g0=None,
+        T=T_DEFAULT,
+        d=D_DEFAULT,
+        mu_init=None,
+    ):
         """One IPOPT call from internal x0; warm (primal-dual) when lam_g0 is given,
         then from barrier `mu_init` (None: WARM_IPOPT's)."""
         warm = lam_g0 is not None
@@ -536,8 +588,14 @@ class GaitSolver:
             x0 = np.asarray(x0, float).copy()
             nx = n_vars(self.N)
             x0[nx:] = np.maximum(x0[nx:], epigraph_slacks(x0[:nx], eps2, self.N, margin=0.0) + 1e-6)
-        args = dict(x0=x0, p=params(masses, eps2, w_cot, w_u2, T, d), lbg=self.lbg, ubg=self.ubg,
-                    lbx=self.lbx, ubx=self.ubx)
+        args = dict(
+            x0=x0,
+            p=params(masses, eps2, w_cot, w_u2, T, d),
+            lbg=self.lbg,
+            ubg=self.ubg,
+            lbx=self.lbx,
+            ubx=self.ubx,
+        )
         if warm:
             args.update(lam_x0=lam_x0, lam_g0=lam_g0)
         t0 = time.perf_counter()
@@ -550,11 +608,26 @@ class GaitSolver:
         # only a full convergence counts: IPOPT's "Solved_To_Acceptable_Level" has a
         # dual-infeasibility tolerance of 1e10 and is not an optimum
         ok = st["return_status"] == "Solve_Succeeded"
-        sol.stages.append(StageResult(name, eps2, st["return_status"], ok, int(st["iter_count"]), dt, float(r["f"])))
+        sol.stages.append(
+            StageResult(
+                name, eps2, st["return_status"], ok, int(st["iter_count"]), dt, float(r["f"])
+            )
+        )
         return (*(np.array(r[a]).ravel() for a in ("x", "lam_x", "lam_g")), ok)
 
-    def solve(self, masses, w0=None, stages=DEFAULT_STAGES, x0=None, lam_x0=None, lam_g0=None, refine=2,
-              T=T_DEFAULT, d=D_DEFAULT, mu_init=None):
+    def solve(
+        self,
+        masses,
+        w0=None,
+        stages=DEFAULT_STAGES,
+        x0=None,
+        lam_x0=None,
+        lam_g0=None,
+        refine=2,
+        T=T_DEFAULT,
+        d=D_DEFAULT,
+        mu_init=None,
+    ):
         """Run the continuation; stage j > 0 warm-starts primal and dual from stage j-1.
 
         Start from `x0` (internal, with multipliers `lam_x0`, `lam_g0`: a warm
@@ -571,24 +644,47 @@ class GaitSolver:
         else:
             x = np.asarray(x0, float)
         lx, lg = lam_x0, lam_g0
-        sol = GaitSolution(w=x[: n_vars(self.N)], x=x, lam_x=None, lam_g=None, masses=masses, setup_s=self.setup_s)
+        sol = GaitSolution(
+            w=x[: n_vars(self.N)], x=x, lam_x=None, lam_g=None, masses=masses, setup_s=self.setup_s
+        )
         prev_eps2 = None
         first_mu = mu_init if x0 is not None else None
         for name, eps2, w_cot, w_u2 in stages:
             x_in, lx_in, lg_in = x, lx, lg
-            x, lx, lg, ok = self._stage(sol, name, x, lx, lg, masses, eps2, w_cot, w_u2, T, d, first_mu)
+            x, lx, lg, ok = self._stage(
+                sol, name, x, lx, lg, masses, eps2, w_cot, w_u2, T, d, first_mu
+            )
             first_mu = None
             # fallback: a COT stage that fails is retried from the last good point
             # through an intermediate eps2 (geometric mean), up to `refine` times
             tries = 0
-            while not ok and tries < refine and prev_eps2 is not None and w_cot > 0 and eps2 < prev_eps2:
+            while (
+                not ok
+                and tries < refine
+                and prev_eps2 is not None
+                and w_cot > 0
+                and eps2 < prev_eps2
+            ):
                 tries += 1
                 mid = float(np.sqrt(prev_eps2 * eps2))
-                xm, lxm, lgm, okm = self._stage(sol, f"{name}/retry_mid{mid:.3g}", x_in, lx_in, lg_in, masses, mid,
-                                                w_cot, w_u2, T, d)
+                xm, lxm, lgm, okm = self._stage(
+                    sol,
+                    f"{name}/retry_mid{mid:.3g}",
+                    x_in,
+                    lx_in,
+                    lg_in,
+                    masses,
+                    mid,
+                    w_cot,
+                    w_u2,
+                    T,
+                    d,
+                )
                 if not okm:
                     break
-                x, lx, lg, ok = self._stage(sol, f"{name}/retry", xm, lxm, lgm, masses, eps2, w_cot, w_u2, T, d)
+                x, lx, lg, ok = self._stage(
+                    sol, f"{name}/retry", xm, lxm, lgm, masses, eps2, w_cot, w_u2, T, d
+                )
                 prev_eps2, x_in, lx_in, lg_in = mid, xm, lxm, lgm
             prev_eps2 = eps2 if w_cot > 0 else None
         sol.x, sol.lam_x, sol.lam_g = x, lx, lg
@@ -602,8 +698,16 @@ def save_npz(path, sol, N=N_DEFAULT, T=T_DEFAULT):
     """Write t, q, dq, u, cot (regularised), cot_unregularised, masses, and the solver's x, lam_x, lam_g."""
     arr = sol.arrays(N, T)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    np.savez(path, **arr, cot=sol.cot_reg, cot_unregularised=sol.cot_abs, masses=sol.masses,
-             x=sol.x, lam_x=sol.lam_x, lam_g=sol.lam_g)
+    np.savez(
+        path,
+        **arr,
+        cot=sol.cot_reg,
+        cot_unregularised=sol.cot_abs,
+        masses=sol.masses,
+        x=sol.x,
+        lam_x=sol.lam_x,
+        lam_g=sol.lam_g,
+    )
 
 
 def load_npz(path):

@@ -296,7 +296,11 @@ def _build():
     )
     qp, dqp, F, v_old = impact(q, dq, m)
     fns["impact"] = ca.Function(
-        "impact", [q, dq, m], [qp, dqp, F, v_old], ["q", "dq", "m"], ["q_plus", "dq_plus", "impulse", "v_old_stance"]
+        "impact",
+        [q, dq, m],
+        [qp, dqp, F, v_old],
+        ["q", "dq", "m"],
+        ["q_plus", "dq_plus", "impulse", "v_old_stance"],
     )
     fns["swing_foot"] = ca.Function("swing_foot", [q], [point(q, _FOOT_COEFFS)], ["q"], ["p"])
     fns["hip"] = ca.Function("hip", [q], [point(q, _HIP_COEFFS)], ["q"], ["p"])
@@ -304,7 +308,11 @@ def _build():
     fns["energy"] = ca.Function("energy", [q, dq, m], [ke, pe], ["q", "dq", "m"], ["ke", "pe"])
     about = ca.SX.sym("about", 2)
     fns["angular_momentum"] = ca.Function(
-        "angular_momentum", [q, dq, m, about], [angular_momentum(q, dq, m, about)], ["q", "dq", "m", "about"], ["H"]
+        "angular_momentum",
+        [q, dq, m, about],
+        [angular_momentum(q, dq, m, about)],
+        ["q", "dq", "m", "about"],
+        ["H"],
     )
     return fns
 

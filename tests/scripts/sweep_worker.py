@@ -3,6 +3,7 @@
 usage: sweep_worker.py batched OUT_JSON   (needs 2 host devices)
        sweep_worker.py resumable OUT_DIR
 """
+
 import dataclasses
 import json
 import sys
@@ -35,19 +36,31 @@ if __name__ == "__main__":
         # the sweep's own schedule (one warm stage, barrier 1e-4), not optimize's
         # default for a re-solve (WARM_RESOLVE: barrier 1e-8 and fallbacks),
         # whose path can end at another local optimum
-        separate = [jb.optimize(jb.from_masses(m), SPEC, init=base,
-                                continuation=NO_CONTINUATION) for m in NEAR]
+        separate = [
+            jb.optimize(jb.from_masses(m), SPEC, init=base, continuation=NO_CONTINUATION)
+            for m in NEAR
+        ]
         # a far point with a tight iteration limit: must come back marked failed
         opts = dataclasses.replace(jb.gait.solver_options(SPEC), max_iter=3)
-        capped = sweep_gaits(np.array([SET5, PAPER_MASS_SETS[1]]), SPEC, init=base,
-                             options=opts, progress=False)
+        capped = sweep_gaits(
+            np.array([SET5, PAPER_MASS_SETS[1]]), SPEC, init=base, options=opts, progress=False
+        )
         # the same with a fallback barrier: the far point fails both runs,
         # while set 5, converged in the first, is parked for the second
-        two_runs = Continuation(eps2=(), start_with_u2=False, warm_mu=1e-8, warm_push=1e-8,
-                                fallback_warm_mu=(1e-4,))
+        two_runs = Continuation(
+            eps2=(), start_with_u2=False, warm_mu=1e-8, warm_push=1e-8, fallback_warm_mu=(1e-4,)
+        )
         one_run = dataclasses.replace(two_runs, fallback_warm_mu=())
-        parked = [sweep_gaits(np.array([SET5, PAPER_MASS_SETS[1]]), SPEC, init=base, options=opts,
-                              continuation=one_run, progress=False)]
+        parked = [
+            sweep_gaits(
+                np.array([SET5, PAPER_MASS_SETS[1]]),
+                SPEC,
+                init=base,
+                options=opts,
+                continuation=one_run,
+                progress=False,
+            )
+        ]
         # the two-run sweep with every call of the compiled solve recorded:
         # where each point starts each run, and what it takes
         calls = []
@@ -66,26 +79,48 @@ if __name__ == "__main__":
 
                 def record(pb, z, w, mult, mu, push):
                     r = fn(pb, z, w, mult, mu, push)
-                    calls.append(dict(z=np.asarray(z), mu=np.asarray(mu), x=np.asarray(r.x),
-                                      iterations=np.asarray(r.iterations),
-                                      converged=np.asarray(r.converged)))
+                    calls.append(
+                        dict(
+                            z=np.asarray(z),
+                            mu=np.asarray(mu),
+                            x=np.asarray(r.x),
+                            iterations=np.asarray(r.iterations),
+                            converged=np.asarray(r.converged),
+                        )
+                    )
                     return r
+
                 return record
 
         compiled = sweep_module._COMPILED
         sweep_module._COMPILED = Recording(compiled)
         try:
-            parked.append(sweep_gaits(np.array([SET5, PAPER_MASS_SETS[1]]), SPEC, init=base,
-                                      options=opts, continuation=two_runs, progress=False))
+            parked.append(
+                sweep_gaits(
+                    np.array([SET5, PAPER_MASS_SETS[1]]),
+                    SPEC,
+                    init=base,
+                    options=opts,
+                    continuation=two_runs,
+                    progress=False,
+                )
+            )
         finally:
             sweep_module._COMPILED = compiled
         z_init = np.asarray(jb.gait.transcription.flatten(base.trajectory))
-        runs = [dict(mu=c["mu"].tolist(), iterations=c["iterations"].tolist(),
-                     converged=c["converged"].tolist(),
-                     starts_at_init=[bool(np.array_equal(zi, z_init)) for zi in c["z"]],
-                     starts_at_previous_x=[bool(i and np.array_equal(c["z"][j], calls[i - 1]["x"][j]))
-                                           for j in range(len(c["z"]))])
-                for i, c in enumerate(calls)]
+        runs = [
+            dict(
+                mu=c["mu"].tolist(),
+                iterations=c["iterations"].tolist(),
+                converged=c["converged"].tolist(),
+                starts_at_init=[bool(np.array_equal(zi, z_init)) for zi in c["z"]],
+                starts_at_previous_x=[
+                    bool(i and np.array_equal(c["z"][j], calls[i - 1]["x"][j]))
+                    for j in range(len(c["z"]))
+                ],
+            )
+            for i, c in enumerate(calls)
+        ]
         # each batched trajectory's largest constraint violation under its own
         # masses and under the other point's: a batch that mixed up its
         # points' parameters would be infeasible for its own
@@ -98,15 +133,25 @@ if __name__ == "__main__":
 
         own = [violation(i, NEAR[i]) for i in range(len(NEAR))]
         other = [violation(i, NEAR[1 - i]) for i in range(len(NEAR))]
-        json.dump(dict(base=dict(status=base.status, iterations=base.iterations, cot=base.cot),
-                       violation_own=own, violation_other=other,
-                       sharded=sharded.rows(), single=single.rows(),
-                       per_device=per_device.rows(),
-                       separate=[dict(status=s.status, iterations=s.iterations, cot=s.cot,
-                                      q=s.q.tolist()) for s in separate],
-                       sharded_q=sharded.q.tolist(), capped=capped.rows(),
-                       parked=[p.rows() for p in parked], parked_q=[p.q.tolist() for p in parked],
-                       parked_runs=runs),
-                  open(out, "w"))
+        json.dump(
+            dict(
+                base=dict(status=base.status, iterations=base.iterations, cot=base.cot),
+                violation_own=own,
+                violation_other=other,
+                sharded=sharded.rows(),
+                single=single.rows(),
+                per_device=per_device.rows(),
+                separate=[
+                    dict(status=s.status, iterations=s.iterations, cot=s.cot, q=s.q.tolist())
+                    for s in separate
+                ],
+                sharded_q=sharded.q.tolist(),
+                capped=capped.rows(),
+                parked=[p.rows() for p in parked],
+                parked_q=[p.q.tolist() for p in parked],
+                parked_runs=runs,
+            ),
+            open(out, "w"),
+        )
     elif mode == "resumable":
         sweep_gaits(RESUME, SPEC, chunk=1, out_dir=out, progress=True)

@@ -39,5 +39,7 @@ def update_barrier(mu, error, opt):
 
     mu_new, _ = lax.while_loop(
         lambda c: (c[1] < 8) & (error(c[0]) <= opt.kappa_eps * c[0]) & (c[0] > mu_floor),
-        body, (mu, jnp.asarray(0, jnp.int32)))
+        body,
+        (mu, jnp.asarray(0, jnp.int32)),
+    )
     return mu_new

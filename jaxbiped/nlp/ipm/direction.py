@@ -62,8 +62,7 @@ class NewtonSystem(eqx.Module):
     grad_restoration_barrier: jax.Array
 
 
-def inertia_correction(kkt_solver, opt, H, J, sigma, delta_c, delta_w_first, delta_w_last,
-                       idle):
+def inertia_correction(kkt_solver, opt, H, J, sigma, delta_c, delta_w_first, delta_w_last, idle):
     """Algorithm IC: factor with ``delta_w_first`` (0 for a Newton step),
     then ``delta_w_0`` (or ``max(delta_w_min, delta_w_last / 3)``), then
     grow it (x100, or x8 once a perturbation was used) until the inertia is
@@ -74,8 +73,9 @@ def inertia_correction(kkt_solver, opt, H, J, sigma, delta_c, delta_w_first, del
     @part("inertia_correction")
     def ic_body(carry):
         dw, _, _, k = carry
-        first = jnp.where(delta_w_last == 0, opt.delta_w_0,
-                          jnp.maximum(opt.delta_w_min, delta_w_last / 3.0))
+        first = jnp.where(
+            delta_w_last == 0, opt.delta_w_0, jnp.maximum(opt.delta_w_min, delta_w_last / 3.0)
+        )
         grow = jnp.where(delta_w_last == 0, 100.0, 8.0) * dw
         dw = jnp.where(k == 0, delta_w_first, jnp.where(k == 1, first, grow))
         fac, ok = kkt_solver.factor(H, J, sigma, dw, delta_c)
@@ -84,8 +84,10 @@ def inertia_correction(kkt_solver, opt, H, J, sigma, delta_c, delta_w_first, del
     fac_shape = jax.eval_shape(lambda: kkt_solver.factor(H, J, sigma, 0.0, delta_c))
     fac_init = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), fac_shape)
     dw, fac, ok, _ = lax.while_loop(
-        lambda c: (c[3] == 0) | ((~c[2]) & (c[0] <= opt.delta_w_max) & ~idle), ic_body,
-        (jnp.asarray(0.0, DTYPE),) + fac_init + (jnp.asarray(0, jnp.int32),))
+        lambda c: (c[3] == 0) | ((~c[2]) & (c[0] <= opt.delta_w_max) & ~idle),
+        ic_body,
+        (jnp.asarray(0.0, DTYPE),) + fac_init + (jnp.asarray(0, jnp.int32),),
+    )
     return dw, fac, ok
 
 
@@ -107,16 +109,26 @@ def newton_system(problem, opt, st, info, mu, idle) -> NewtonSystem:
     lam = 1e-10 + 1e-3 * jnp.minimum(1.0, jnp.sqrt(jnp.sum(st.c**2)))
     H = jax.tree_util.tree_map(lambda a: jnp.where(rs | est, jnp.zeros_like(a), a), info.H)
     sigma = jnp.where(est, 0.0, jnp.where(rs, sig_r, sigL + sigU))
-    dc = jnp.where(est, 1e-8, jnp.where(rs, 1.0, opt.delta_c_base * mu ** opt.kappa_c))
-    r_x = jnp.where(est, -(info.g - st.z_lower + st.z_upper),
-                    jnp.where(rs, -gb, -(gphi + info.JTy)))
+    dc = jnp.where(est, 1e-8, jnp.where(rs, 1.0, opt.delta_c_base * mu**opt.kappa_c))
+    r_x = jnp.where(
+        est, -(info.g - st.z_lower + st.z_upper), jnp.where(rs, -gb, -(gphi + info.JTy))
+    )
     r_c = jnp.where(est, 0.0, -st.c)
     # an idle member's zero right-hand side ends GMRES at once, instead
     # of holding the batch's Krylov loop
     r_x, r_c = jnp.where(idle, 0.0, r_x), jnp.where(idle, 0.0, r_c)
     dw_first = jnp.where(est, 1.0, jnp.where(rs, lam, 0.0))
-    dw, fac, ok = inertia_correction(opt.kkt_solver, opt, H, J, sigma, dc, dw_first,
-                                     st.delta_w_last, idle)
-    return NewtonSystem(factor=fac, delta_w=dw, inertia_ok=ok, sigma_lower=sigL,
-                        sigma_upper=sigU, grad_barrier=gphi, rhs_x=r_x, rhs_c=r_c,
-                        grad_restoration_barrier=gb)
+    dw, fac, ok = inertia_correction(
+        opt.kkt_solver, opt, H, J, sigma, dc, dw_first, st.delta_w_last, idle
+    )
+    return NewtonSystem(
+        factor=fac,
+        delta_w=dw,
+        inertia_ok=ok,
+        sigma_lower=sigL,
+        sigma_upper=sigU,
+        grad_barrier=gphi,
+        rhs_x=r_x,
+        rhs_c=r_c,
+        grad_restoration_barrier=gb,
+    )

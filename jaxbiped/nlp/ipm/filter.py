@@ -41,8 +41,11 @@ class Filter(eqx.Module):
 
     @classmethod
     def empty(cls, size: int) -> Filter:
-        return cls(theta=jnp.full(size, jnp.inf, jnp.float64),
-                   phi=jnp.full(size, jnp.inf, jnp.float64), count=jnp.asarray(0, jnp.int32))
+        return cls(
+            theta=jnp.full(size, jnp.inf, jnp.float64),
+            phi=jnp.full(size, jnp.inf, jnp.float64),
+            count=jnp.asarray(0, jnp.int32),
+        )
 
     def contains(self, theta, phi):
         """Whether ``(theta, phi)`` is dominated by (lies in) the filter."""
@@ -52,15 +55,18 @@ class Filter(eqx.Module):
         """The filter with ``(theta, phi)`` added (overwriting the oldest entry
         when it is full)."""
         k = self.count % self.theta.shape[0]
-        return Filter(theta=self.theta.at[k].set(theta), phi=self.phi.at[k].set(phi),
-                      count=self.count + 1)
+        return Filter(
+            theta=self.theta.at[k].set(theta), phi=self.phi.at[k].set(phi), count=self.count + 1
+        )
 
     def reset_where(self, cond) -> Filter:
         """The empty filter where ``cond`` holds (a new barrier problem), else
         this one."""
-        return Filter(theta=jnp.where(cond, jnp.inf, self.theta),
-                      phi=jnp.where(cond, jnp.inf, self.phi),
-                      count=jnp.where(cond, 0, self.count))
+        return Filter(
+            theta=jnp.where(cond, jnp.inf, self.theta),
+            phi=jnp.where(cond, jnp.inf, self.phi),
+            count=jnp.where(cond, 0, self.count),
+        )
 
 
 def augmented(filt, theta, phi):
@@ -75,16 +81,20 @@ def minimum_step(gd, ngd, theta, theta_min):
     step can be accepted and restoration starts."""
     return jnp.where(
         gd < 0,
-        GAMMA_ALPHA * jnp.where(
+        GAMMA_ALPHA
+        * jnp.where(
             theta <= theta_min,
-            jnp.minimum(jnp.minimum(GAMMA_THETA, GAMMA_PHI * theta / ngd),
-                        DELTA * theta ** S_THETA / ngd ** S_PHI),
-            jnp.minimum(GAMMA_THETA, GAMMA_PHI * theta / ngd)),
-        GAMMA_ALPHA * GAMMA_THETA)
+            jnp.minimum(
+                jnp.minimum(GAMMA_THETA, GAMMA_PHI * theta / ngd),
+                DELTA * theta**S_THETA / ngd**S_PHI,
+            ),
+            jnp.minimum(GAMMA_THETA, GAMMA_PHI * theta / ngd),
+        ),
+        GAMMA_ALPHA * GAMMA_THETA,
+    )
 
 
-def acceptable(filt, theta, phi, theta_t, phi_t, finite_t, alpha, gd, ngd, theta_min,
-               theta_max):
+def acceptable(filt, theta, phi, theta_t, phi_t, finite_t, alpha, gd, ngd, theta_min, theta_max):
     """The filter's verdict on a trial point.
 
     ``theta, phi``: the current point's; ``theta_t, phi_t, finite_t``: the
@@ -92,7 +102,7 @@ def acceptable(filt, theta, phi, theta_t, phi_t, finite_t, alpha, gd, ngd, theta
     of ``phi`` is ``gd`` (``ngd = max(-gd, tiny)``).  Returns ``(accepted,
     f_type)``: ``f_type`` (switching condition and ``theta <= theta_min``)
     says whether the Armijo condition was the test."""
-    switching = (gd < 0) & (alpha * ngd ** S_PHI > DELTA * theta ** S_THETA)
+    switching = (gd < 0) & (alpha * ngd**S_PHI > DELTA * theta**S_THETA)
     armijo = phi_t <= phi + ETA_PHI * alpha * gd
     f_type = switching & (theta <= theta_min)
     suff = (theta_t <= (1 - GAMMA_THETA) * theta) | (phi_t <= phi - GAMMA_PHI * theta)

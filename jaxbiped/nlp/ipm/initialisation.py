@@ -76,8 +76,11 @@ def scaling_factors(start, opt, g_raw, J_raw):
     """``(obj_scale, con_scale)`` from the first iteration's unscaled
     gradient and Jacobian (1 where scaling is off or the factor is not
     finite)."""
-    df = jnp.where(start.moved & jnp.isfinite(start.given_obj_scale), start.given_obj_scale,
-                   objective_scale(g_raw))
+    df = jnp.where(
+        start.moved & jnp.isfinite(start.given_obj_scale),
+        start.given_obj_scale,
+        objective_scale(g_raw),
+    )
     df = jnp.where(jnp.isfinite(df) & opt.obj_scaling, df, 1.0)
     Dc = jnp.minimum(1.0, 100.0 / jnp.maximum(opt.derivatives.jac_row_max_abs(J_raw), 1e-300))
     Dc = jnp.where(jnp.isfinite(Dc) & opt.obj_scaling, Dc, 1.0)
@@ -104,19 +107,26 @@ def initial_state(problem, opt, x0, init, mu_init, bound_push):
     # The slacks start at the pushed ineq(x0); the first iteration sets
     # them, from the value its Jacobian pass computes (zero placeholders
     # until then, so that value is ineq(x0) exactly).
-    z0 = jnp.concatenate([push_inside(problem, pL, pU, jnp.concatenate(
-        [x0, jnp.zeros(mi, DTYPE)]))[:n], jnp.zeros(mi, DTYPE)])
+    z0 = jnp.concatenate(
+        [
+            push_inside(problem, pL, pU, jnp.concatenate([x0, jnp.zeros(mi, DTYPE)]))[:n],
+            jnp.zeros(mi, DTYPE),
+        ]
+    )
     # Where the push moved x0, the gradient at x0 as given is one more
     # evaluation, made here once; elsewhere the first iteration's is used.
     moved = jnp.any(z0[:n] != x0)
     df_given = lax.cond(
         moved & opt.obj_scaling,
-        lambda: objective_scale(opt.derivatives.gradient(
-            problem.objective, jnp.concatenate([x0, jnp.zeros(mi, DTYPE)]))),
-        lambda: jnp.asarray(jnp.nan, DTYPE))
+        lambda: objective_scale(
+            opt.derivatives.gradient(problem.objective, jnp.concatenate([x0, jnp.zeros(mi, DTYPE)]))
+        ),
+        lambda: jnp.asarray(jnp.nan, DTYPE),
+    )
     mu0 = jnp.asarray(opt.mu_init if mu_init is None else mu_init, DTYPE)
-    start = Start(push_lower=pL, push_upper=pU, moved=moved, given_obj_scale=df_given, mu0=mu0,
-                  warm=warm)
+    start = Start(
+        push_lower=pL, push_upper=pU, moved=moved, given_obj_scale=df_given, mu0=mu0, warm=warm
+    )
 
     if warm:
         zl0 = jnp.concatenate([init.lower, init.ineq]).astype(DTYPE)
@@ -132,18 +142,35 @@ def initial_state(problem, opt, x0, init, mu_init, bound_push):
 
     i32 = jnp.int32
     state = IterateState(
-        z=z0, y=y0, z_lower=zl0, z_upper=zu0, f=jnp.asarray(0.0, DTYPE),
-        c=jnp.zeros(m, DTYPE), mu=mu0, obj_scale=jnp.asarray(1.0, DTYPE),
-        con_scale=jnp.ones(m, DTYPE), theta_max=jnp.asarray(jnp.inf, DTYPE),
-        theta_min=jnp.asarray(0.0, DTYPE), scaled=jnp.asarray(False),
-        filter=Filter.empty(opt.max_filter), delta_w_last=jnp.asarray(0.0, DTYPE),
-        iteration=jnp.asarray(0, i32), status=jnp.asarray(Status.RUNNING, i32),
-        in_restoration=jnp.asarray(False), restoration_theta0=jnp.asarray(0.0, DTYPE),
-        mu_restoration=mu0, stall_count=jnp.asarray(0, i32),
-        restoration_iter=jnp.asarray(0, i32), estimate_y=estimate_y0,
-        alpha_primal=jnp.asarray(0.0, DTYPE), alpha_dual=jnp.asarray(0.0, DTYPE),
-        step_norm=jnp.asarray(0.0, DTYPE), delta_w_used=jnp.asarray(0.0, DTYPE),
-        kkt_error=jnp.asarray(jnp.inf, DTYPE), dual_inf=jnp.asarray(jnp.inf, DTYPE))
+        z=z0,
+        y=y0,
+        z_lower=zl0,
+        z_upper=zu0,
+        f=jnp.asarray(0.0, DTYPE),
+        c=jnp.zeros(m, DTYPE),
+        mu=mu0,
+        obj_scale=jnp.asarray(1.0, DTYPE),
+        con_scale=jnp.ones(m, DTYPE),
+        theta_max=jnp.asarray(jnp.inf, DTYPE),
+        theta_min=jnp.asarray(0.0, DTYPE),
+        scaled=jnp.asarray(False),
+        filter=Filter.empty(opt.max_filter),
+        delta_w_last=jnp.asarray(0.0, DTYPE),
+        iteration=jnp.asarray(0, i32),
+        status=jnp.asarray(Status.RUNNING, i32),
+        in_restoration=jnp.asarray(False),
+        restoration_theta0=jnp.asarray(0.0, DTYPE),
+        mu_restoration=mu0,
+        stall_count=jnp.asarray(0, i32),
+        restoration_iter=jnp.asarray(0, i32),
+        estimate_y=estimate_y0,
+        alpha_primal=jnp.asarray(0.0, DTYPE),
+        alpha_dual=jnp.asarray(0.0, DTYPE),
+        step_norm=jnp.asarray(0.0, DTYPE),
+        delta_w_used=jnp.asarray(0.0, DTYPE),
+        kkt_error=jnp.asarray(jnp.inf, DTYPE),
+        dual_inf=jnp.asarray(jnp.inf, DTYPE),
+    )
     return start, state
 
 
@@ -157,7 +184,9 @@ def scaled_start(problem, start, opt, st, f_raw0, c_raw0, g_raw, J_raw):
     n, me = problem.n, problem.m_eq
     hasL, hasU = problem.has_lower, problem.has_upper
     df, Dc = scaling_factors(start, opt, g_raw, J_raw)
-    z = push_inside(problem, start.push_lower, start.push_upper, jnp.concatenate([st.z[:n], c_raw0[me:]]))
+    z = push_inside(
+        problem, start.push_lower, start.push_upper, jnp.concatenate([st.z[:n], c_raw0[me:]])
+    )
     c = Dc * jnp.concatenate([c_raw0[:me], c_raw0[me:] - z[n:]])
     th0 = jnp.sum(jnp.abs(c))
     zl, zu, y = st.z_lower, st.z_upper, st.y
@@ -167,9 +196,19 @@ def scaled_start(problem, start, opt, st, f_raw0, c_raw0, g_raw, J_raw):
         zu = jnp.where(hasU, jnp.maximum(zu * df, floor), 0.0)
         y = y * df / Dc
     return dataclasses.replace(
-        st, z=z, f=df * f_raw0, c=c, z_lower=zl, z_upper=zu, y=y, obj_scale=df, con_scale=Dc,
-        scaled=jnp.asarray(True), theta_max=1e4 * jnp.maximum(1.0, th0),
-        theta_min=1e-4 * jnp.maximum(1.0, th0))
+        st,
+        z=z,
+        f=df * f_raw0,
+        c=c,
+        z_lower=zl,
+        z_upper=zu,
+        y=y,
+        obj_scale=df,
+        con_scale=Dc,
+        scaled=jnp.asarray(True),
+        theta_max=1e4 * jnp.maximum(1.0, th0),
+        theta_min=1e-4 * jnp.maximum(1.0, th0),
+    )
 
 
 @part("multiplier_estimate")

@@ -59,8 +59,9 @@ def evaluate_iterate(problem, start, opt, st):
     fx, g = D.value_and_gradient(lambda z: st.obj_scale * problem.objective(z), st.z)
     cx, J = D.value_and_jacobian(lambda z: st.con_scale * problem.constraints(z), st.z)
     first = ~st.scaled
-    st = jax.tree_util.tree_map(lambda a, b: jnp.where(first, a, b),
-                                scaled_start(problem, start, opt, st, fx, cx, g, J), st)
+    st = jax.tree_util.tree_map(
+        lambda a, b: jnp.where(first, a, b), scaled_start(problem, start, opt, st, fx, cx, g, J), st
+    )
     z = st.z
     g = jnp.where(first, st.obj_scale, 1.0) * g
     J = jnp.where(first, st.con_scale, 1.0)[:, None] * J
@@ -76,8 +77,9 @@ def evaluate_iterate(problem, start, opt, st):
     # 4-7 Hessians of a warm re-solve), nor by a multiplier estimate.
     # (`any_cond`: under vmap, the batch skips it only if no member needs it.)
     def hessian():
-        return D.hessian(lambda q: df * problem.objective(q)
-                         + jnp.dot(y, Dc * problem.constraints(q)), z)
+        return D.hessian(
+            lambda q: df * problem.objective(q) + jnp.dot(y, Dc * problem.constraints(q)), z
+        )
 
     def no_hessian():
         # zeros of the Hessian's type, which depends on the evaluator and
@@ -85,13 +87,32 @@ def evaluate_iterate(problem, start, opt, st):
         # of the model's second derivatives (about 1 s of tracing)
         return jax.tree_util.tree_map(
             lambda a: jnp.zeros(a.shape, a.dtype),
-            jax.eval_shape(lambda: D.hessian(lambda q: jnp.sum(0.0 * q), z)))
+            jax.eval_shape(lambda: D.hessian(lambda q: jnp.sum(0.0 * q), z)),
+        )
 
     H = _batching.any_cond(~(conv | st.estimate_y), hessian, no_hessian)
-    finite = (jnp.isfinite(st.f) & jnp.all(jnp.isfinite(st.c)) & jnp.all(jnp.isfinite(g))
-              & jnp.all(jnp.array([jnp.all(jnp.isfinite(a)) for a in
-                                   jax.tree_util.tree_leaves((J, H))] + [True])))
-    info = IterateInfo(g=g, J=J, H=H, JTy=JTy, finite=finite, measures=measures,
-                       kkt_error=measures.error(0.0), violation=viol, converged=conv,
-                       dual_inf=measures.dual / df, dist_lower=dL, dist_upper=dU)
+    finite = (
+        jnp.isfinite(st.f)
+        & jnp.all(jnp.isfinite(st.c))
+        & jnp.all(jnp.isfinite(g))
+        & jnp.all(
+            jnp.array(
+                [jnp.all(jnp.isfinite(a)) for a in jax.tree_util.tree_leaves((J, H))] + [True]
+            )
+        )
+    )
+    info = IterateInfo(
+        g=g,
+        J=J,
+        H=H,
+        JTy=JTy,
+        finite=finite,
+        measures=measures,
+        kkt_error=measures.error(0.0),
+        violation=viol,
+        converged=conv,
+        dual_inf=measures.dual / df,
+        dist_lower=dL,
+        dist_upper=dU,
+    )
     return st, info

@@ -47,8 +47,7 @@ def fraction_to_boundary(problem, d, dist_lower, dist_upper, tau):
     hasL, hasU = problem.has_lower, problem.has_upper
     aL = jnp.where(hasL & (d < 0), -tau * dist_lower / jnp.where(d < 0, d, -1.0), jnp.inf)
     aU = jnp.where(hasU & (d > 0), tau * dist_upper / jnp.where(d > 0, d, 1.0), jnp.inf)
-    return jnp.minimum(1.0, jnp.minimum(jnp.min(aL, initial=jnp.inf),
-                                        jnp.min(aU, initial=jnp.inf)))
+    return jnp.minimum(1.0, jnp.minimum(jnp.min(aL, initial=jnp.inf), jnp.min(aU, initial=jnp.inf)))
 
 
 def fraction_to_boundary_dual(z, dz, mask, tau):
@@ -159,8 +158,7 @@ def step_context(problem, opt, st, info, mu, system) -> StepContext:
     g_psi = opt.derivatives.jac_t_vec(info.J, st.c) + system.grad_restoration_barrier
     # restoration backtracks at most 50 trials, with no minimum step
     kmax = jnp.where(rs, 49, 60)
-    return StepContext(tau=tau, theta=theta, phi=phi, psi=psi0, grad_psi=g_psi,
-                       max_backtracks=kmax)
+    return StepContext(tau=tau, theta=theta, phi=phi, psi=psi0, grad_psi=g_psi, max_backtracks=kmax)
 
 
 def line_search(problem, opt, st, info, mu, system, ctx, idle) -> LineSearchState:
@@ -184,17 +182,30 @@ def line_search(problem, opt, st, info, mu, system, ctx, idle) -> LineSearchStat
         amin = minimum_step(gd, ngd, theta, st.theta_min)
         amax_ = fraction_to_boundary(problem, dx, dL, dU, tau)
         return StepGeometry(
-            phi_slope=gd, phi_descent=ngd, alpha_max=amax_,
+            phi_slope=gd,
+            phi_descent=ngd,
+            alpha_max=amax_,
             alpha_min=jnp.where(rs, 0.0, jnp.maximum(amin, 1e-14)),
             tiny=(amax(dx / (1.0 + jnp.abs(z))) < 10 * EPS) & ~rs,
-            psi_slope=jnp.dot(g_psi, dx))
+            psi_slope=jnp.dot(g_psi, dx),
+        )
 
     def accept(geo, th_t, ph_t, ps_t, fin_t, a):
         """``(accepted, f_type)`` of a trial with ``theta, phi, psi`` and
         finiteness ``th_t, ph_t, ps_t, fin_t`` at step ``a``."""
-        ok_, f_type, armijo = acceptable(st.filter, theta, phi, th_t, ph_t, fin_t, a,
-                                         geo.phi_slope, geo.phi_descent, st.theta_min,
-                                         st.theta_max)
+        ok_, f_type, armijo = acceptable(
+            st.filter,
+            theta,
+            phi,
+            th_t,
+            ph_t,
+            fin_t,
+            a,
+            geo.phi_slope,
+            geo.phi_descent,
+            st.theta_min,
+            st.theta_max,
+        )
         ok_r = fin_t & (ps_t <= psi0 + 1e-4 * a * jnp.minimum(geo.psi_slope, 0.0))
         return jnp.where(rs, ok_r, ok_), f_type & armijo & ~rs
 
@@ -210,8 +221,9 @@ def line_search(problem, opt, st, info, mu, system, ctx, idle) -> LineSearchStat
 
     def more(c):
         return ~(c.full_accepted | c.soc_accepted | c.backtrack_accepted) & (
-            (c.phase < 2) | ((0.5 * c.alpha >= c.geometry.alpha_min)
-                             & (c.backtracks < ctx.max_backtracks)))
+            (c.phase < 2)
+            | ((0.5 * c.alpha >= c.geometry.alpha_min) & (c.backtracks < ctx.max_backtracks))
+        )
 
     @part("line_search")
     def body(c):
@@ -221,11 +233,19 @@ def line_search(problem, opt, st, info, mu, system, ctx, idle) -> LineSearchStat
         # idle member never gets past the first trial)
         r_c = jnp.where(full, system.rhs_c, -c.soc_rhs)
         dx_n, dy_n = _batching.any_cond(
-            ph <= 1, lambda f_, rx, rc, *_: K.solve(f_, rx, rc), lambda *o: (o[3], o[4]),
-            fac, r_x, r_c, c.soc_dx, c.soc_dy)
+            ph <= 1,
+            lambda f_, rx, rc, *_: K.solve(f_, rx, rc),
+            lambda *o: (o[3], o[4]),
+            fac,
+            r_x,
+            r_c,
+            c.soc_dx,
+            c.soc_dy,
+        )
         dx, dy = jnp.where(full, dx_n, c.dx), jnp.where(full, dy_n, c.dy)
-        geo = jax.tree_util.tree_map(lambda a_, b_: jnp.where(full, a_, b_), along(dx_n),
-                                     c.geometry)
+        geo = jax.tree_util.tree_map(
+            lambda a_, b_: jnp.where(full, a_, b_), along(dx_n), c.geometry
+        )
         amax_ = geo.alpha_max
         dxs, dys = jnp.where(soc, dx_n, c.soc_dx), jnp.where(soc, dy_n, c.soc_dy)
         a_s = jnp.where(soc, fraction_to_boundary(problem, dxs, dL, dU, tau), c.soc_alpha)
@@ -236,33 +256,67 @@ def line_search(problem, opt, st, info, mu, system, ctx, idle) -> LineSearchStat
         acc1 = jnp.where(full, acc_t | (geo.tiny & fint) | est | idle, c.full_accepted)
         need_soc = (~acc1) & fint & (tht >= theta) & (m > 0) & ~rs & (opt.max_soc > 0)
         # another correction while they keep reducing theta (IPOPT's rule)
-        more_soc = (soc & ~acc_t & fint & (c.soc_count + 1 < opt.max_soc)
-                    & (tht <= KAPPA_SOC * c.soc_theta))
+        more_soc = (
+            soc & ~acc_t & fint & (c.soc_count + 1 < opt.max_soc) & (tht <= KAPPA_SOC * c.soc_theta)
+        )
         return LineSearchState(
-            phase=jnp.where((full & need_soc) | more_soc, 1, 2).astype(i32), dx=dx, dy=dy,
-            geometry=geo, alpha=jnp.where(full, amax_, jnp.where(bt, a_t, c.alpha)),
-            full_accepted=acc1, soc_accepted=jnp.where(soc, acc_t, c.soc_accepted),
+            phase=jnp.where((full & need_soc) | more_soc, 1, 2).astype(i32),
+            dx=dx,
+            dy=dy,
+            geometry=geo,
+            alpha=jnp.where(full, amax_, jnp.where(bt, a_t, c.alpha)),
+            full_accepted=acc1,
+            soc_accepted=jnp.where(soc, acc_t, c.soc_accepted),
             backtrack_accepted=jnp.where(bt, acc_t, c.backtrack_accepted),
             trial_f_type=jnp.where(soc, c.trial_f_type, fty_t),
-            trial_z=jnp.where(soc, c.trial_z, zt), trial_f=jnp.where(soc, c.trial_f, ft),
+            trial_z=jnp.where(soc, c.trial_z, zt),
+            trial_f=jnp.where(soc, c.trial_f, ft),
             trial_c=jnp.where(soc, c.trial_c, ct),
             trial_finite=jnp.where(soc, c.trial_finite, fint),
             backtracks=c.backtracks + jnp.where(bt, 1, 0),
-            soc_f_type=jnp.where(soc, fty_t, c.soc_f_type), soc_z=jnp.where(soc, zt, c.soc_z),
-            soc_f=jnp.where(soc, ft, c.soc_f), soc_c=jnp.where(soc, ct, c.soc_c),
-            soc_dx=dxs, soc_dy=dys, soc_alpha=a_s,
-            soc_rhs=jnp.where(full, amax_ * st.c + ct,
-                              jnp.where(soc, a_s * c.soc_rhs + ct, c.soc_rhs)),
+            soc_f_type=jnp.where(soc, fty_t, c.soc_f_type),
+            soc_z=jnp.where(soc, zt, c.soc_z),
+            soc_f=jnp.where(soc, ft, c.soc_f),
+            soc_c=jnp.where(soc, ct, c.soc_c),
+            soc_dx=dxs,
+            soc_dy=dys,
+            soc_alpha=a_s,
+            soc_rhs=jnp.where(
+                full, amax_ * st.c + ct, jnp.where(soc, a_s * c.soc_rhs + ct, c.soc_rhs)
+            ),
             soc_theta=jnp.where(full | soc, tht, c.soc_theta),
-            soc_count=c.soc_count + jnp.where(soc, 1, 0))
+            soc_count=c.soc_count + jnp.where(soc, 1, 0),
+        )
 
     false = jnp.asarray(False)
     zero_x, zero_c = jnp.zeros(problem.size, DTYPE), jnp.zeros(m, DTYPE)
-    return lax.while_loop(more, body, LineSearchState(
-        phase=jnp.asarray(0, i32), dx=zero_x, dy=zero_c, geometry=along(zero_x),
-        alpha=jnp.asarray(0.0, DTYPE), full_accepted=false, soc_accepted=false,
-        backtrack_accepted=false, trial_f_type=false, trial_z=z, trial_f=st.f, trial_c=st.c,
-        trial_finite=jnp.asarray(True), backtracks=jnp.asarray(0, i32), soc_f_type=false,
-        soc_z=z, soc_f=st.f, soc_c=st.c, soc_dx=zero_x, soc_dy=zero_c,
-        soc_alpha=jnp.asarray(0.0, DTYPE), soc_rhs=zero_c, soc_theta=jnp.asarray(0.0, DTYPE),
-        soc_count=jnp.asarray(0, i32)))
+    return lax.while_loop(
+        more,
+        body,
+        LineSearchState(
+            phase=jnp.asarray(0, i32),
+            dx=zero_x,
+            dy=zero_c,
+            geometry=along(zero_x),
+            alpha=jnp.asarray(0.0, DTYPE),
+            full_accepted=false,
+            soc_accepted=false,
+            backtrack_accepted=false,
+            trial_f_type=false,
+            trial_z=z,
+            trial_f=st.f,
+            trial_c=st.c,
+            trial_finite=jnp.asarray(True),
+            backtracks=jnp.asarray(0, i32),
+            soc_f_type=false,
+            soc_z=z,
+            soc_f=st.f,
+            soc_c=st.c,
+            soc_dx=zero_x,
+            soc_dy=zero_c,
+            soc_alpha=jnp.asarray(0.0, DTYPE),
+            soc_rhs=zero_c,
+            soc_theta=jnp.asarray(0.0, DTYPE),
+            soc_count=jnp.asarray(0, i32),
+        ),
+    )

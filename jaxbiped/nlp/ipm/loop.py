@@ -63,7 +63,8 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         def advance():
             new = take_step(problem, opt, st, info, mu_new, done)
             return dataclasses.replace(
-                new, iteration=jnp.where(est, st.iteration, st.iteration + 1))
+                new, iteration=jnp.where(est, st.iteration, st.iteration + 1)
+            )
 
         # The last pass of every solve (converged or stopped) takes no step:
         # skip its factorisation, solve and line search (a warm re-solve of

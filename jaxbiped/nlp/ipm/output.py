@@ -16,18 +16,30 @@ from .. import _results as R
 
 
 def print_header():
-    jax.debug.print("iter    objective    inf_pr   inf_du lg(mu)  ||d||  lg(rg) "
-                    "alpha_du alpha_pr   (r: restoration)", ordered=True)
+    jax.debug.print(
+        "iter    objective    inf_pr   inf_du lg(mu)  ||d||  lg(rg) "
+        "alpha_du alpha_pr   (r: restoration)",
+        ordered=True,
+    )
 
 
 def print_row(st, info):
     """One row for the iterate of ``st`` (its last step's sizes)."""
     jax.debug.print(
         "{it:4d} {r:1d} {f: .7e} {pr:.2e} {du:.2e} {lmu:5.1f} {d:.2e} {lrg:5.1f} "
-        "{adu:.2e} {apr:.2e}", it=st.iteration, r=jnp.where(st.in_restoration, 1, 0),
-        f=st.f / st.obj_scale, pr=info.violation, du=info.dual_inf, lmu=jnp.log10(st.mu),
-        d=st.step_norm, lrg=jnp.log10(jnp.maximum(st.delta_w_used, 1e-99)),
-        adu=st.alpha_dual, apr=st.alpha_primal, ordered=True)
+        "{adu:.2e} {apr:.2e}",
+        it=st.iteration,
+        r=jnp.where(st.in_restoration, 1, 0),
+        f=st.f / st.obj_scale,
+        pr=info.violation,
+        du=info.dual_inf,
+        lmu=jnp.log10(st.mu),
+        d=st.step_norm,
+        lrg=jnp.log10(jnp.maximum(st.delta_w_used, 1e-99)),
+        adu=st.alpha_dual,
+        apr=st.alpha_primal,
+        ordered=True,
+    )
 
 
 def to_result(problem, st) -> R.Result:
@@ -41,9 +53,17 @@ def to_result(problem, st) -> R.Result:
         eq=(Dc[:me] * st.y[:me]) / df,
         ineq=st.z_lower[n:] / df,
         lower=jnp.where(jnp.isfinite(problem.lower), st.z_lower[:n] / df, 0.0),
-        upper=jnp.where(jnp.isfinite(problem.upper), st.z_upper[:n] / df, 0.0))
+        upper=jnp.where(jnp.isfinite(problem.upper), st.z_upper[:n] / df, 0.0),
+    )
     return R.Result(
-        x=x, fun=st.f / st.obj_scale, converged=st.status == R.CONVERGED, status=st.status,
-        iterations=st.iteration, max_violation=problem.violation(st.z, st.c, Dc),
-        kkt_residual=st.kkt_error, dual_infeasibility=st.dual_inf, mu=st.mu,
-        multipliers=mult)
+        x=x,
+        fun=st.f / st.obj_scale,
+        converged=st.status == R.CONVERGED,
+        status=st.status,
+        iterations=st.iteration,
+        max_violation=problem.violation(st.z, st.c, Dc),
+        kkt_residual=st.kkt_error,
+        dual_infeasibility=st.dual_inf,
+        mu=st.mu,
+        multipliers=mult,
+    )

@@ -75,23 +75,26 @@ class Problem(eqx.Module):
 
     def objective(self, z):
         """Unscaled ``f(x)`` as a float64 scalar."""
-        return jnp.asarray(self.spec.fun(z[:self.n], *self.args), DTYPE).reshape(())
+        return jnp.asarray(self.spec.fun(z[: self.n], *self.args), DTYPE).reshape(())
 
     def constraints(self, z):
         """Unscaled ``c(z) = [eq(x); ineq(x) - s]``, shape ``(m,)``."""
-        e, i = self.spec.constraints(z[:self.n], *self.args)
-        return jnp.concatenate([e, i - z[self.n:]])
+        e, i = self.spec.constraints(z[: self.n], *self.args)
+        return jnp.concatenate([e, i - z[self.n :]])
 
     def distances(self, z):
         """``(z - zl, zu - z)``, 1 where the bound is infinite."""
-        return (jnp.where(self.has_lower, z - self.zl, 1.0),
-                jnp.where(self.has_upper, self.zu - z, 1.0))
+        return (
+            jnp.where(self.has_lower, z - self.zl, 1.0),
+            jnp.where(self.has_upper, self.zu - z, 1.0),
+        )
 
     def log_sum(self, z):
         """Sum of the logarithms of the finite bounds' distances."""
         dL, dU = self.distances(z)
         return jnp.sum(jnp.where(self.has_lower, jnp.log(dL), 0.0)) + jnp.sum(
-            jnp.where(self.has_upper, jnp.log(dU), 0.0))
+            jnp.where(self.has_upper, jnp.log(dU), 0.0)
+        )
 
     def barrier(self, f, z, mu):
         """Barrier objective ``phi = f - mu * log_sum(z)``."""
@@ -121,12 +124,22 @@ def make_problem(spec, args, lower, upper, feas_tol) -> Problem:
     mi = spec.m_in
     xl = jnp.concatenate([lower, jnp.zeros(mi, DTYPE)])
     xu = jnp.concatenate([upper, jnp.full(mi, jnp.inf, DTYPE)])
-    fixed = (jnp.isfinite(xl) & jnp.isfinite(xu)
-             & ((xu - xl) <= 1e-12 * jnp.maximum(1.0, jnp.abs(xl))))
+    fixed = (
+        jnp.isfinite(xl) & jnp.isfinite(xu) & ((xu - xl) <= 1e-12 * jnp.maximum(1.0, jnp.abs(xl)))
+    )
     relax = jnp.where(fixed, 0.1 * feas_tol, 0.0)
     xl = jnp.where(fixed, xl - relax, xl)
     xu = jnp.where(fixed, xu + relax, xu)
     hasL, hasU = jnp.isfinite(xl), jnp.isfinite(xu)
     nb = jnp.maximum(1, jnp.sum(hasL) + jnp.sum(hasU))
-    return Problem(spec=spec, args=args, lower=lower, upper=upper, zl=xl, zu=xu,
-                   has_lower=hasL, has_upper=hasU, n_bounds=nb)
+    return Problem(
+        spec=spec,
+        args=args,
+        lower=lower,
+        upper=upper,
+        zl=xl,
+        zu=xu,
+        has_lower=hasL,
+        has_upper=hasU,
+        n_bounds=nb,
+    )

@@ -40,10 +40,17 @@ def enter_restoration(st, theta, phi, mu, alpha, dx, delta_w, trial_finite):
     i32 = jnp.int32
     bad = dataclasses.replace(st, filter=st.filter.add(theta, phi))
     bad = dataclasses.replace(
-        bad, in_restoration=jnp.asarray(True), restoration_theta0=theta, mu_restoration=mu,
-        stall_count=jnp.asarray(0, i32), restoration_iter=jnp.asarray(0, i32),
-        alpha_primal=alpha, alpha_dual=jnp.asarray(0.0, DTYPE), step_norm=amax(dx),
-        delta_w_used=delta_w)
+        bad,
+        in_restoration=jnp.asarray(True),
+        restoration_theta0=theta,
+        mu_restoration=mu,
+        stall_count=jnp.asarray(0, i32),
+        restoration_iter=jnp.asarray(0, i32),
+        alpha_primal=alpha,
+        alpha_dual=jnp.asarray(0.0, DTYPE),
+        step_norm=amax(dx),
+        delta_w_used=delta_w,
+    )
     return dataclasses.replace(bad, status=jnp.where(trial_finite, bad.status, Status.NONFINITE))
 
 
@@ -64,12 +71,20 @@ def restoration_update(problem, opt, st, ls, ctx, mu, delta_w):
     stall = jnp.where(stalled, st.stall_count + 1, 0)
     mu_r_new = jnp.maximum(0.1 * mu_r, 1e-12)
     exit_ = (th_new <= KAPPA_RESTO * st.restoration_theta0) & ~st.filter.contains(
-        th_new, problem.barrier(ft, zt, mu))
-    infeas = ((stall >= 5) & (mu_r <= 1e-11)
-              & (problem.violation(zt, ct, st.con_scale) > 1e3 * opt.feas_tol) & ~exit_)
+        th_new, problem.barrier(ft, zt, mu)
+    )
+    infeas = (
+        (stall >= 5)
+        & (mu_r <= 1e-11)
+        & (problem.violation(zt, ct, st.con_scale) > 1e3 * opt.feas_tol)
+        & ~exit_
+    )
     status = jnp.where(infeas, Status.INFEASIBLE, st.status)
-    status = jnp.where((st.restoration_iter + 1 >= opt.max_resto_iter) & ~exit_ & ~infeas,
-                       Status.RESTORATION_FAILED, status)
+    status = jnp.where(
+        (st.restoration_iter + 1 >= opt.max_resto_iter) & ~exit_ & ~infeas,
+        Status.RESTORATION_FAILED,
+        status,
+    )
     # Already feasible, yet neither the filter nor the restoration line
     # search accepts any step: nothing left to try.
     stuck = (~ok_) & (amax(st.c) <= 0.1 * opt.feas_tol) & ~exit_
@@ -78,7 +93,20 @@ def restoration_update(problem, opt, st, ls, ctx, mu, delta_w):
     zl_ = jnp.where(exit_, jnp.where(hasL, mu / dLn, 0.0), st.z_lower)
     zu_ = jnp.where(exit_, jnp.where(hasU, mu / dUn, 0.0), st.z_upper)
     return dataclasses.replace(
-        st, z=zt, f=ft, c=ct, z_lower=zl_, z_upper=zu_, mu_restoration=mu_r_new,
-        stall_count=stall, restoration_iter=st.restoration_iter + 1, in_restoration=~exit_,
-        estimate_y=exit_, status=status, alpha_primal=a, alpha_dual=jnp.asarray(0.0, DTYPE),
-        step_norm=amax(ls.dx), delta_w_used=delta_w)
+        st,
+        z=zt,
+        f=ft,
+        c=ct,
+        z_lower=zl_,
+        z_upper=zu_,
+        mu_restoration=mu_r_new,
+        stall_count=stall,
+        restoration_iter=st.restoration_iter + 1,
+        in_restoration=~exit_,
+        estimate_y=exit_,
+        status=status,
+        alpha_primal=a,
+        alpha_dual=jnp.asarray(0.0, DTYPE),
+        step_norm=amax(ls.dx),
+        delta_w_used=delta_w,
+    )

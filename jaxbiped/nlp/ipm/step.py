@@ -53,23 +53,35 @@ def normal_update(problem, opt, st, info, ls, ctx, mu, system):
 
     dzl = jnp.where(hasL, mu / dL - zl - sigL * dxA, 0.0)
     dzu = jnp.where(hasU, mu / dU - zu + sigU * dxA, 0.0)
-    az = jnp.minimum(fraction_to_boundary_dual(zl, dzl, hasL, tau),
-                     fraction_to_boundary_dual(zu, dzu, hasU, tau))
+    az = jnp.minimum(
+        fraction_to_boundary_dual(zl, dzl, hasL, tau), fraction_to_boundary_dual(zu, dzu, hasU, tau)
+    )
     dLn, dUn = problem.distances(zA)
     ks = opt.kappa_sigma
     zln = jnp.where(hasL, jnp.clip(zl + az * dzl, mu / (ks * dLn), ks * mu / dLn), 0.0)
     zun = jnp.where(hasU, jnp.clip(zu + az * dzu, mu / (ks * dUn), ks * mu / dUn), 0.0)
-    good = dataclasses.replace(st, z=zA, y=y + aA * dyA, z_lower=zln, z_upper=zun, f=fA, c=cA,
-                               alpha_primal=aA, alpha_dual=az, step_norm=amax(dxA),
-                               delta_w_used=dw)
+    good = dataclasses.replace(
+        st,
+        z=zA,
+        y=y + aA * dyA,
+        z_lower=zln,
+        z_upper=zun,
+        f=fA,
+        c=cA,
+        alpha_primal=aA,
+        alpha_dual=az,
+        step_norm=amax(dxA),
+        delta_w_used=dw,
+    )
     aug = dataclasses.replace(good, filter=augmented(good.filter, theta, phi))
     good = jax.tree_util.tree_map(lambda a_, b_: jnp.where(ftA, a_, b_), good, aug)
 
     bad = enter_restoration(st, theta, phi, mu, a_bt, dx, dw, finb)
     out = jax.tree_util.tree_map(lambda a_, b_: jnp.where(acc, a_, b_), good, bad)
     out = dataclasses.replace(out, delta_w_last=jnp.where(dw > 0, dw, st.delta_w_last))
-    return dataclasses.replace(out, status=jnp.where(system.inertia_ok, out.status,
-                                                     Status.LINEAR_SOLVER_FAILED))
+    return dataclasses.replace(
+        out, status=jnp.where(system.inertia_ok, out.status, Status.LINEAR_SOLVER_FAILED)
+    )
 
 
 def take_step(problem, opt, st, info, mu, idle):
@@ -82,6 +94,9 @@ def take_step(problem, opt, st, info, mu, idle):
     ls = line_search(problem, opt, st, info, mu, system, ctx, idle)
     return lax.switch(
         jnp.where(st.estimate_y, 2, jnp.where(st.in_restoration, 1, 0)),
-        [lambda: normal_update(problem, opt, st, info, ls, ctx, mu, system),
-         lambda: restoration_update(problem, opt, st, ls, ctx, mu, system.delta_w),
-         lambda: estimated_multipliers(st, ls.dy)])
+        [
+            lambda: normal_update(problem, opt, st, info, ls, ctx, mu, system),
+            lambda: restoration_update(problem, opt, st, ls, ctx, mu, system.delta_w),
+            lambda: estimated_multipliers(st, ls.dy),
+        ],
+    )
