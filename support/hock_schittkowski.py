@@ -50,7 +50,10 @@ def casadi_namespace():
 @dataclasses.dataclass(frozen=True)
 class HS:
     number: int
-    kind: str  # "bounds", "eq", "ineq", "mixed", "degenerate"
+    # "bounds" (only bounds), "eq" (only equalities), "ineq" (inequalities,
+    # bounds allowed), "mixed" (equalities with inequalities or bounds), or
+    # "degenerate" (a singular Hessian at the solution)
+    kind: str
     f: Callable
     x0: tuple
     f_star: float
