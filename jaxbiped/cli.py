@@ -505,6 +505,11 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        if getattr(args, "out", None) is not None:
+            # before any solve: a folder that cannot be written would lose it
+            from .io import ensure_writable_dir
+
+            ensure_writable_dir(args.out, "--out")
         return args.func(args)
     except ValueError as exc:
         print(f"jaxbiped {args.command}: error: {exc}", file=sys.stderr)

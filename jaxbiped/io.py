@@ -3,17 +3,40 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
 
 from .atomic import atomic_savez, atomic_write_bytes, atomic_write_json
 
+
+def ensure_writable_dir(path, field: str = "out") -> Path:
+    """Create the folder `path` (and its parents) and check that a file can be
+    written in it, so a long computation does not end unable to save.
+
+    Raises:
+        ValueError: naming `field` when the folder cannot be made or written.
+    """
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / f".jaxbiped-write-check-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ValueError(
+            f"{field}: cannot write to {str(path)!r} ({exc.strerror or exc})"
+        ) from None
+    return path
+
+
 __all__ = [
     "atomic_savez",
     "atomic_write_bytes",
     "atomic_write_json",
     "cpu_model",
+    "ensure_writable_dir",
     "load_gait",
     "load_trajectory",
     "machine_info",

@@ -120,3 +120,37 @@ def test_interpolation_choice_reaches_the_parser():
         assert args.interpolation == "cubic"
         with pytest.raises(SystemExit):
             cli.build_parser().parse_args([command, "--interpolation", "spline"])
+
+
+@pytest.mark.parametrize("command", ["optimize", "simulate", "reproduce", "codesign"])
+def test_unwritable_out_is_refused_before_any_work(command, tmp_path, monkeypatch, capsys):
+    """--out is checked before the command runs: an unwritable folder gives a
+    one-line error and exit code 2, and the command itself never starts."""
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    parser = cli.build_parser()
+    args = parser.parse_args([command, "--out", str(blocker / "sub")])
+    ran = []
+    monkeypatch.setattr(cli, "build_parser", lambda: _Fixed(parser, args, ran))
+    assert cli.main([command, "--out", str(blocker / "sub")]) == 2
+    assert ran == []
+    err = capsys.readouterr().err
+    assert "--out" in err and "cannot write" in err
+
+
+class _Fixed:
+    """A parser whose parse gives `args` with its command replaced by a recorder."""
+
+    def __init__(self, parser, args, ran):
+        self.parser, self.args, self.ran = parser, args, ran
+
+    def parse_args(self, argv):
+        self.args.func = lambda a: self.ran.append(a) or 0
+        return self.args
+
+
+def test_writable_out_is_created(tmp_path):
+    from jaxbiped.io import ensure_writable_dir
+
+    out = ensure_writable_dir(tmp_path / "x" / "y")
+    assert out.is_dir() and list(out.iterdir()) == []
