@@ -2,28 +2,17 @@
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import subprocess
 import sys
-import tempfile
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
+
+from jaxbiped.atomic import atomic_write_json
+from jaxbiped.io import cpu_model, package_versions
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("jaxbiped", "jax", "jaxlib", "casadi", "numpy", "scipy", "diffrax", "equinox")
-
-
-def cpu_model() -> str | None:
-    """The first ``model name`` of /proc/cpuinfo (None where there is none)."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or None
 
 
 def git_commit() -> str | None:
@@ -45,13 +34,7 @@ def git_commit() -> str | None:
 
 
 def versions() -> dict:
-    out = {"python": platform.python_version()}
-    for name in PACKAGES:
-        try:
-            out[name] = version(name)
-        except PackageNotFoundError:
-            out[name] = None
-    return out
+    return {"python": platform.python_version(), **package_versions(PACKAGES)}
 
 
 def collect(quick: bool, settings: dict) -> dict:
@@ -74,30 +57,6 @@ def collect(quick: bool, settings: dict) -> dict:
     }
 
 
-def _jsonable(x):
-    import numpy as np
-
-    if isinstance(x, (np.floating, np.integer, np.bool_)):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
-
-
 def write_results(path: Path, metadata: dict, results: dict) -> Path:
-    """Write ``{"metadata", "results"}`` to `path` through a temporary file and `os.replace`."""
-    data = (
-        json.dumps({"metadata": metadata, "results": results}, indent=1, default=_jsonable) + "\n"
-    )
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    """Write ``{"metadata", "results"}`` to `path` atomically."""
+    return atomic_write_json(path, {"metadata": metadata, "results": results}, indent=1)

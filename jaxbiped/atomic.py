@@ -36,9 +36,10 @@ def atomic_write_bytes(path, data: bytes) -> Path:
     return path
 
 
-def atomic_write_json(path, obj) -> Path:
+def atomic_write_json(path, obj, indent: int = 2) -> Path:
     """Write `obj` as indented JSON (numpy scalars and arrays as numbers and lists)."""
-    return atomic_write_bytes(path, (json.dumps(obj, indent=2, default=_jsonable) + "\n").encode())
+    text = json.dumps(obj, indent=indent, default=_jsonable) + "\n"
+    return atomic_write_bytes(path, text.encode())
 
 
 def _jsonable(x):

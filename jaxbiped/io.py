@@ -143,13 +143,15 @@ def machine_info() -> dict:
     }
 
 
-def package_versions() -> dict:
-    """Installed versions of jaxbiped and the packages its results depend on
-    (None for one that is not installed), for results files."""
+def package_versions(
+    names=("jaxbiped", "jax", "jaxlib", "equinox", "diffrax", "optimistix", "numpy"),
+) -> dict:
+    """Installed versions of `names` (by default jaxbiped and the packages its
+    results depend on; None for one that is not installed), for results files."""
     from importlib.metadata import PackageNotFoundError, version
 
     out = {}
-    for name in ("jaxbiped", "jax", "jaxlib", "equinox", "diffrax", "optimistix", "numpy"):
+    for name in names:
         try:
             out[name] = version(name)
         except PackageNotFoundError:
