@@ -160,6 +160,10 @@ def _cmd_optimize(args):
     def progress(line):
         print(f"  {line}", file=sys.stderr if args.json else sys.stdout, flush=True)
 
+    if args.starts is not None:
+        if init is not None:
+            raise ValueError("--init and --starts exclude each other (the starts are the family's)")
+        return _optimize_starts(args, params, label, spec, progress)
     sol = optimize(params, spec, init, verbose=args.verbose, progress=progress)
     summary = _summary(sol)
     if args.out is not None:
@@ -179,6 +183,127 @@ def _cmd_optimize(args):
         for name, path in summary.get("files", {}).items():
             print(f"  wrote {name}: {path}")
     return 0 if sol.converged else 1
+
+
+def _optimum_record(opt, assessment) -> dict:
+    import dataclasses
+
+    rec = {"rank": opt.rank, "starts": list(opt.starts), "count": opt.count}
+    rec |= _summary(opt.solution)
+    rec["traits"] = dataclasses.asdict(opt.traits)
+    rec["closed_loop"] = assessment.summary()
+    return rec
+
+
+def _optima_table(result, assessments, chosen) -> str:
+    import numpy as np
+
+    gains = assessments[0].gains if assessments else []
+    head = (
+        " rank  starts    COT     knee max  torso  peak |u|  swing     "
+        + "  ".join(f"lam@{g:.0f}" for g in gains)
+        + "  walks  pushes"
+    )
+    lines = [head]
+    for o, a in zip(result.optima, assessments, strict=True):
+        tr = o.traits
+        lam = "  ".join(f"{x:6.3f}" if np.isfinite(x) else "   -  " for x in a.lam)
+        pushes = sum(int(a.recovered[p].any()) for p in a.recovered)
+        mark = "*" if chosen is not None and o.rank == chosen.rank else " "
+        lines.append(
+            f"{mark}{o.rank:4d}  {o.count:6d}  {o.cot:8.5f}  {tr.knee_max:+7.3f}  "
+            f"{tr.torso_turns:+4d}  {tr.peak_torque:8.1f}  {tr.direction:9s}  {lam}  "
+            f"{int(a.walks.sum())}/{a.walks.size}  {pushes}/{len(a.recovered)}"
+        )
+    return "\n".join(lines)
+
+
+def _optimize_starts(args, params, label, spec, progress):
+    """`optimize --starts K`: the multi-start search and the closed loop of every optimum."""
+    import numpy as np
+
+    from . import plots
+    from .gait import multistart
+    from .io import atomic_savez, atomic_write_json
+    from .studies.optima import assess_optima, choose
+
+    gains = _parse_range(args.wn)
+    if args.starts < 1:
+        raise ValueError(f"--starts must be >= 1, got {args.starts}")
+    if args.seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {args.seed}")
+    result = multistart(
+        params, spec, starts=args.starts, seed=args.seed, mode=args.mode, progress=progress
+    )
+    progress(f"closed loop of {len(result.optima)} distinct optima at wn {gains}")
+    assessments = assess_optima(result, gains)
+    chosen, rule = choose(result, assessments)
+    summary = {
+        "params": label,
+        "starts": result.starts,
+        "seed": result.seed,
+        "mode": result.mode,
+        "solve_seconds": result.solve_seconds,
+        "compile_seconds": result.compile_seconds,
+        "per_start": result.per_start(),
+        "optima": [_optimum_record(o, a) for o, a in zip(result.optima, assessments, strict=True)],
+        "chosen": None if chosen is None else chosen.rank,
+        "rule": rule,
+    }
+    if args.out is not None:
+        out = Path(args.out)
+        files = {}
+        for o in result.optima:
+            s = o.solution
+            files[f"optimum_{o.rank}"] = str(
+                atomic_savez(
+                    out / "optima" / f"{o.rank}.npz",
+                    t=s.t,
+                    q=s.q,
+                    dq=s.dq,
+                    u=s.u,
+                    cot=np.asarray(s.cot),
+                )
+            )
+            atomic_write_json(out / "optima" / f"{o.rank}.json", summary["optima"][o.rank])
+        if chosen is not None:
+            files |= _write_gait_outputs(
+                chosen.solution, out, not args.no_figures, not args.no_figures
+            )
+        if assessments and not args.no_figures:
+            scatter = out / "optima_cot_lambda.png"
+            plots.optima_scatter(
+                [o.cot for o in result.optima],
+                [np.nanmin(a.lam) if np.isfinite(a.lam).any() else np.nan for a in assessments],
+                [o.count for o in result.optima],
+                [o.traits.hyperextended for o in result.optima],
+                chosen=None if chosen is None else chosen.rank,
+                path=str(scatter),
+            )
+            files["scatter"] = str(scatter)
+        summary["files"] = files
+        atomic_write_json(out / "optima.json", summary)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        ok = int(result.accepted.sum())
+        print(
+            f"{ok}/{result.starts} starts converged (max violation <= 1e-8), "
+            f"{len(result.optima)} distinct optima; {result.solve_seconds:.1f} s of solves "
+            f"({result.mode}), {result.compile_seconds:.1f} s compiling"
+        )
+        for r in result.per_start():
+            if not r["accepted"]:
+                print(
+                    f"  start {r['start']}: {r['status']} after {r['iterations']} iterations "
+                    f"(max violation {r['max_violation']:.1e})"
+                )
+        if result.optima:
+            print(_optima_table(result, assessments, chosen))
+        print(f"chosen: {'none' if chosen is None else f'optimum {chosen.rank}'}: {rule}")
+        for name, path in summary.get("files", {}).items():
+            print(f"  wrote {name}: {path}")
+    return 0 if chosen is not None else 1
 
 
 def _reference(args, t, traj):
@@ -430,6 +555,27 @@ def build_parser() -> argparse.ArgumentParser:
         help="the solver works in u / SCALE (default 1: unscaled); see GaitSpec",
     )
     p.add_argument("--init", type=Path, default=None, help=".npz with t, q, dq, u to start from")
+    p.add_argument(
+        "--starts",
+        type=int,
+        default=None,
+        help="multi-start search from K starts of the seeded family (start 0 the default "
+        "guess); prints the distinct optima with their closed loop, writes optima/, "
+        "optima.json and the gait chosen by the rule (see docs)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the start family (default 0)")
+    p.add_argument(
+        "--wn",
+        default="60:100:10",
+        help="with --starts: PFL gains of the closed-loop check (default 60:100:10)",
+    )
+    p.add_argument(
+        "--mode",
+        choices=("auto", "loop", "batch"),
+        default="auto",
+        help="with --starts: solve one after another, as a vmapped batch, or pick by "
+        "backend (default: loop on CPU, batch elsewhere)",
+    )
     p.add_argument(
         "--out", type=Path, default=None, help="directory for trajectory, metadata, figures"
     )

@@ -283,3 +283,39 @@ def walk_gif(res, params, path, stride_every: int = 2):
     return walk_animation(
         x[::stride_every, :5], params, path, fps=25, step_offsets=off[::stride_every]
     )
+
+
+def optima_scatter(cots, lams, counts, hyperextended, chosen=None, path=None):
+    """COT of each distinct optimum against its smallest lambda over the gains.
+
+    `cots`, `lams`, `counts` (starts reaching it), `hyperextended` (bool): one
+    entry per optimum; a lambda of nan (no fixed point at any gain) is drawn at
+    the top edge. `chosen`: index of the optimum to ring.
+    """
+    plt = pyplot()
+    cots, lams = np.asarray(cots, float), np.asarray(lams, float)
+    counts, hyper = np.asarray(counts), np.asarray(hyperextended, bool)
+    top = np.nanmax(lams) * 2 if np.isfinite(lams).any() else 10.0
+    shown = np.where(np.isfinite(lams), lams, top)
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for mask, label, color in (
+        (~hyper, "knees not hyperextended", "tab:blue"),
+        (hyper, "a knee bent backwards", "tab:red"),
+    ):
+        if mask.any():
+            ax.scatter(
+                cots[mask], shown[mask], s=30 + 25 * counts[mask], c=color, alpha=0.8, label=label
+            )
+    nofp = ~np.isfinite(lams)
+    if nofp.any():
+        ax.scatter(cots[nofp], shown[nofp], marker="x", c="k", label="no fixed point")
+    if chosen is not None:
+        ax.scatter([cots[chosen]], [shown[chosen]], s=300, facecolors="none", edgecolors="k")
+    ax.axhline(1.0, color="k", lw=0.8, ls="--")
+    ax.set_yscale("log")
+    ax.set_xscale("log")
+    ax.set_xlabel("COT of the optimum")
+    ax.set_ylabel("smallest lambda over the gains")
+    ax.set_title("distinct optima (marker area: starts reaching it)")
+    ax.legend(fontsize=8)
+    return finish_figure(fig, path)

@@ -45,8 +45,7 @@ def nominal_work_fraction(t, dq, u, fraction):
     return float(np.sum(w[:k]) / np.sum(w))
 
 
-@eqx.filter_jit
-def _study_batch(
+def _study_one(
     params,
     ref,
     x0,
@@ -78,6 +77,18 @@ def _study_batch(
         return w0, fp, early, pushes
 
     return jax.vmap(one)(gains)
+
+
+_study_batch = eqx.filter_jit(_study_one)
+
+
+@eqx.filter_jit
+def _study_many(params, refs, x0s, gains, push_impulse, push_time, k_early, **static):
+    # vmap over the gaits; the static options stay out of vmap's reach
+    def one(ref, x0):
+        return _study_one(params, ref, x0, gains, push_impulse, push_time, k_early, **static)
+
+    return jax.vmap(one)(refs, x0s)
 
 
 def gain_study(
@@ -116,6 +127,64 @@ def gain_study(
         push_steps=push_steps,
         push_points=tuple(push_points),
     )
+    return _rows(gains, (w0, fp, early, pushes), hold, early_fraction, recover_tol)
+
+
+def gain_study_many(
+    params,
+    t,
+    qs,
+    dqs,
+    us,
+    gains,
+    *,
+    hold="still",
+    warmup_steps=12,
+    push_points=("hip", "knee", "torso"),
+    push_impulse=10.0,
+    push_time=0.1,
+    push_steps=12,
+    recover_tol=1e-3,
+    early_fraction=0.1,
+):
+    """`gain_study` of G gaits of one knot grid at once (one jitted computation
+    `vmap`ped over the gaits and the gains).
+
+    `t` (N+1,) s; `qs`, `dqs` (G, N+1, 5), `us` (G, N, 4). Returns G lists of rows.
+    """
+    qs, dqs, us = (jnp.asarray(a, float) for a in (qs, dqs, us))
+    G = qs.shape[0]
+    t = jnp.broadcast_to(jnp.asarray(t, float), (G, qs.shape[1]))
+    refs = Reference(t=t, q=qs, dq=dqs, u=us, hold=hold)
+    x0s = jnp.concatenate([qs[:, 0], dqs[:, 0]], axis=1)
+    k_early = int(round(early_fraction * (qs.shape[1] - 1))) - 1
+    out = _study_many(
+        params,
+        refs,
+        x0s,
+        jnp.asarray(gains, dtype=float),
+        jnp.asarray(push_impulse, float),
+        jnp.asarray(push_time, float),
+        jnp.asarray(k_early),
+        warmup_steps=warmup_steps,
+        push_steps=push_steps,
+        push_points=tuple(push_points),
+    )
+    return [
+        _rows(
+            gains,
+            jax.tree_util.tree_map(lambda a, g=g: a[g], out),
+            hold,
+            early_fraction,
+            recover_tol,
+        )
+        for g in range(G)
+    ]
+
+
+def _rows(gains, out, hold, early_fraction, recover_tol):
+    """JSON-ready rows (one per gain) from one gait's `_study_one` output."""
+    w0, fp, early, pushes = out
     rows = []
     for i, wn in enumerate(gains):
         walk_fell = np.asarray(w0.fell[i])

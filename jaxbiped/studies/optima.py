@@ -1,0 +1,136 @@
+"""The closed loop of every distinct optimum of a multi-start search, and the choice of one.
+
+`assess_optima` runs `gain_study_many` on the optima of a `MultiStartResult`
+(one computation, `vmap`ped over optima and gains): at each gain wn, lambda
+and COT_sim on the Poincare fixed point, whether a `walk_steps`-step walk from
+the optimum's own initial state stays up, and whether the walk recovers from
+each of the three 10 N s pushes of the paper (hip, stance knee, torso).
+
+`choose` applies the rule of `jaxbiped optimize --starts`: the lowest-COT
+optimum that walks stably (lambda < 1 at some gain, with the fixed point
+found), or the lowest-COT optimum when none does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..gait.multistart import MultiStartResult, Optimum
+from .closed_loop import gain_study_many
+
+#: The default gains of the assessment (rad/s).
+DEFAULT_GAINS = (60.0, 70.0, 80.0, 90.0, 100.0)
+PUSH_POINTS = ("hip", "knee", "torso")
+
+
+@dataclasses.dataclass(frozen=True)
+class Assessment:
+    """The closed loop of one optimum at each gain of `gains`.
+
+    Attributes:
+        rank: the optimum's rank in its `MultiStartResult`.
+        gains: (G,) wn in rad/s.
+        lam: (G,) lambda on the fixed point (nan where none was found).
+        cot_sim: (G,) simulated COT on the fixed point (nan where none).
+        walks: (G,) the walk from the optimum's initial state stayed up.
+        recovered: {point: (G,) bool} the walk recovered from the push there.
+        rows: the `gain_study` rows, for the full detail.
+    """
+
+    rank: int
+    gains: np.ndarray
+    lam: np.ndarray
+    cot_sim: np.ndarray
+    walks: np.ndarray
+    recovered: dict
+    rows: tuple
+
+    @property
+    def stable(self) -> np.ndarray:
+        """(G,) lambda < 1 on a fixed point that was found."""
+        return np.isfinite(self.lam) & (self.lam < 1.0)
+
+    @property
+    def walks_stably(self) -> bool:
+        return bool(self.stable.any())
+
+    def summary(self) -> dict:
+        """JSON-ready numbers of the assessment (lists per gain)."""
+        return {
+            "gains": self.gains.tolist(),
+            "lambda": [None if not np.isfinite(x) else float(x) for x in self.lam],
+            "cot_sim": [None if not np.isfinite(x) else float(x) for x in self.cot_sim],
+            "walks": self.walks.tolist(),
+            "stable": self.stable.tolist(),
+            "recovered": {p: v.tolist() for p, v in self.recovered.items()},
+            "walks_stably": self.walks_stably,
+        }
+
+
+def _check_gains(gains) -> np.ndarray:
+    g = np.atleast_1d(np.asarray(gains, float))
+    if g.ndim != 1 or g.size == 0 or not np.all(np.isfinite(g)) or np.any(g <= 0):
+        raise ValueError(f"gains must be a non-empty list of positive numbers, got {gains!r}")
+    return g
+
+
+def assess_optima(
+    result: MultiStartResult,
+    gains=DEFAULT_GAINS,
+    *,
+    walk_steps: int = 10,
+    push_impulse: float = 10.0,
+    push_steps: int = 12,
+    hold: str = "still",
+) -> list[Assessment]:
+    """The `Assessment` of every optimum of `result`, in rank order."""
+    if not isinstance(result, MultiStartResult):
+        raise ValueError(f"result must be a MultiStartResult, got {type(result).__name__}")
+    g = _check_gains(gains)
+    if not result.optima:
+        return []
+    sols = [o.solution for o in result.optima]
+    rows = gain_study_many(
+        result.params,
+        sols[0].t,
+        np.stack([s.q for s in sols]),
+        np.stack([s.dq for s in sols]),
+        np.stack([s.u for s in sols]),
+        g,
+        hold=hold,
+        warmup_steps=walk_steps,
+        push_points=PUSH_POINTS,
+        push_impulse=push_impulse,
+        push_steps=push_steps,
+    )
+    out = []
+    for opt, rr in zip(result.optima, rows, strict=True):
+        found = np.array([r["fixed_point_found"] for r in rr])
+        lam = np.where(found, [r["lambda"] for r in rr], np.nan)
+        cot = np.where(found, [r["cot_sim"] for r in rr], np.nan)
+        out.append(
+            Assessment(
+                rank=opt.rank,
+                gains=g,
+                lam=lam,
+                cot_sim=cot,
+                walks=np.array([not r["walk_from_nominal_fell"] for r in rr]),
+                recovered={
+                    p: found & np.array([r[f"push_{p}_recovered"] for r in rr]) for p in PUSH_POINTS
+                },
+                rows=tuple(rr),
+            )
+        )
+    return out
+
+
+def choose(result: MultiStartResult, assessments) -> tuple[Optimum | None, str]:
+    """The optimum `optimize --starts` writes as `gait.npz`, and the rule that chose it."""
+    if not result.optima:
+        return None, "no start converged"
+    for opt, a in zip(result.optima, assessments, strict=True):
+        if a.walks_stably:
+            return opt, "the lowest-COT optimum that walks stably (lambda < 1 at some gain)"
+    return result.optima[0], "the lowest-COT optimum (none walks stably at these gains)"
