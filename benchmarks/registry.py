@@ -11,6 +11,7 @@ BENCHMARKS = {
     "kkt_scaling": "benchmarks.kkt_scaling",
     "casadi_baseline": "benchmarks.casadi_baseline",
     "gait_vs_ipopt": "benchmarks.gait_vs_ipopt",
+    "multistart": "benchmarks.multistart",
     "iteration_cost": "benchmarks.iteration_cost",
     "sim_vs_scipy": "benchmarks.sim_vs_scipy",
     "sweep_throughput": "benchmarks.sweep_throughput",

@@ -235,7 +235,10 @@ def _optimize_starts(args, params, label, spec, progress):
     result = multistart(
         params, spec, starts=args.starts, seed=args.seed, mode=args.mode, progress=progress
     )
-    progress(f"closed loop of {len(result.optima)} distinct optima at wn {gains}")
+    progress(
+        f"closed loop of the {len(result.optima)} distinct optima at wn "
+        + ", ".join(f"{g:g}" for g in gains)
+    )
     assessments = assess_optima(result, gains)
     chosen, rule = choose(result, assessments)
     summary = {

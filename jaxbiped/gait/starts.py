@@ -13,7 +13,8 @@ shape parameters, drawn from the ranges of `StartRanges`:
   the hip's bisector; the stride angle is recomputed for the shorter leg);
 - `lift`: the swing knee's extra flexion at the apex, rad (the swing foot's
   apex height: about 10 cm per rad);
-- `apex`: when in the step the swing apex happens, as a fraction of T;
+- `apex`: when in the step the swing apex happens, as a fraction of T (in
+  [0.3, 0.7]: the bump is sin(pi w(s)) with a smooth monotone warp w);
 - `lean`: torso angle, rad (negative leans forward); the femurs, which are
   measured from the torso, turn with it so the legs keep their place;
 - `pace`: how unevenly the legs progress: s -> s + pace sin(2 pi s) / (2 pi),
@@ -50,11 +51,11 @@ _PRIMES = (2, 3, 5, 7, 11)
 class StartRanges:
     """Ranges (low, high) of the start family's shape parameters (module docstring)."""
 
-    knee: tuple = (0.0, 0.8)
+    knee: tuple = (0.0, 0.6)
     lift: tuple = (0.4, 1.6)
     apex: tuple = (0.35, 0.65)
     lean: tuple = (-0.3, 0.15)
-    pace: tuple = (-0.5, 0.5)
+    pace: tuple = (-0.25, 0.25)
     perturbation: float = 0.1
 
     def __post_init__(self):
@@ -62,8 +63,8 @@ class StartRanges:
             lo, hi = getattr(self, f)
             if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
                 raise ValueError(f"StartRanges.{f} must be a finite (low, high), got {(lo, hi)}")
-        if not 0.0 < self.apex[0] <= self.apex[1] < 1.0:
-            raise ValueError(f"StartRanges.apex must lie inside (0, 1), got {self.apex}")
+        if not 0.3 <= self.apex[0] <= self.apex[1] <= 0.7:
+            raise ValueError(f"StartRanges.apex must lie inside [0.3, 0.7], got {self.apex}")
         if not (np.isfinite(self.perturbation) and self.perturbation >= 0):
             raise ValueError(f"StartRanges.perturbation must be >= 0, got {self.perturbation}")
 
@@ -119,7 +120,9 @@ def shaped_guess(
     q_start = np.array([np.pi + a, np.pi - a, 0.0, 0.0, 0.0]) + bend + tilt
     q_end = np.array([np.pi - a, np.pi + a, 0.0, 0.0, 0.0]) + bend + tilt
     bump = np.array([0.0, lift / 2, 0.0, -lift, 0.0])
-    gamma = np.log(0.5) / np.log(apex)  # sin(pi s^gamma) peaks at s = apex
+    # a smooth, monotone warp w(s) = s + beta s (1 - s) with w(apex) = 1/2, so
+    # that sin(pi w(s)) peaks at s = apex (|beta| < 1 for apex in [0.3, 0.7])
+    beta = (0.5 - apex) / (apex * (1 - apex))
     modes = np.zeros((3, 5)) if modes is None else np.asarray(modes, float)
     if modes.shape != (3, 5):
         raise ValueError(f"modes must have shape (3, 5), got {modes.shape}")
@@ -129,12 +132,12 @@ def shaped_guess(
         p = s + pace * np.sin(2 * np.pi * s) / (2 * np.pi)
         j = np.arange(1, 4)[None, :]
         wiggle = np.sin(np.pi * j * s) @ modes
-        return (1 - p) * q_start + p * q_end + np.sin(np.pi * s**gamma) * bump + wiggle
+        w = s + beta * s * (1 - s)
+        return (1 - p) * q_start + p * q_end + np.sin(np.pi * w) * bump + wiggle
 
     s = np.linspace(0.0, 1.0, spec.knots + 1)
     q = path(s)
-    # d/ds by central differences of the closed form (one-sided at the ends,
-    # where s**gamma is not differentiable to the outside)
+    # d/ds by differences of the closed form (one-sided at the ends)
     h = 1e-6
     lo, hi = np.clip(s - h, 0.0, 1.0), np.clip(s + h, 0.0, 1.0)
     dq = (path(hi) - path(lo)) / (hi - lo)[:, None] / T

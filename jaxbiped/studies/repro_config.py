@@ -36,6 +36,8 @@ class ReproConfig:
         tibia_masses: tibia masses (kg) of Fig. 12 bottom, femur at `fixed_femur`
             (the torso takes the rest).
         sweep_anchor: the paper set whose optimum warm-starts the mass sweeps.
+        starts: starts of the multi-start search per paper set (`jaxbiped.gait.multistart`;
+            start 0 is the single-start solve of Table II).
     """
 
     knots: int = 60
@@ -51,6 +53,7 @@ class ReproConfig:
     tibia_masses: tuple = (3.0, 4.0, 5.0, 6.0, 7.0)
     fixed_femur: float = 7.0
     sweep_anchor: int = 5
+    starts: int = 16
 
     def __post_init__(self):
         if not isinstance(self.knots, int) or self.knots < 10:
@@ -62,7 +65,7 @@ class ReproConfig:
                     f"ReproConfig.{name} must be a non-empty tuple of positive numbers, "
                     f"got {vals!r}"
                 )
-        for name in ("energy_steps", "warmup_steps", "push_steps", "lqr_steps"):
+        for name in ("energy_steps", "warmup_steps", "push_steps", "lqr_steps", "starts"):
             if not isinstance(getattr(self, name), int) or getattr(self, name) < 1:
                 raise ValueError(
                     f"ReproConfig.{name} must be an integer >= 1, got {getattr(self, name)!r}"
@@ -95,6 +98,7 @@ class ReproConfig:
             lqr_steps=8,
             femur_masses=(6.0, 7.0, 8.0),
             tibia_masses=(3.0, 4.0, 5.0),
+            starts=2,
         )
 
     def femur_sweep(self):
@@ -158,4 +162,7 @@ def expected_seconds(cfg: ReproConfig) -> float:
     sweeps = c["sweep_compile"] + c["sweep_point_knot"] * n * (
         len(cfg.femur_masses) + len(cfg.tibia_masses)
     )
-    return gaits + closed + walks + sweeps
+    # the multi-start search: every start solved, about half of them distinct optima
+    multi = s * cfg.starts * c["gait_per_knot"] * n + c["compile_closed_loop"]
+    multi += s * max(1, cfg.starts // 2) * len(cfg.gains) * per_gain
+    return gaits + closed + walks + sweeps + multi

@@ -17,9 +17,10 @@ import numpy as np
 
 from .. import simulate as sim
 from ..control import PFL, TVLQR, Reference
-from ..gait import GaitSpec, optimize
+from ..gait import GaitSpec, multistart, optimize
 from ..model import from_masses, paper_params
 from .closed_loop import gain_study
+from .optima import assess_optima, choose
 from .repro_config import ReproConfig
 from .sweep import sweep_gaits
 
@@ -52,6 +53,42 @@ def solve_set(cfg: ReproConfig, k: int):
     """Optimize the gait of paper set `k`; returns (record, GaitSolution)."""
     sol = optimize(paper_params(k), gait_spec(cfg))
     return gait_record(sol), sol
+
+
+def multistart_set(cfg: ReproConfig, k: int) -> dict:
+    """The multi-start search of paper set `k` (`cfg.starts` starts) with the closed loop
+    of every distinct optimum over `cfg.gains`, and the optimum `choose` picks.
+
+    Returns plain data: `per_start` rows, `optima` (COT, starts, traits, closed
+    loop), `chosen` (its rank or None), `rule`, `chosen_gait` (a `gait_record`)
+    and `chosen_closed` (its `gain_study` rows).
+    """
+    import dataclasses
+
+    result = multistart(paper_params(k), gait_spec(cfg), starts=cfg.starts)
+    ass = assess_optima(
+        result, list(cfg.gains), walk_steps=cfg.warmup_steps, push_steps=cfg.push_steps
+    )
+    chosen, rule = choose(result, ass)
+    return dict(
+        per_start=result.per_start(),
+        optima=[
+            dict(
+                rank=o.rank,
+                starts=list(o.starts),
+                cot=float(o.cot),
+                cot_unregularised=float(o.solution.cot_unregularised),
+                traits=dataclasses.asdict(o.traits),
+                closed_loop=a.summary(),
+            )
+            for o, a in zip(result.optima, ass, strict=True)
+        ],
+        chosen=None if chosen is None else chosen.rank,
+        rule=rule,
+        chosen_gait=None if chosen is None else gait_record(chosen.solution),
+        chosen_closed=[] if chosen is None else list(ass[chosen.rank].rows),
+        solve_seconds=result.solve_seconds,
+    )
 
 
 def _arrays(rec):

@@ -10,10 +10,14 @@ rerun with the same grid; the mass sweeps also save point by point):
 3. ``energy``: walks at a few gains, energy over time (Fig. 8);
 4. ``lqr``: the TVLQR walk and the steps until it falls (section IV-A);
 5. ``sweep_femur``, ``sweep_tibia``: batched gait sweeps over leg masses,
-   warm-started from the anchor set's optimum (Fig. 12).
+   warm-started from the anchor set's optimum (Fig. 12);
+6. ``multistart_set{k}``: the multi-start search of each set (`ReproConfig.starts`
+   starts) with the closed loop of every distinct optimum, and the optimum
+   chosen by the rule of `jaxbiped.studies.optima.choose`.
 
-Then the claims are checked (`claims.all_claims`) and ``report.md`` is
-written with its figures in ``out_dir/figures/``.
+Then the claims are checked (`claims.all_claims`) twice, on the single-start
+optima (Table II) and on the chosen ones, and ``report.md`` is written with
+its figures in ``out_dir/figures/`` (Figs. 2-5 of the chosen set-5 gait).
 """
 
 from __future__ import annotations
@@ -23,7 +27,10 @@ import sys
 import time
 from pathlib import Path
 
-from .. import io
+import numpy as np
+
+from .. import io, plots
+from ..model import from_masses
 from . import claims as claims_mod
 from . import report_md, report_plots
 from . import repro_stages as stages
@@ -86,6 +93,12 @@ def reproduce(
             store.log(f"closed_loop_set{k}: skipped, the gait solve failed ({gaits[k]['status']})")
             closed[k] = []
 
+    ms_key = cl_key + cfg.key("starts")
+    multi = {
+        k: store.run(f"multistart_set{k}", ms_key, lambda k=k: stages.multistart_set(cfg, k))
+        for k in SETS
+    }
+
     anchor = _anchor(cfg, gaits)
     energy, lqr = [], {}
     if anchor is not None:
@@ -124,7 +137,16 @@ def reproduce(
         )
 
     claims = claims_mod.all_claims(gaits, closed, sweeps["femur"], sweeps["tibia"], lqr)
+    # the same claims judged on the optimum each set's multi-start search chose
+    chosen_gaits = {
+        k: m["chosen_gait"] or {**gaits[k], "converged": False} for k, m in multi.items()
+    }
+    chosen_closed = {k: m["chosen_closed"] for k, m in multi.items()}
+    claims_chosen = claims_mod.all_claims(
+        chosen_gaits, chosen_closed, sweeps["femur"], sweeps["tibia"], lqr
+    )
     figures = _figures(out / "figures", gaits, closed, energy, anchor, sweeps)
+    figures |= _chosen_figures(out / "figures", chosen_gaits.get(5))
     timing = dict(
         total=time.perf_counter() - t0,
         expected=expected,
@@ -152,6 +174,8 @@ def reproduce(
         claims,
         {k: f"figures/{Path(v).name}" for k, v in figures.items()},
         timing,
+        multi=multi,
+        claims_chosen=claims_chosen,
     )
     report = io.atomic_write_bytes(out / "report.md", text.encode())
     store.log(f"report written: {report}")
@@ -163,6 +187,8 @@ def reproduce(
         energy=energy,
         lqr=lqr,
         sweeps=sweeps,
+        multistart=multi,
+        claims_chosen=claims_chosen,
         config=cfg,
     )
 
@@ -181,6 +207,32 @@ def _figures(fig_dir, gaits, closed, energy, anchor, sweeps):
     figs["fig12"] = report_plots.cot_vs_leg_mass(
         sweeps["femur"], sweeps["tibia"], fig_dir / "fig12_cot_vs_leg_mass.png"
     )
+    return figs
+
+
+def _chosen_figures(fig_dir, rec):
+    """The paper's Figs. 2-5 for a chosen gait record (none when the search found no optimum)."""
+    if rec is None or not rec.get("converged"):
+        return {}
+    import types
+
+    sol = types.SimpleNamespace(
+        params=from_masses(rec["masses"]),
+        t=np.asarray(rec["t"]),
+        q=np.asarray(rec["q"]),
+        dq=np.asarray(rec["dq"]),
+        u=np.asarray(rec["u"]),
+        cot=rec["cot"],
+    )
+    figs = {}
+    for name, fn, file in (
+        ("fig2", plots.stick_figure, "fig2_stick_figure_set5.png"),
+        ("fig3", plots.joint_angles, "fig3_joint_angles_set5.png"),
+        ("fig4", plots.joint_velocities, "fig4_joint_velocities_set5.png"),
+        ("fig5", plots.torques, "fig5_torques_set5.png"),
+    ):
+        fn(sol, path=str(fig_dir / file))
+        figs[name] = fig_dir / file
     return figs
 
 

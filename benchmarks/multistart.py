@@ -1,0 +1,272 @@
+"""The multi-start search: jaxbiped and IPOPT from the same K starts, with the closed loop of every optimum.
+
+For each paper mass set, in one run, from the K starts of
+`jaxbiped.gait.start_family` (start 0 the default guess), with the same
+continuation stages (u^2, then COT with eps^2 = 1, 0.3, 0.1, 0.03, 0.01):
+
+- jaxbiped: `jaxbiped.gait.multistart` as a loop (every set) and as one
+  vmapped batch (the sets of `batch_sets`); solve time after compilation,
+  compile time apart;
+- IPOPT strong (`support.casadi_biped.gait.GaitSolver("strong")`: mapped SX,
+  exact Hessian, generated C, MUMPS) from each of the same starts.
+
+Each solver's converged starts (max violation <= 1e-8) are grouped into
+distinct optima by the same rule (`jaxbiped.gait.distinct_optima`), and every
+distinct optimum of either solver gets the same closed-loop check
+(`jaxbiped.studies.optima`: lambda and COT_sim at wn 60..100, a 10-step walk
+from its own initial state, the three 10 N s pushes).
+
+    python -m benchmarks multistart
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+import jaxbiped  # noqa: F401  (float64)
+from jaxbiped import model
+from jaxbiped.gait import GaitSpec, distinct_optima, multistart, start_family
+from jaxbiped.gait import transcription as tr
+from jaxbiped.gait.multistart import VIOLATION_TOL
+from jaxbiped.studies.closed_loop import gain_study_many
+from jaxbiped.studies.optima import DEFAULT_GAINS, PUSH_POINTS
+
+from .tables import fmt, md_table
+
+NAME = "multistart"
+COMPARES = (
+    "The multi-start search of the walking NLP (N = 60), 16 starts of the seeded family per "
+    "paper set: `jaxbiped.gait.multistart` (loop, and a vmapped batch) against IPOPT strong "
+    "from the same starts: distinct optima, best COT, how many walk stably, time for the 16."
+)
+FULL = {"sets": [1, 2, 3, 4, 5], "starts": 16, "knots": 60, "batch_sets": [5], "seed": 0}
+QUICK = {"sets": [5], "starts": 3, "knots": 20, "batch_sets": [5], "seed": 0}
+
+
+def _spec(knots):
+    return GaitSpec(knots=knots, exempt=5 if knots >= 60 else max(1, round(5 * knots / 60)))
+
+
+@dataclasses.dataclass(frozen=True)
+class _Solved:
+    """The few fields of a solve that `distinct_optima` and `gait_traits` read."""
+
+    params: object
+    spec: GaitSpec
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    u: np.ndarray
+    cot: float
+
+
+def _closed_loop(params, spec, optima):
+    """Per optimum: lambda, COT_sim, walks and pushes recovered at each gain."""
+    if not optima:
+        return []
+    sols = [o.solution for o in optima]
+    rows = gain_study_many(
+        params,
+        np.asarray(sols[0].t),
+        np.stack([s.q for s in sols]),
+        np.stack([s.dq for s in sols]),
+        np.stack([s.u for s in sols]),
+        DEFAULT_GAINS,
+        warmup_steps=10,
+        push_points=PUSH_POINTS,
+    )
+    out = []
+    for o, rr in zip(optima, rows, strict=True):
+        found = [r["fixed_point_found"] for r in rr]
+        lam = [r["lambda"] if f else None for r, f in zip(rr, found, strict=True)]
+        stable = [x is not None and x < 1 for x in lam]
+        out.append(
+            {
+                "rank": o.rank,
+                "cot": float(o.solution.cot),
+                "count": o.count,
+                "starts": list(o.starts),
+                "traits": dataclasses.asdict(o.traits),
+                "lambda": lam,
+                "cot_sim": [r["cot_sim"] if f else None for r, f in zip(rr, found, strict=True)],
+                "walks": [not r["walk_from_nominal_fell"] for r in rr],
+                "recovered": {
+                    p: [
+                        bool(f and r[f"push_{p}_recovered"]) for r, f in zip(rr, found, strict=True)
+                    ]
+                    for p in PUSH_POINTS
+                },
+                "walks_stably": any(stable),
+            }
+        )
+    return out
+
+
+def _summary(optima_rows, per_start):
+    stable = [o for o in optima_rows if o["walks_stably"]]
+    return {
+        "per_start": per_start,
+        "converged": int(sum(r["accepted"] for r in per_start)),
+        "optima": optima_rows,
+        "n_optima": len(optima_rows),
+        "best_cot": optima_rows[0]["cot"] if optima_rows else None,
+        "n_walking_stably": len(stable),
+        "best_walking_cot": stable[0]["cot"] if stable else None,
+    }
+
+
+def _jaxbiped(params, spec, starts, seed, batch):
+    t0 = time.perf_counter()
+    loop = multistart(params, spec, starts=starts, seed=seed, mode="loop")
+    loop_wall = time.perf_counter() - t0
+    # the loop's first call may compile: solve once more for the time after compilation
+    single = multistart(params, spec, starts=1, seed=seed, mode="loop").solutions[0]
+    per_start = loop.per_start()
+    row = _summary(_closed_loop(params, spec, loop.optima), per_start)
+    row |= {
+        "loop_solve_seconds": loop.solve_seconds,
+        "loop_wall_seconds": loop_wall,
+        "loop_compile_seconds": loop.compile_seconds,
+        "single_solve_seconds": single.solve_seconds,
+    }
+    if batch:
+        t0 = time.perf_counter()
+        b = multistart(params, spec, starts=starts, seed=seed, mode="batch")
+        first = time.perf_counter() - t0
+        b2 = multistart(params, spec, starts=starts, seed=seed, mode="batch")
+        row["batch"] = {
+            "solve_seconds": b2.solve_seconds,
+            "first_call_seconds": first,
+            "compile_seconds": b.compile_seconds,
+            "converged": int(b2.accepted.sum()),
+            "best_cot": b2.best.cot if b2.best else None,
+            "n_optima": len(b2.optima),
+            "cot": [s.cot for s in b2.solutions],
+        }
+    return row
+
+
+def _ipopt(solver, params, spec, guesses):
+    masses = np.asarray(params.masses)
+    sols, per_start, seconds = [], [], 0.0
+    t = np.linspace(0.0, float(spec.duration), spec.knots + 1)
+    for i, g in enumerate(guesses):
+        s = solver.solve(masses, w0=np.asarray(tr.flatten(g)))
+        arr = s.arrays(spec.knots, float(spec.duration))
+        viol = float(s.violation["max"])
+        ok = bool(s.success) and viol <= VIOLATION_TOL
+        seconds += s.solve_time
+        sols.append(
+            _Solved(params, spec, t, arr["q"], arr["dq"], arr["u"][: spec.knots], float(s.cot_reg))
+        )
+        per_start.append(
+            {
+                "start": i,
+                "status": "converged" if s.success else "failed",
+                "accepted": ok,
+                "iterations": int(s.iters),
+                "cot": float(s.cot_reg),
+                "cot_unregularised": float(s.cot_abs),
+                "max_violation": viol,
+                "solve_seconds": float(s.solve_time),
+            }
+        )
+    accepted = np.array([r["accepted"] for r in per_start])
+    optima = distinct_optima(sols, accepted)
+    row = _summary(_closed_loop(params, spec, optima), per_start)
+    row["solve_seconds"] = seconds
+    row["iterations"] = int(sum(r["iterations"] for r in per_start))
+    row["seconds_per_iteration"] = seconds / max(row["iterations"], 1)
+    return row
+
+
+def run(sets, starts, knots, batch_sets, seed):
+    from support.casadi_biped import gait as cg
+
+    spec = _spec(knots)
+    solver = cg.GaitSolver("strong", N=knots)
+    rows = []
+    for k in sets:
+        p = model.paper_params(k)
+        j = _jaxbiped(p, spec, starts, seed, k in batch_sets)
+        i = _ipopt(solver, p, spec, start_family(p, spec, starts, seed))
+        rows.append({"set": k, "jaxbiped": j, "ipopt_strong": i})
+        b = j.get("batch")
+        print(
+            f"set {k}: jaxbiped {j['converged']}/{starts} converged, {j['n_optima']} optima, "
+            f"best COT {fmt(j['best_cot'], 4)}, {j['n_walking_stably']} walk stably, "
+            f"loop {j['loop_solve_seconds']:.1f} s"
+            + (f", batch {b['solve_seconds']:.1f} s" if b else "")
+            + f" | IPOPT {i['converged']}/{starts}, {i['n_optima']} optima, best COT "
+            f"{fmt(i['best_cot'], 4)}, {i['n_walking_stably']} walk stably, {i['solve_seconds']:.1f} s",
+            flush=True,
+        )
+    return {
+        "starts": starts,
+        "seed": seed,
+        "gains": list(DEFAULT_GAINS),
+        "options": spec.options_summary(),
+        "setup_seconds_ipopt": float(solver.setup_s),
+        "sets": rows,
+    }
+
+
+def table(res):
+    rows = []
+    for r in res["sets"]:
+        j, i = r["jaxbiped"], r["ipopt_strong"]
+        b = j.get("batch")
+        rows.append(
+            (
+                r["set"],
+                f"{j['converged']} / {i['converged']}",
+                f"{j['n_optima']} / {i['n_optima']}",
+                f"{fmt(j['best_cot'], 4)} / {fmt(i['best_cot'], 4)}",
+                f"{j['n_walking_stably']} / {i['n_walking_stably']}",
+                f"{fmt(j['best_walking_cot'], 4)} / {fmt(i['best_walking_cot'], 4)}",
+                f"{fmt(j['loop_solve_seconds'])} / {fmt(i['solve_seconds'])}",
+                fmt(b["solve_seconds"]) if b else "-",
+                fmt(j["loop_solve_seconds"] / j["single_solve_seconds"]),
+            )
+        )
+    return (
+        f"{res['starts']} starts of the seeded family (seed {res['seed']}) per set; each cell "
+        "jaxbiped / IPOPT strong. Converged: max violation <= 1e-8. Walk stably: lambda < 1 at "
+        "some wn in 60..100. Time: the solves after compilation (jaxbiped loop / IPOPT); batch: "
+        "jaxbiped's vmapped batch; 16 / 1: the loop's time over one solve from the default "
+        "guess.\n\n"
+        + md_table(
+            [
+                "set",
+                "converged",
+                "distinct optima",
+                "best COT",
+                "optima walking stably",
+                "best walking COT",
+                "time (s)",
+                "batch (s)",
+                "K / 1",
+            ],
+            rows,
+        )
+    )
+
+
+def headline(res):
+    r = res["sets"]
+    wins = sum(
+        x["jaxbiped"]["best_cot"] is not None
+        and (
+            x["ipopt_strong"]["best_cot"] is None
+            or x["jaxbiped"]["best_cot"] <= x["ipopt_strong"]["best_cot"]
+        )
+        for x in r
+    )
+    walk = sum(x["jaxbiped"]["n_walking_stably"] > 0 for x in r)
+    return (
+        f"{len(r)} sets, {res['starts']} starts: jaxbiped's best COT <= IPOPT's on {wins}; "
+        f"a stably walking optimum on {walk}"
+    )
