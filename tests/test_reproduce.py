@@ -29,6 +29,7 @@ TINY = ReproConfig(
     lqr_steps=3,
     femur_masses=(6.0, 7.0, 8.0),
     tibia_masses=(3.0, 4.0, 5.0),
+    starts=2,
 )
 
 
@@ -141,6 +142,8 @@ def test_config_validation_names_the_field():
         ReproConfig(tibia_masses=(30.0,))
     with pytest.raises(ValueError, match="ReproConfig.sweep_anchor"):
         ReproConfig(sweep_anchor=7)
+    with pytest.raises(ValueError, match="ReproConfig.starts"):
+        ReproConfig(starts=0)
     for m in ReproConfig.full().femur_sweep() + ReproConfig.full().tibia_sweep():
         assert sum(m) == pytest.approx(70.0) and m[0] == m[1] and m[2] == m[3]
     assert expected_seconds(ReproConfig.quick()) < expected_seconds(ReproConfig.full())
@@ -229,6 +232,54 @@ class FakeStages:
             rows.append(r)
         return rows
 
+    def multistart_set(self, cfg, k):
+        self.calls.append(("multistart", k))
+        rec, _ = FakeStages(self.failed_set).solve_set(cfg, k)
+        per_start = [
+            dict(start=i, status=rec["status"], accepted=rec["converged"], optimum=0)
+            for i in range(cfg.starts)
+        ]
+        if not rec["converged"]:
+            return dict(
+                per_start=per_start,
+                optima=[],
+                chosen=None,
+                rule="no start converged",
+                chosen_gait=None,
+                chosen_closed=[],
+                solve_seconds=1.0,
+            )
+        best = dict(rec, cot=rec["cot"] * 0.9)
+        rows = FakeStages().closed_loop(cfg, rec)
+        for r in rows:
+            r["lambda"] *= 0.5
+        summary = dict(
+            gains=list(cfg.gains),
+            **{"lambda": [r["lambda"] for r in rows]},
+            cot_sim=[r["cot_sim"] for r in rows],
+            walks=[True] * len(rows),
+            stable=[True] * len(rows),
+            recovered={p: [True] * len(rows) for p in ("hip", "knee", "torso")},
+            walks_stably=True,
+        )
+        optimum = dict(
+            rank=0,
+            starts=list(range(cfg.starts)),
+            cot=best["cot"],
+            cot_unregularised=best["cot"],
+            traits=dict(hyperextended=False),
+            closed_loop=summary,
+        )
+        return dict(
+            per_start=per_start,
+            optima=[optimum],
+            chosen=0,
+            rule="lowest walking",
+            chosen_gait=best,
+            chosen_closed=rows,
+            solve_seconds=1.0,
+        )
+
     def energy_traces(self, cfg, rec):
         self.calls.append(("energy",))
         t = np.linspace(0, 1.2, 20)
@@ -281,7 +332,14 @@ PAPER_LIKE_BY_COT = {v: k for k, v in PAPER_LIKE.items()}
 
 
 def _install(monkeypatch, fake):
-    for name in ("solve_set", "closed_loop", "energy_traces", "lqr_walk", "mass_sweep"):
+    for name in (
+        "solve_set",
+        "closed_loop",
+        "multistart_set",
+        "energy_traces",
+        "lqr_walk",
+        "mass_sweep",
+    ):
         monkeypatch.setattr(repro_stages, name, getattr(fake, name))
 
 
@@ -303,6 +361,7 @@ def test_reproduce_report_and_resume(tmp_path, monkeypatch):
     assert fake2.calls == [
         ("closed", 3),
         ("closed", 5),
+        *[("multistart", k) for k in SETS],
         ("energy",),
         ("lqr",),
         ("gait", 5),
@@ -312,7 +371,11 @@ def test_reproduce_report_and_resume(tmp_path, monkeypatch):
     text = (tmp_path / "report.md").read_text()
     assert "| 4 | 5/5/5/5/50 | max_iterations |" in text and "failed" in text  # failed set kept
     assert "Set 4: skipped" in text
-    for fig in ("fig7", "fig8", "fig9", "fig10", "fig12"):
+    assert f"## Best of {TINY.starts} starts" in text
+    assert "verdict (chosen optima)" in text
+    chosen = {c.text: c.verdict for c in res["claims_chosen"]}
+    assert set(chosen) == {c.text for c in res["claims"]}
+    for fig in ("fig2", "fig3", "fig4", "fig5", "fig7", "fig8", "fig9", "fig10", "fig12"):
         assert f"figures/{fig}" in text
         png = next((tmp_path / "figures").glob(f"{fig}_*.png"))
         assert png.read_bytes()[:4] == b"\x89PNG"

@@ -83,12 +83,18 @@ _study_batch = eqx.filter_jit(_study_one)
 
 
 @eqx.filter_jit
-def _study_many(params, refs, x0s, gains, push_impulse, push_time, k_early, **static):
-    # vmap over the gaits; the static options stay out of vmap's reach
+def _study_many(params, refs, x0s, gains, push_impulse, push_time, k_early, *, vectorize, **static):
+    # the static options stay out of vmap's reach
     def one(ref, x0):
         return _study_one(params, ref, x0, gains, push_impulse, push_time, k_early, **static)
 
-    return jax.vmap(one)(refs, x0s)
+    if vectorize:
+        return jax.vmap(one)(refs, x0s)
+    # one gait after another: under vmap every gait waits for the slowest one's
+    # Newton iterations and integrator steps (an optimum far from walking runs
+    # all 30 Newton steps), which on a CPU, where a batch adds no width, costs
+    # the sum of the slowest lanes
+    return jax.lax.map(lambda a: one(*a), (refs, x0s))
 
 
 def gain_study(
@@ -146,12 +152,16 @@ def gain_study_many(
     push_steps=12,
     recover_tol=1e-3,
     early_fraction=0.1,
+    vectorize=None,
 ):
-    """`gain_study` of G gaits of one knot grid at once (one jitted computation
-    `vmap`ped over the gaits and the gains).
+    """`gain_study` of G gaits of one knot grid at once: one jitted computation,
+    `vmap`ped over the gains and, with `vectorize`, over the gaits (else
+    `lax.map` over the gaits; default: `vmap` on an accelerator, `lax.map` on a CPU).
 
     `t` (N+1,) s; `qs`, `dqs` (G, N+1, 5), `us` (G, N, 4). Returns G lists of rows.
     """
+    if vectorize is None:
+        vectorize = jax.default_backend() != "cpu"
     qs, dqs, us = (jnp.asarray(a, float) for a in (qs, dqs, us))
     G = qs.shape[0]
     t = jnp.broadcast_to(jnp.asarray(t, float), (G, qs.shape[1]))
@@ -169,6 +179,7 @@ def gain_study_many(
         warmup_steps=warmup_steps,
         push_steps=push_steps,
         push_points=tuple(push_points),
+        vectorize=bool(vectorize),
     )
     return [
         _rows(

@@ -1,7 +1,9 @@
 """The closed loop of every distinct optimum of a multi-start search, and the choice of one.
 
 `assess_optima` runs `gain_study_many` on the optima of a `MultiStartResult`
-(one computation, `vmap`ped over optima and gains): at each gain wn, lambda
+(one jitted computation, `vmap`ped over the gains, and over the optima on an
+accelerator; on a CPU the optima run one after another, so that an optimum
+far from walking does not hold up the others): at each gain wn, lambda
 and COT_sim on the Poincare fixed point, whether a `walk_steps`-step walk from
 the optimum's own initial state stays up, and whether the walk recovers from
 each of the three 10 N s pushes of the paper (hip, stance knee, torso).
