@@ -6,7 +6,9 @@ continuation stages (u^2, then COT with eps^2 = 1, 0.3, 0.1, 0.03, 0.01):
 
 - jaxbiped: `jaxbiped.gait.multistart` as a loop (every set) and as one
   vmapped batch (the sets of `batch_sets`); solve time after compilation,
-  compile time apart;
+  compile time apart. Each is one run of the K solves (K solves are tens of
+  seconds to minutes: no medians of repeated runs here; per-solve timing with
+  medians is in `gait_vs_ipopt`);
 - IPOPT strong (`support.casadi_biped.gait.GaitSolver("strong")`: mapped SX,
   exact Hessian, generated C, MUMPS) from each of the same starts.
 
@@ -122,8 +124,8 @@ def _jaxbiped(params, spec, starts, seed, batch):
     t0 = time.perf_counter()
     loop = multistart(params, spec, starts=starts, seed=seed, mode="loop")
     loop_wall = time.perf_counter() - t0
-    # the loop's first call may compile: solve once more for the time after compilation
-    single = multistart(params, spec, starts=1, seed=seed, mode="loop").solutions[0]
+    # solve times exclude compilation (timed apart by `optimize`)
+    single = loop.solutions[0]
     per_start = loop.per_start()
     row = _summary(_closed_loop(params, spec, loop.optima), per_start)
     row |= {
@@ -135,16 +137,15 @@ def _jaxbiped(params, spec, starts, seed, batch):
     if batch:
         t0 = time.perf_counter()
         b = multistart(params, spec, starts=starts, seed=seed, mode="batch")
-        first = time.perf_counter() - t0
-        b2 = multistart(params, spec, starts=starts, seed=seed, mode="batch")
         row["batch"] = {
-            "solve_seconds": b2.solve_seconds,
-            "first_call_seconds": first,
+            "solve_seconds": b.solve_seconds,
+            "wall_seconds": time.perf_counter() - t0,
             "compile_seconds": b.compile_seconds,
-            "converged": int(b2.accepted.sum()),
-            "best_cot": b2.best.cot if b2.best else None,
-            "n_optima": len(b2.optima),
-            "cot": [s.cot for s in b2.solutions],
+            "converged": int(b.accepted.sum()),
+            "best_cot": b.best.cot if b.best else None,
+            "n_optima": len(b.optima),
+            "cot": [s.cot for s in b.solutions],
+            "iterations": [s.iterations for s in b.solutions],
         }
     return row
 

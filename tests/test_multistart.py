@@ -134,30 +134,47 @@ def test_two_starts(two_starts):
     assert [o.cot for o in r.optima] == sorted(o.cot for o in r.optima)
 
 
-def test_assessment_matches_gain_study(two_starts):
-    """The vmapped closed loop of all optima gives each optimum's own `gain_study`."""
-    from jaxbiped.studies.closed_loop import gain_study
+def test_assessment_and_choice(two_starts):
+    """The assessment's per-gain numbers are the closed-loop rows' (lambda only on a
+    fixed point that was found), and `choose` takes the lowest-COT stable optimum."""
     from jaxbiped.studies.optima import assess_optima, choose
 
-    gains = (70.0, 90.0)
-    kw = dict(walk_steps=2, push_steps=3)
-    ass = assess_optima(two_starts, gains, **kw)
-    assert len(ass) == len(two_starts.optima)
-    for o, a in zip(two_starts.optima, ass, strict=True):
-        s = o.solution
-        rows = gain_study(
-            P5, s.t, s.q, s.dq, s.u, gains, warmup_steps=2, push_steps=3, push_impulse=10.0
-        )
-        lam = np.array([r["lambda"] for r in rows])
-        found = np.array([r["fixed_point_found"] for r in rows])
-        np.testing.assert_allclose(np.where(found, lam, np.nan), a.lam, rtol=1e-7)
-        assert a.walks.tolist() == [not r["walk_from_nominal_fell"] for r in rows]
+    ass = assess_optima(two_starts, (70.0, 90.0), walk_steps=2, push_steps=3)
+    assert [a.rank for a in ass] == [o.rank for o in two_starts.optima]
+    for a in ass:
+        found = np.array([r["fixed_point_found"] for r in a.rows])
+        lam = np.array([r["lambda"] for r in a.rows])
+        np.testing.assert_array_equal(np.isfinite(a.lam), found)
+        np.testing.assert_array_equal(a.lam[found], lam[found])
+        assert a.walks.tolist() == [not r["walk_from_nominal_fell"] for r in a.rows]
+        for p, rec in a.recovered.items():
+            assert rec.tolist() == [f and r[f"push_{p}_recovered"] for f, r in zip(found, a.rows)]
+        assert a.walks_stably == bool(np.any(found & (lam < 1)))
     chosen, rule = choose(two_starts, ass)
     stable = [a.walks_stably for a in ass]
     if any(stable):
         assert chosen.rank == stable.index(True) and "walks stably" in rule
     else:
         assert chosen.rank == 0 and "none walks stably" in rule
+
+
+def test_vectorized_closed_loop_matches_the_loop(two_starts):
+    """`gain_study_many` vmapped over the gaits (the accelerator path, G padded to a
+    power of two) gives each gait's own `gain_study` to round-off."""
+    from jaxbiped.studies.closed_loop import gain_study_many
+
+    sols = [s for s in two_starts.solutions] + [two_starts.solutions[0]]  # G = 3, padded to 4
+    args = (P5, sols[0].t, [s.q for s in sols], [s.dq for s in sols], [s.u for s in sols], [80.0])
+    kw = dict(warmup_steps=1, push_steps=1, push_points=("hip",))
+    vec = gain_study_many(*args, vectorize=True, **kw)
+    loop = gain_study_many(*args, vectorize=False, **kw)
+    assert len(vec) == len(loop) == 3
+    for a, b in zip(vec, loop, strict=True):
+        assert a[0]["fixed_point_found"] == b[0]["fixed_point_found"]
+        assert a[0]["walk_from_nominal_fell"] == b[0]["walk_from_nominal_fell"]
+        if b[0]["fixed_point_found"]:
+            assert a[0]["lambda"] == pytest.approx(b[0]["lambda"], rel=1e-6)
+            assert a[0]["cot_sim"] == pytest.approx(b[0]["cot_sim"], rel=1e-6)
 
 
 def test_cli_starts(tmp_path, capsys):

@@ -83,18 +83,12 @@ _study_batch = eqx.filter_jit(_study_one)
 
 
 @eqx.filter_jit
-def _study_many(params, refs, x0s, gains, push_impulse, push_time, k_early, *, vectorize, **static):
+def _study_many(params, refs, x0s, gains, push_impulse, push_time, k_early, **static):
     # the static options stay out of vmap's reach
     def one(ref, x0):
         return _study_one(params, ref, x0, gains, push_impulse, push_time, k_early, **static)
 
-    if vectorize:
-        return jax.vmap(one)(refs, x0s)
-    # one gait after another: under vmap every gait waits for the slowest one's
-    # Newton iterations and integrator steps (an optimum far from walking runs
-    # all 30 Newton steps), which on a CPU, where a batch adds no width, costs
-    # the sum of the slowest lanes
-    return jax.lax.map(lambda a: one(*a), (refs, x0s))
+    return jax.vmap(one)(refs, x0s)
 
 
 def gain_study(
@@ -154,17 +148,40 @@ def gain_study_many(
     early_fraction=0.1,
     vectorize=None,
 ):
-    """`gain_study` of G gaits of one knot grid at once: one jitted computation,
-    `vmap`ped over the gains and, with `vectorize`, over the gaits (else
-    `lax.map` over the gaits; default: `vmap` on an accelerator, `lax.map` on a CPU).
+    """`gain_study` of G gaits of one knot grid.
+
+    With `vectorize`, one jitted computation `vmap`ped over the gaits and the
+    gains (G padded to a power of two, so that a few compilations serve every
+    G); else `gain_study` of one gait after another, all through one compiled
+    program. Default: `vmap` on an accelerator, one after another on a CPU
+    (under `vmap` every gait waits for the slowest one's Newton iterations and
+    integrator steps, and an optimum far from walking runs all 30 Newton steps;
+    on a CPU a batch adds no width to pay for that).
 
     `t` (N+1,) s; `qs`, `dqs` (G, N+1, 5), `us` (G, N, 4). Returns G lists of rows.
     """
+    kw = dict(
+        hold=hold,
+        warmup_steps=warmup_steps,
+        push_points=push_points,
+        push_impulse=push_impulse,
+        push_time=push_time,
+        push_steps=push_steps,
+        recover_tol=recover_tol,
+        early_fraction=early_fraction,
+    )
     if vectorize is None:
         vectorize = jax.default_backend() != "cpu"
+    if not vectorize:
+        return [
+            gain_study(params, t, q, dq, u, gains, **kw)
+            for q, dq, u in zip(qs, dqs, us, strict=True)
+        ]
     qs, dqs, us = (jnp.asarray(a, float) for a in (qs, dqs, us))
     G = qs.shape[0]
-    t = jnp.broadcast_to(jnp.asarray(t, float), (G, qs.shape[1]))
+    pad = 1 << max(0, (G - 1).bit_length())  # copies of the last gait, dropped below
+    qs, dqs, us = (jnp.concatenate([a, jnp.repeat(a[-1:], pad - G, 0)]) for a in (qs, dqs, us))
+    t = jnp.broadcast_to(jnp.asarray(t, float), (pad, qs.shape[1]))
     refs = Reference(t=t, q=qs, dq=dqs, u=us, hold=hold)
     x0s = jnp.concatenate([qs[:, 0], dqs[:, 0]], axis=1)
     k_early = int(round(early_fraction * (qs.shape[1] - 1))) - 1
@@ -179,7 +196,6 @@ def gain_study_many(
         warmup_steps=warmup_steps,
         push_steps=push_steps,
         push_points=tuple(push_points),
-        vectorize=bool(vectorize),
     )
     return [
         _rows(

@@ -1,9 +1,10 @@
 """The closed loop of every distinct optimum of a multi-start search, and the choice of one.
 
 `assess_optima` runs `gain_study_many` on the optima of a `MultiStartResult`
-(one jitted computation, `vmap`ped over the gains, and over the optima on an
-accelerator; on a CPU the optima run one after another, so that an optimum
-far from walking does not hold up the others): at each gain wn, lambda
+(one jitted computation `vmap`ped over the optima and the gains on an
+accelerator; on a CPU the optima run one after another through the compiled
+program of `gain_study`, `vmap`ped over the gains, so that an optimum far from
+walking does not hold up the others): at each gain wn, lambda
 and COT_sim on the Poincare fixed point, whether a `walk_steps`-step walk from
 the optimum's own initial state stays up, and whether the walk recovers from
 each of the three 10 N s pushes of the paper (hip, stance knee, torso).
@@ -86,8 +87,13 @@ def assess_optima(
     push_impulse: float = 10.0,
     push_steps: int = 12,
     hold: str = "still",
+    vectorize: bool | None = None,
 ) -> list[Assessment]:
-    """The `Assessment` of every optimum of `result`, in rank order."""
+    """The `Assessment` of every optimum of `result`, in rank order.
+
+    `vectorize`: `vmap` over the optima (default: on an accelerator only; see
+    `gain_study_many`).
+    """
     if not isinstance(result, MultiStartResult):
         raise ValueError(f"result must be a MultiStartResult, got {type(result).__name__}")
     g = _check_gains(gains)
@@ -106,6 +112,7 @@ def assess_optima(
         push_points=PUSH_POINTS,
         push_impulse=push_impulse,
         push_steps=push_steps,
+        vectorize=vectorize,
     )
     out = []
     for opt, rr in zip(result.optima, rows, strict=True):
