@@ -148,7 +148,9 @@ def test_assessment_and_choice(two_starts):
         np.testing.assert_array_equal(a.lam[found], lam[found])
         assert a.walks.tolist() == [not r["walk_from_nominal_fell"] for r in a.rows]
         for p, rec in a.recovered.items():
-            assert rec.tolist() == [f and r[f"push_{p}_recovered"] for f, r in zip(found, a.rows)]
+            assert rec.tolist() == [
+                f and r[f"push_{p}_recovered"] for f, r in zip(found, a.rows, strict=True)
+            ]
         assert a.walks_stably == bool(np.any(found & (lam < 1)))
     chosen, rule = choose(two_starts, ass)
     stable = [a.walks_stably for a in ass]
@@ -163,7 +165,7 @@ def test_vectorized_closed_loop_matches_the_loop(two_starts):
     power of two) gives each gait's own `gain_study` to round-off."""
     from jaxbiped.studies.closed_loop import gain_study_many
 
-    sols = [s for s in two_starts.solutions] + [two_starts.solutions[0]]  # G = 3, padded to 4
+    sols = list(two_starts.solutions) + [two_starts.solutions[0]]  # G = 3, padded to 4
     args = (P5, sols[0].t, [s.q for s in sols], [s.dq for s in sols], [s.u for s in sols], [80.0])
     kw = dict(warmup_steps=1, push_steps=1, push_points=("hip",))
     vec = gain_study_many(*args, vectorize=True, **kw)
