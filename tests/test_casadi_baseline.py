@@ -1,10 +1,14 @@
 """Fast checks of the CasADi/IPOPT baseline (support/casadi_biped): physics first.
 
-No IPOPT solve and no C compilation here (they take minutes); the benchmark
-``python -m benchmarks casadi_baseline`` does those.
+No IPOPT solve and no C compilation here (they take minutes) except in the
+one test marked slow; the benchmark ``python -m benchmarks casadi_baseline``
+does the rest.
 """
 
 from __future__ import annotations
+
+import pickle
+import shutil
 
 import numpy as np
 import pytest
@@ -189,3 +193,71 @@ def test_epigraph_build_is_exact():
     f, g = fn(x, G.params(m, eps2=0.01, w_cot=1.0))
     assert float(f) == pytest.approx(G.cot_values(w, m, 0.01)[0], rel=1e-12)
     np.testing.assert_allclose(np.array(g).ravel()[-480:], 0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("redundant,epigraph", [(False, False), (True, False), (False, True)])
+def test_block_derivatives_match_casadi_ad(redundant, epigraph):
+    """The compiled functions (per-block exact derivatives, assembled) against
+    CasADi's own derivatives of the whole `build_strong` graph: same values,
+    same sparsity, for the objective, constraints, Jacobian, Hessian, gradients."""
+    N = 6
+    mine = {f.name(): f for f in G.nlp_functions(N, redundant, epigraph)}
+    ref = ca.nlpsol("ref", "ipopt", G.build_strong(N, redundant, epigraph))
+    rng = np.random.default_rng(4)
+    w = G.initial_guess(N=N) + 0.01 * rng.standard_normal(G.n_vars(N))
+    w[10 * (N + 1) :] = rng.uniform(-20, 20, 4 * N)
+    x = np.concatenate([w, G.epigraph_slacks(w, 0.1, N)]) if epigraph else w
+    p = G.params(M.PAPER_MASS_SETS[3], eps2=0.1, w_cot=3.0, w_u2=0.7)
+    lam_g = rng.standard_normal(mine["nlp_g"].size1_out(0))
+    for name in ("nlp", "nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l", "nlp_grad"):
+        r = ref.get_function(name) if name != "nlp" else ref.get_function("nlp_g")
+        m = mine[name]
+        if name == "nlp":
+            np.testing.assert_allclose(np.array(m(x, p)[1]), np.array(r(x, p)), atol=1e-12)
+            continue
+        assert m.name_in() == r.name_in() and m.name_out() == r.name_out()
+        args = (x, p) if r.n_in() == 2 else (x, p, 0.9, lam_g)
+        a, b = r.call(list(args)), m.call(list(args))
+        for i, (ra, mb) in enumerate(zip(a, b, strict=True)):
+            assert r.sparsity_out(i) == m.sparsity_out(i), (name, i)
+            scale = max(1.0, float(np.abs(np.array(ra.nonzeros())).max()))
+            np.testing.assert_allclose(
+                np.array(mb.nonzeros()), np.array(ra.nonzeros()), atol=1e-12 * scale, rtol=0
+            )
+
+
+def test_trajectory_checks_name_the_field():
+    N = 4
+    q, dq, u = np.zeros((N + 1, 5)), np.zeros((N + 1, 5)), np.zeros((N, 4))
+    G.check_trajectory(q, dq, u, N)
+    with pytest.raises(ValueError, match="dq must have shape"):
+        G.check_trajectory(q, dq[:-1], u, N)
+    with pytest.raises(ValueError, match="u must be finite"):
+        G.check_trajectory(q, dq, np.full((N, 4), np.nan), N)
+    with pytest.raises(ValueError, match="q must have shape"):
+        G.check_trajectory(q[:, :4], dq, u, N)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="the strong build compiles C with gcc")
+def test_solve_from_a_given_trajectory(tmp_path, monkeypatch):
+    """`solve_from` starts IPOPT at the given arrays and converges from a start
+    that is not the default guess; the solver survives pickling."""
+    monkeypatch.setattr(G, "CACHE_DIR", tmp_path)
+    N = 20
+    solver = G.GaitSolver("strong", N=N)
+    rng = np.random.default_rng(5)
+    q, dq, u = G.unpack(G.initial_guess(N=N, lift=0.8), N)
+    q = q + 0.02 * rng.standard_normal(q.shape)
+    dq = dq + 0.1 * rng.standard_normal(dq.shape)
+    u = rng.uniform(-5.0, 5.0, u.shape)
+    m = M.PAPER_MASS_SETS[5]
+    # no stage: the solution is the start itself, so the arrays are where they belong
+    start = G.solve_from(solver, m, q, dq, u, stages=())
+    for key, a in zip(("q", "dq", "u"), (q, dq, u), strict=True):
+        np.testing.assert_array_equal(start.arrays(N)[key], a)
+    solver = pickle.loads(pickle.dumps(solver))
+    sol = G.solve_from(solver, m, q, dq, u, stages=G.DEFAULT_STAGES[:2])
+    assert sol.success and all(s.success for s in sol.stages)
+    assert sol.violation["max"] <= 1e-8
+    assert sol.iters > 0 and np.abs(sol.w - start.w).max() > 0.1

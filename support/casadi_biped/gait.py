@@ -40,10 +40,17 @@ Two builders of the same problem:
 * ``variant="naive"``: one MX graph written plainly knot by knot, with
   ``casadi.solve(D, rhs)`` for the accelerations and the impact KKT system,
   IPOPT on CasADi's virtual machine (no code generation).
-* ``variant="strong"``: a per-interval SX Function (closed-form Cholesky),
-  ``.map(N)``, exact Hessian, the whole NLP (f, g, grad, jac, hess_lag)
-  generated as C, compiled once by gcc and cached under ``support/_cache``
-  keyed by a hash of the formulation; IPOPT + MUMPS.
+* ``variant="strong"``: per-block SX Functions (closed-form Cholesky) for the
+  N intervals, the endpoints and the N-1 clearance knots, each with its own
+  exact Jacobian and exact Hessian of its Lagrangian (`nlp_functions`),
+  mapped over the copies and summed into the sparse global matrices; f, g,
+  their derivatives and the Hessian are generated as C, compiled once by gcc
+  and cached under ``support/_cache`` keyed by a hash of the C source and
+  flags; IPOPT + MUMPS.
+
+Any start: ``solve_from(solver, masses, q, dq, u)`` (or
+``solver.solve(masses, w0=pack(q, dq, u))``) runs the continuation from a
+given trajectory.
 """
 
 from __future__ import annotations
@@ -78,7 +85,24 @@ def n_vars(N=N_DEFAULT):
 
 
 def pack(q, dq, u):
+    """The decision vector w of q (N+1, 5), dq (N+1, 5), u (N, 4) (rad, rad/s, N m)."""
     return np.concatenate([np.ravel(q), np.ravel(dq), np.ravel(u)])
+
+
+def check_trajectory(q, dq, u, N=N_DEFAULT):
+    """q, dq, u as float arrays of shapes (N+1, 5), (N+1, 5), (N, 4), all finite.
+
+    Raises ValueError naming the first field that is not.
+    """
+    out = []
+    for name, a, shape in (("q", q, (N + 1, 5)), ("dq", dq, (N + 1, 5)), ("u", u, (N, 4))):
+        a = np.asarray(a, dtype=float)
+        if a.shape != shape:
+            raise ValueError(f"{name} must have shape {shape} for N = {N}, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} must be finite")
+        out.append(a)
+    return tuple(out)
 
 
 def unpack(w, N=N_DEFAULT):
@@ -264,6 +288,202 @@ def build_strong(N=N_DEFAULT, redundant=False, epigraph=False):
     return {"x": x, "p": p, "f": f, "g": ca.vertcat(*g)}
 
 
+# --------------------------------------------------------------------------
+# per-block exact derivatives (what the compiled library evaluates)
+# --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Block:
+    """A piece of the NLP repeated over columns: local x indices and g rows.
+
+    `fn`: SX Function (z, p) -> (g_local, f_local); column j of `idx`
+    (n_z, n) holds the global x indices of z in copy j, column j of `rows`
+    (n_g, n) the global rows of its constraints.
+    """
+
+    fn: ca.Function
+    idx: np.ndarray
+    rows: np.ndarray
+
+
+def _knot_indices(N):
+    n1 = 5 * (N + 1)
+
+    def q(k):
+        return np.arange(5 * k, 5 * k + 5)
+
+    def dq(k):
+        return n1 + np.arange(5 * k, 5 * k + 5)
+
+    def u(k):
+        return 2 * n1 + np.arange(4 * k, 4 * k + 4)
+
+    return q, dq, u
+
+
+def nlp_blocks(N=N_DEFAULT, redundant=False, epigraph=False):
+    """The NLP of `build_strong` as three blocks: N intervals, the endpoints, N-1 knots.
+
+    Every constraint row belongs to exactly one block and the objective is a
+    sum over the intervals, so the Lagrangian is a sum of block Lagrangians
+    and each block's exact Hessian (at most 32 x 32) is formed on its own.
+    """
+    iq, idq, iu = _knot_indices(N)
+    nx = n_vars(N)
+    ps = ca.SX.sym("p", NP)
+    # the N intervals
+    qk, dqk, qk1, dqk1 = (ca.SX.sym(s, 5) for s in ("qk", "dqk", "qk1", "dqk1"))
+    uk = ca.SX.sym("uk", 4)
+    dft, Fy, cot, u2 = _interval_expr(qk, dqk, qk1, dqk1, uk, ps, ps[8] / N, "chol")
+    z = [qk, dqk, qk1, dqk1, uk]
+    g = [dft, Fy]
+    idx = [np.concatenate([iq(k), idq(k), iq(k + 1), idq(k + 1), iu(k)]) for k in range(N)]
+    rows = [np.concatenate([np.arange(10 * k, 10 * k + 10), [10 * N + k]]) for k in range(N)]
+    n_base = 12 * N + 14 + (4 if redundant else 0)
+    if epigraph:
+        sl = ca.SX.sym("s", 8)
+        P = ca.vertcat(uk * dqk[:4], uk * dqk1[:4])
+        z.append(sl)
+        g.append(sl**2 - P**2 - ps[5])
+        cot = ca.sum1(sl) / 2 * (ps[8] / N) / (ca.sum1(ps[0:5]) * bm.G_ACC * ps[9])
+        idx = [np.concatenate([i, nx + 8 * k + np.arange(8)]) for k, i in enumerate(idx)]
+        rows = [np.concatenate([r, n_base + 8 * k + np.arange(8)]) for k, r in enumerate(rows)]
+    f = ps[6] * cot + ps[7] * u2
+    interval = _Block(
+        ca.Function("interval_block", [ca.vertcat(*z), ps], [ca.vertcat(*g), f]),
+        np.stack(idx, axis=1),
+        np.stack(rows, axis=1),
+    )
+    # the endpoints: Fy at knot N, foot, periodicity, impact signs (+ redundant)
+    q0, dq0, qN, dqN = (ca.SX.sym(s, 5) for s in ("q0", "dq0", "qN", "dqN"))
+    uN1 = ca.SX.sym("uN1", 4)
+    FyN, foot, periodic, Fimp, vlift = _endpoint_expr(q0, dq0, qN, dqN, uN1, ps, "chol")
+    g = [FyN, foot, periodic, Fimp, vlift]
+    rows = [[11 * N], 12 * N + np.arange(14)]
+    if redundant:
+        g.append(_redundant_expr(q0, qN, ps))
+        rows.append(12 * N + 14 + np.arange(4))
+    zend = ca.vertcat(q0, dq0, qN, dqN, uN1)
+    ends = _Block(
+        ca.Function("end_block", [zend, ps], [ca.vertcat(*g), ca.SX(1, 1)]),
+        np.concatenate([iq(0), idq(0), iq(N), idq(N), iu(N - 1)])[:, None],
+        np.concatenate(rows)[:, None],
+    )
+    # swing-foot height at knots 1..N-1
+    qs = ca.SX.sym("q", 5)
+    clear = _Block(
+        ca.Function("clear_block", [qs, ps], [bm.point(qs, bm._FOOT_COEFFS)[1], ca.SX(1, 1)]),
+        np.stack([iq(k) for k in range(1, N)], axis=1),
+        (11 * N + np.arange(1, N))[None, :],
+    )
+    return [interval, ends, clear]
+
+
+def _scatter(rows, cols, shape):
+    """Global sparsity of local entries (rows[t], cols[t]) and how to sum them into it.
+
+    Returns (sparsity, A): A (nnz x len(rows), 0/1) adds the local nonzeros
+    that land on the same global entry.
+    """
+    rows, cols = np.asarray(rows, int), np.asarray(cols, int)
+    keys, inv = np.unique(cols * shape[0] + rows, return_inverse=True)
+    sp = ca.Sparsity.triplet(
+        shape[0], shape[1], (keys % shape[0]).tolist(), (keys // shape[0]).tolist()
+    )
+    A = ca.DM(ca.Sparsity.triplet(len(keys), len(rows), inv.tolist(), list(range(len(rows)))), 1.0)
+    return sp, A
+
+
+def nlp_functions(N=N_DEFAULT, redundant=False, epigraph=False):
+    """The functions IPOPT calls, assembled from the blocks' exact local derivatives.
+
+    Returns a list of MX Functions named as `casadi.nlpsol` looks them up in
+    a compiled library: nlp (x, p) -> (f, g), nlp_f, nlp_g, nlp_grad_f,
+    nlp_jac_g, nlp_hess_l (upper triangle of the Hessian of
+    lam_f f + lam_g' g) and nlp_grad (gradients of that Lagrangian in x, p).
+    """
+    blocks = nlp_blocks(N, redundant, epigraph)
+    nx = n_vars(N) + (8 * N if epigraph else 0)
+    ng = sum(b.rows.size for b in blocks)
+    x = ca.MX.sym("x", nx)
+    p = ca.MX.sym("p", NP)
+    lam_f = ca.MX.sym("lam_f")
+    lam_g = ca.MX.sym("lam_g", ng)
+    g_parts, g_rows, f = [], [], 0
+    jac_nz, jac_r, jac_c = [], [], []
+    gf_nz, gf_r = [], []
+    hes_nz, hes_r, hes_c = [], [], []
+    for b in blocks:
+        nz, n = b.idx.shape
+        ngb = b.rows.shape[0]
+        z, ps = b.fn.sx_in(0), b.fn.sx_in(1)
+        g_out, f_out = b.fn(z, ps)
+        sigma = ca.SX.sym("sigma")
+        lam = ca.SX.sym("lam", ngb)
+        name = b.fn.name()
+        local = {
+            "g": ca.Function(f"{name}_g", [z, ps], [g_out]),
+            "jac": ca.Function(f"{name}_jac", [z, ps], [ca.jacobian(g_out, z)]),
+            "hess": ca.Function(
+                f"{name}_hess",
+                [z, ps, sigma, lam],
+                [ca.triu(ca.hessian(sigma * f_out + ca.dot(lam, g_out), z)[0])],
+            ),
+        }
+        has_f = f_out.nnz() > 0
+        if has_f:
+            local["f"] = ca.Function(f"{name}_f", [z, ps], [f_out])
+            local["grad"] = ca.Function(f"{name}_grad", [z, ps], [ca.gradient(f_out, z)])
+        mapped = {k: (v if n == 1 else v.map(n)) for k, v in local.items()}
+        Z = ca.reshape(x[b.idx.ravel(order="F").tolist()], nz, n)
+        LAM = ca.reshape(lam_g[b.rows.ravel(order="F").tolist()], ngb, n)
+        P = ca.repmat(p, 1, n)
+        g_parts.append(ca.vec(mapped["g"](Z, P)))
+        g_rows.append(b.rows.ravel(order="F"))
+        # the mapped outputs hold the local nonzeros copy after copy, so the
+        # global position of each follows from the local pattern and idx / rows
+        jr, jc = (np.asarray(v, int) for v in local["jac"].sparsity_out(0).get_triplet())
+        jac_nz.append(ca.vec(mapped["jac"](Z, P).nz[:]))
+        jac_r.append(b.rows[jr].ravel(order="F"))
+        jac_c.append(b.idx[jc].ravel(order="F"))
+        if has_f:
+            f = f + ca.sum2(mapped["f"](Z, P))
+            gr = np.asarray(local["grad"].sparsity_out(0).get_triplet()[0], int)
+            gf_nz.append(ca.vec(mapped["grad"](Z, P).nz[:]))
+            gf_r.append(b.idx[gr].ravel(order="F"))
+        hr, hc = (np.asarray(v, int) for v in local["hess"].sparsity_out(0).get_triplet())
+        gi, gj = b.idx[hr].ravel(order="F"), b.idx[hc].ravel(order="F")
+        hes_nz.append(ca.vec(mapped["hess"](Z, P, ca.repmat(lam_f, 1, n), LAM).nz[:]))
+        hes_r.append(np.minimum(gi, gj))
+        hes_c.append(np.maximum(gi, gj))
+    order = np.concatenate(g_rows)
+    if not np.array_equal(np.sort(order), np.arange(ng)):
+        raise RuntimeError("the blocks do not cover every constraint row exactly once")
+    g = ca.vertcat(*g_parts)[np.argsort(order).tolist()]
+    sp, A = _scatter(np.concatenate(jac_r), np.concatenate(jac_c), (ng, nx))
+    jac_g = ca.MX(sp, ca.mtimes(A, ca.vertcat(*jac_nz)))
+    sp, A = _scatter(np.concatenate(gf_r), np.zeros(sum(len(r) for r in gf_r), int), (nx, 1))
+    grad_f = ca.densify(ca.MX(sp, ca.mtimes(A, ca.vertcat(*gf_nz))))
+    sp, A = _scatter(np.concatenate(hes_r), np.concatenate(hes_c), (nx, nx))
+    hess_l = ca.MX(sp, ca.mtimes(A, ca.vertcat(*hes_nz)))
+    gamma = lam_f * f + ca.dot(lam_g, g)
+    xp, xpl = ["x", "p"], ["x", "p", "lam_f", "lam_g"]
+    return [
+        ca.Function("nlp", [x, p], [f, g], xp, ["f", "g"]),
+        ca.Function("nlp_f", [x, p], [f], xp, ["f"]),
+        ca.Function("nlp_g", [x, p], [g], xp, ["g"]),
+        ca.Function("nlp_grad_f", [x, p], [f, grad_f], xp, ["f", "grad_f_x"]),
+        ca.Function("nlp_jac_g", [x, p], [g, jac_g], xp, ["g", "jac_g_x"]),
+        ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess_l], xpl, ["triu_hess_gamma_x_x"]),
+        ca.Function(
+            "nlp_grad",
+            [x, p, lam_f, lam_g],
+            [f, g, ca.gradient(gamma, x), ca.gradient(gamma, p)],
+            xpl,
+            ["f", "g", "grad_gamma_x", "grad_gamma_p"],
+        ),
+    ]
+
+
 def epigraph_slacks(w, eps2, N=N_DEFAULT, margin=1e-3):
     """Slacks s = sqrt(P^2 + eps2) + margin for a primal w (strictly feasible start)."""
     q, dq, u = unpack(w, N)
@@ -373,29 +593,63 @@ def initial_guess(masses=None, N=N_DEFAULT, T=T_DEFAULT, d=D_DEFAULT, lift=1.0, 
 # --------------------------------------------------------------------------
 # solvers
 # --------------------------------------------------------------------------
-def compiled_library(N=N_DEFAULT, redundant=False, epigraph=False, verbose=False):
+#: gcc flags of the compiled library; portable (no -march=native)
+CFLAGS = ("-O2", "-fPIC", "-shared")
+
+
+def generate_c(directory, N=N_DEFAULT, redundant=False, epigraph=False, derivatives="blocks"):
+    """Write the NLP library's C source biped_nlp.c into `directory`; returns its path.
+
+    derivatives: "blocks" (`nlp_functions`) or "graph" (CasADi's derivatives
+    of the whole `build_strong` graph, as ``nlpsol(...).generate_dependencies``).
+    """
+    cwd = os.getcwd()
+    os.chdir(directory)
+    try:
+        if derivatives == "blocks":
+            cg = ca.CodeGenerator("biped_nlp.c")
+            for fn in nlp_functions(N, redundant, epigraph):
+                cg.add(fn)
+            cg.generate()
+        else:
+            proto = ca.nlpsol("biped_nlp", "ipopt", build_strong(N, redundant, epigraph))
+            proto.generate_dependencies("biped_nlp.c")
+    finally:
+        os.chdir(cwd)
+    return Path(directory) / "biped_nlp.c"
+
+
+def compiled_library(
+    N=N_DEFAULT,
+    redundant=False,
+    epigraph=False,
+    verbose=False,
+    derivatives="blocks",
+    flags=CFLAGS,
+    cache_dir=None,
+):
     """Path of the compiled NLP library: C generated by CasADi, compiled once by gcc.
 
+    derivatives="blocks" (default): the functions of `nlp_functions`, each
+    block's Jacobian and Hessian formed exactly on its own (about 1.8 MB of C
+    for N = 60); "graph": ``nlpsol(...).generate_dependencies``, CasADi's
+    derivatives of the whole mapped graph (several MB of C, minutes of gcc).
     The cache key is a hash of the generated C source (which is the
     formulation: model, transcription, derivatives) and the compiler flags,
     so any change of the problem recompiles and nothing else does.
-    Returns (path, seconds spent generating + compiling, 0 for gcc on a hit).
+    `cache_dir` (default `CACHE_DIR`) holds the libraries.
+    Returns (path, seconds spent generating + compiling; 0 on a cache hit).
     """
-    CACHE_DIR.mkdir(parents=True, exist_ok=True)
+    if derivatives not in ("blocks", "graph"):
+        raise ValueError(f"derivatives must be 'blocks' or 'graph', got {derivatives!r}")
+    cache = Path(CACHE_DIR if cache_dir is None else cache_dir)
+    cache.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    nlp = build_strong(N, redundant, epigraph)
-    proto = ca.nlpsol("biped_nlp", "ipopt", nlp)
-    flags = ["-O1", "-fPIC", "-shared"]
-    with tempfile.TemporaryDirectory(dir=CACHE_DIR) as tmp:
-        cwd = os.getcwd()
-        os.chdir(tmp)
-        try:
-            proto.generate_dependencies("biped_nlp.c")
-        finally:
-            os.chdir(cwd)
-        csrc = Path(tmp) / "biped_nlp.c"
+    flags = list(flags)
+    with tempfile.TemporaryDirectory(dir=cache) as tmp:
+        csrc = generate_c(tmp, N, redundant, epigraph, derivatives)
         tag = hashlib.sha256(csrc.read_bytes() + " ".join(flags).encode()).hexdigest()[:16]
-        so = CACHE_DIR / f"biped_nlp_{tag}.so"
+        so = cache / f"biped_nlp_{tag}.so"
         if so.exists():
             return so, 0.0
         tmp_so = Path(tmp) / "biped_nlp.so"
@@ -407,13 +661,25 @@ def compiled_library(N=N_DEFAULT, redundant=False, epigraph=False, verbose=False
     return so, dt
 
 
+#: the functions IPOPT evaluates in a solve (CasADi keeps call counts and times)
+NLP_FUNCTIONS = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
+
+#: IPOPT options of the strong build. MUMPS's own row/column scaling is off
+#: (IPOPT already scales the NLP, gradient-based): over the five paper sets
+#: the continuation then takes fewer iterations, and each factorisation is
+#: cheaper (benchmarks/casadi_baseline.py, variant "strong_mumps_scaling",
+#: runs the same with IPOPT's default MUMPS scaling)
 STRONG_IPOPT = {
     "linear_solver": "mumps",
     "tol": 1e-8,
     "max_iter": 3000,
     "mu_strategy": "monotone",
+    "mumps_scaling": 0,
+    "mumps_permuting_scaling": 0,
     "print_level": 0,
 }
+#: IPOPT's default MUMPS scaling, for comparison with `STRONG_IPOPT`
+MUMPS_DEFAULT_SCALING = {"mumps_scaling": 77, "mumps_permuting_scaling": 7}
 WARM_IPOPT = {
     "warm_start_init_point": "yes",
     "warm_start_bound_push": 1e-8,
@@ -431,6 +697,10 @@ RESOLVE_MU_INIT = 1e-8
 
 @dataclass
 class StageResult:
+    """One IPOPT call: wall time `time_s` and process CPU time `cpu_s` (s) of the
+    call; `calls` maps each NLP function (nlp_f, nlp_g, nlp_grad_f, nlp_jac_g,
+    nlp_hess_l) to (calls, CPU s, wall s) inside it, from CasADi's statistics."""
+
     name: str
     eps2: float
     status: str
@@ -438,6 +708,8 @@ class StageResult:
     iters: int
     time_s: float
     objective: float
+    cpu_s: float = float("nan")
+    calls: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -493,11 +765,14 @@ class GaitSolver:
 
     **Arguments:**
     - variant: "naive" (plain MX, casadi.solve, no codegen, IPOPT defaults) or
-      "strong" (mapped SX, compiled C, tuned IPOPT).
+      "strong" (per-block exact derivatives, compiled C, `STRONG_IPOPT`).
     - epigraph: strong only; slack form of the regularised |P| (exact).
     - redundant: append the two redundant constraints of docs/formulation.md.
     - ipopt_options: overrides of the IPOPT options.
     - max_wall_time: IPOPT wall-time limit per stage (s).
+    - derivatives: strong only; "blocks" (per-block exact derivatives, the
+      default) or "graph" (CasADi's derivatives of the whole mapped graph,
+      kept for comparison); see `compiled_library`.
     """
 
     def __init__(
@@ -508,6 +783,7 @@ class GaitSolver:
         epigraph=False,
         ipopt_options=None,
         max_wall_time=None,
+        derivatives="blocks",
     ):
         if variant not in ("naive", "strong"):
             raise ValueError(f"variant must be 'naive' or 'strong', got {variant!r}")
@@ -527,7 +803,9 @@ class GaitSolver:
         self.lbg, self.ubg = lbg, ubg
         t0 = time.perf_counter()
         if variant == "strong":
-            so, self.compile_s = compiled_library(N, redundant, self.epigraph)
+            so, self.compile_s = compiled_library(
+                N, redundant, self.epigraph, derivatives=derivatives
+            )
             self.source = str(so)
             self.base = dict(STRONG_IPOPT)
         else:
@@ -541,6 +819,12 @@ class GaitSolver:
         self._solvers = {}
         self._solver(False)  # creating the solver is setup, not solve time
         self.setup_s = time.perf_counter() - t0
+
+    def __getstate__(self):
+        # the IPOPT instances are rebuilt on demand from the compiled library's path
+        state = self.__dict__.copy()
+        state["_solvers"] = {}
+        return state
 
     def _solver(self, warm, mu_init=None):
         key = (warm, mu_init if warm else None)
@@ -604,13 +888,31 @@ class GaitSolver:
         return r, S.stats(), dt
 
     def _stage(self, sol, name, x, lx, lg, masses, eps2, w_cot, w_u2, T, d, mu_init=None):
+        c0 = time.process_time()
         r, st, dt = self.solve_stage(x, masses, eps2, w_cot, w_u2, lx, lg, T, d, mu_init)
+        cpu = time.process_time() - c0
         # only a full convergence counts: IPOPT's "Solved_To_Acceptable_Level" has a
         # dual-infeasibility tolerance of 1e10 and is not an optimum
         ok = st["return_status"] == "Solve_Succeeded"
+        calls = {
+            fn: (
+                int(st.get(f"n_call_{fn}", 0)),
+                st.get(f"t_proc_{fn}", 0.0),
+                st.get(f"t_wall_{fn}", 0.0),
+            )
+            for fn in NLP_FUNCTIONS
+        }
         sol.stages.append(
             StageResult(
-                name, eps2, st["return_status"], ok, int(st["iter_count"]), dt, float(r["f"])
+                name,
+                eps2,
+                st["return_status"],
+                ok,
+                int(st["iter_count"]),
+                dt,
+                float(r["f"]),
+                cpu,
+                calls,
             )
         )
         return (*(np.array(r[a]).ravel() for a in ("x", "lam_x", "lam_g")), ok)
@@ -638,9 +940,19 @@ class GaitSolver:
         start barrier of a warm re-solve's first stage (None: WARM_IPOPT's).
         """
         masses = np.asarray(masses, float)
+        if masses.shape != (5,) or not np.all(np.isfinite(masses)) or np.any(masses <= 0):
+            raise ValueError(f"masses must be 5 positive numbers (kg), got {masses.tolist()}")
         if x0 is None:
-            w = initial_guess(masses, self.N, T, d) if w0 is None else np.asarray(w0, float)
-            x = self.to_x(w, stages[0][1])
+            if w0 is None:
+                w = initial_guess(masses, self.N, T, d)
+            else:
+                w = np.asarray(w0, float).ravel()
+                if w.shape != (n_vars(self.N),) or not np.all(np.isfinite(w)):
+                    raise ValueError(
+                        f"w0 must hold {n_vars(self.N)} finite numbers (pack(q, dq, u)), "
+                        f"got {w.size}"
+                    )
+            x = self.to_x(w, stages[0][1] if stages else 0.01)
         else:
             x = np.asarray(x0, float)
         lx, lg = lam_x0, lam_g0
@@ -692,6 +1004,17 @@ class GaitSolver:
         sol.cot_reg, sol.cot_abs, _ = cot_values(sol.w, masses, 0.01, self.N, T, d)
         sol.violation = max_violation(sol.w, masses, self.N, T, d)
         return sol
+
+
+def solve_from(solver, masses, q, dq, u, **kwargs):
+    """`solver.solve` from the trajectory q (N+1, 5), dq (N+1, 5), u (N, 4).
+
+    The arrays (rad, rad/s, N m, knot k at t = k T / N) are checked
+    (ValueError naming the field) and packed into w0; `kwargs` go to
+    `GaitSolver.solve` (stages, refine, T, d). Returns the `GaitSolution`.
+    """
+    q, dq, u = check_trajectory(q, dq, u, solver.N)
+    return solver.solve(masses, w0=pack(q, dq, u), **kwargs)
 
 
 def save_npz(path, sol, N=N_DEFAULT, T=T_DEFAULT):
