@@ -232,6 +232,9 @@ def _optimize_starts(args, params, label, spec, progress):
         raise ValueError(f"--starts must be >= 1, got {args.starts}")
     if args.seed < 0:
         raise ValueError(f"--seed must be >= 0, got {args.seed}")
+    for name in ("walk_steps", "push_steps"):
+        if getattr(args, name) < 1:
+            raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
     result = multistart(
         params, spec, starts=args.starts, seed=args.seed, mode=args.mode, progress=progress
     )
@@ -239,7 +242,9 @@ def _optimize_starts(args, params, label, spec, progress):
         f"closed loop of the {len(result.optima)} distinct optima at wn "
         + ", ".join(f"{g:g}" for g in gains)
     )
-    assessments = assess_optima(result, gains)
+    assessments = assess_optima(
+        result, gains, walk_steps=args.walk_steps, push_steps=args.push_steps
+    )
     chosen, rule = choose(result, assessments)
     summary = {
         "params": label,
@@ -571,6 +576,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--wn",
         default="60:100:10",
         help="with --starts: PFL gains of the closed-loop check (default 60:100:10)",
+    )
+    p.add_argument(
+        "--walk-steps",
+        type=int,
+        default=10,
+        help="with --starts: steps of the walk from each optimum's initial state (default 10)",
+    )
+    p.add_argument(
+        "--push-steps",
+        type=int,
+        default=12,
+        help="with --starts: steps walked after each 10 N s push (default 12)",
     )
     p.add_argument(
         "--mode",

@@ -139,6 +139,7 @@ def test_assessment_and_choice(two_starts):
     fixed point that was found), and `choose` takes the lowest-COT stable optimum."""
     from jaxbiped.studies.optima import assess_optima, choose
 
+    # the CLI test below uses the same closed-loop settings: one compilation for both
     ass = assess_optima(two_starts, (70.0, 90.0), walk_steps=2, push_steps=3)
     assert [a.rank for a in ass] == [o.rank for o in two_starts.optima]
     for a in ass:
@@ -184,7 +185,19 @@ def test_cli_starts(tmp_path, capsys):
 
     out = tmp_path / "ms"
     code = main(
-        ["optimize", "--knots", "12", "--starts", "2", "--wn", "80", "--out", str(out), "--json"]
+        [
+            "optimize",
+            "--knots",
+            "12",
+            "--starts",
+            "2",
+            "--wn",
+            "70:90:20",
+            "--out",
+            str(out),
+            "--json",
+        ]
+        + ["--walk-steps", "2", "--push-steps", "3"]
         + ["--no-figures"]
     )
     summary = json.loads(capsys.readouterr().out)
@@ -208,6 +221,8 @@ def test_cli_starts_bad_input(capsys):
     assert main(["optimize", "--knots", "12", "--starts", "0"]) == 2
     assert "--starts" in capsys.readouterr().err
     assert main(["optimize", "--knots", "12", "--starts", "2", "--wn", "0:10:-1"]) == 2
+    assert main(["optimize", "--knots", "12", "--starts", "2", "--walk-steps", "0"]) == 2
+    assert "--walk-steps" in capsys.readouterr().err
 
 
 def test_exported():
