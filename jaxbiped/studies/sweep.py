@@ -15,6 +15,12 @@ Points are processed in chunks; each finished point is written at once
 one killed with SIGKILL, resumes with the finished points loaded from disk.
 Every point keeps its own solver status: a failed point is reported as
 failed, never dropped or averaged in.
+
+Given an `executor` (`jaxbiped.distributed`: a local process pool, a Dask
+cluster), the points go out instead as independent tasks, one point each
+(`PointTask`, solved by `solve_point` with `jaxbiped.gait.optimize`,
+unbatched), and the workers write the same point files, so a sweep resumes
+from the points of any engine.
 """
 
 from __future__ import annotations
@@ -34,16 +40,23 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from tqdm import tqdm
 
 from .. import io, nlp
-from ..cache import ProgramCache
+from ..cache import ProgramCache, enable_compilation_cache
+from ..distributed import run_tasks
 from ..gait import transcription as tr
 from ..gait.continuation import NO_CONTINUATION, Continuation, run_continuation
 from ..gait.guess import default_guess
-from ..gait.optimize import neutral_multipliers, solve_stage, solver_options, static_key
+from ..gait.optimize import (
+    neutral_multipliers,
+    optimize,
+    solve_stage,
+    solver_options,
+    static_key,
+)
 from ..gait.solution import GaitSolution
 from ..gait.spec import GaitSpec
 from ..model import from_masses
 
-__all__ = ["GaitSweep", "sweep_gaits"]
+__all__ = ["GaitSweep", "PointTask", "solve_point", "sweep_gaits"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,6 +70,13 @@ class GaitSweep:
     `cot`, `cot_unregularised`,
     `max_violation (P,)`; trajectories `q, dq (P, N+1, 5)`, `u (P, N, 4)`
     (NaN rows where a point failed before producing a finite iterate).
+    `wall_seconds`: in this process, the solves' time (compilation left out);
+    with an executor, the elapsed time of the run. `compile_seconds`: the
+    compilation time, summed over the worker processes with an executor.
+    `errors`: ``{index: message}`` of the points whose task raised (status
+    ``"error"``, NaN values), with an executor only. `point_seconds (P,)`:
+    with an executor, each point's solve time where this call solved it
+    (NaN where it was loaded or raised); None in this process.
     """
 
     masses: np.ndarray
@@ -72,6 +92,8 @@ class GaitSweep:
     u: np.ndarray
     wall_seconds: float
     compile_seconds: float
+    errors: dict = dataclasses.field(default_factory=dict)
+    point_seconds: np.ndarray | None = None
 
     @property
     def failed(self) -> np.ndarray:
@@ -226,10 +248,179 @@ def _chunk_program(fn, ckey, pb, bar):
     return program
 
 
+def _points_dir(out_dir, m, spec, warm, stages):
+    """``out_dir/points`` (made), with the sweep's description in ``out_dir/sweep.json``."""
+    if out_dir is None:
+        return None
+    points = Path(out_dir) / "points"
+    points.mkdir(parents=True, exist_ok=True)
+    io.atomic_write_json(
+        Path(out_dir) / "sweep.json",
+        dict(
+            masses=m,
+            spec={f.name: getattr(spec, f.name) for f in dataclasses.fields(spec)},
+            warm_start=warm,
+            stages=stages,
+            versions=io.package_versions(),
+        ),
+    )
+    return points
+
+
+def _sweep_tasks(m, spec, init, continuation, options, out_dir, executor, progress):
+    """`sweep_gaits` with one task per point on `executor` (`run_tasks`)."""
+    changes = _option_changes(options, spec)
+    if continuation is None:
+        continuation = NO_CONTINUATION if init is not None else Continuation()
+    warm = init is not None
+    points = _points_dir(out_dir, m, spec, warm, continuation.stages(spec))
+    d = jax.config.jax_compilation_cache_dir
+    cache = str(d) if d and "://" not in str(d) else None
+    start = _on_host(init)
+    tasks = [PointTask(m[i], spec, continuation, start, changes, cache) for i in range(len(m))]
+    run = run_tasks(
+        solve_point,
+        tasks,
+        executor=executor,
+        store=points,
+        keys=[_sweep_key(row, spec, warm) for row in m],
+        progress=progress,
+        unit="point",
+        is_failure=lambda r: not r["converged"],
+    )
+    P, n1, ni = len(m), spec.knots + 1, spec.n_inputs
+    out = dict(
+        status=["error"] * P,
+        converged=np.zeros(P, bool),
+        iterations=np.zeros(P, int),
+        attempts=np.zeros(P, int),
+        cot=np.full(P, np.nan),
+        cot_unregularised=np.full(P, np.nan),
+        max_violation=np.full(P, np.nan),
+        q=np.full((P, n1, 5), np.nan),
+        dq=np.full((P, n1, 5), np.nan),
+        u=np.full((P, ni, 4), np.nan),
+    )
+    seconds, compile_s = np.full(P, np.nan), 0.0
+    for i, r in enumerate(run.results):
+        if r is None:
+            continue
+        for k in out:
+            if k in r:  # a point file of an older version may lack some
+                out[k][i] = r[k]
+        if not run.loaded[i]:
+            seconds[i] = r.get("solve_seconds", np.nan)
+            compile_s += r.get("compile_seconds", 0.0)
+    return GaitSweep(
+        masses=m,
+        status=tuple(str(s) for s in out.pop("status")),
+        **out,
+        wall_seconds=run.wall_seconds,
+        compile_seconds=compile_s,
+        errors=dict(run.errors),
+        point_seconds=seconds,
+    )
+
+
 def _point_summary(spec, params, x):
     traj = tr.unflatten(x, spec)
     data = tr.GaitData.make(params, spec)
     return traj, tr.cot(traj, data, spec), tr.cot_unregularised(traj, data, spec)
+
+
+@dataclasses.dataclass(frozen=True)
+class PointTask:
+    """One point of a sweep as a worker receives it: small and picklable.
+
+    `masses (5,)` kg; `spec`; `continuation`; `init`: the warm start (a
+    `GaitSolution` with NumPy leaves) or None; `option_changes`: ``(name,
+    value)`` of the `SolverOptions` fields that differ from
+    ``solver_options(spec)`` (the worker builds the rest, so the knot
+    structure is not shipped with every task); `cache_dir`: the client's
+    persistent compilation cache folder, used by a worker that has none
+    where the folder exists (a shared filesystem).
+    """
+
+    masses: np.ndarray
+    spec: GaitSpec
+    continuation: Continuation
+    init: GaitSolution | None = None
+    option_changes: tuple = ()
+    cache_dir: str | None = None
+
+
+_WORKER_OPTIONS: dict = {}  # a worker's options by (spec, changes): one compile per pair
+
+
+def _worker_options(spec: GaitSpec, changes: tuple):
+    if not changes:
+        return None  # optimize's own default, built once per process
+    key = (static_key(spec), hashlib.sha1(repr(changes).encode()).hexdigest())
+    if key not in _WORKER_OPTIONS:
+        _WORKER_OPTIONS[key] = dataclasses.replace(solver_options(spec), **dict(changes))
+    return _WORKER_OPTIONS[key]
+
+
+def _same(a, b) -> bool:
+    try:
+        return a is b or bool(a == b)
+    except Exception:  # arrays, or values that do not compare: treat as changed
+        return False
+
+
+def _option_changes(options, spec: GaitSpec) -> tuple:
+    if options is None:
+        return ()
+    if not isinstance(options, nlp.SolverOptions):
+        raise ValueError(f"options must be a SolverOptions or None, got {type(options).__name__}")
+    default = solver_options(spec)
+    return tuple(
+        (f.name, getattr(options, f.name))
+        for f in dataclasses.fields(options)
+        if not _same(getattr(options, f.name), getattr(default, f.name))
+    )
+
+
+def _on_host(sol: GaitSolution | None):
+    """`sol` with NumPy leaves: what a task carries is values, not device arrays."""
+    if sol is None:
+        return None
+    host = functools.partial(jax.tree_util.tree_map, np.asarray)
+    return dataclasses.replace(sol, params=host(sol.params), result=host(sol.result))
+
+
+def solve_point(task: PointTask) -> dict:
+    """Solve one sweep point in this process (`jaxbiped.gait.optimize`,
+    unbatched), for `jaxbiped.distributed.run_tasks`: the point file's
+    entries, plus `solve_seconds` and `compile_seconds` (s)."""
+    spec = task.spec
+    cache = task.cache_dir
+    if cache and Path(cache).is_dir() and not jax.config.jax_compilation_cache_dir:
+        enable_compilation_cache(cache)
+    sol = optimize(
+        from_masses(task.masses),
+        spec,
+        init=task.init,
+        continuation=task.continuation,
+        options=_worker_options(spec, task.option_changes),
+    )
+    # each run of the schedule solves all its stages (one problem: no parking)
+    attempts = len(sol.stages) // len(task.continuation.stages(spec))
+    return dict(
+        masses=np.asarray(task.masses, float),
+        status=sol.status,
+        converged=sol.converged,
+        iterations=sol.iterations,
+        attempts=attempts,
+        cot=sol.cot,
+        cot_unregularised=sol.cot_unregularised,
+        max_violation=float(sol.result.max_violation),
+        q=sol.q,
+        dq=sol.dq,
+        u=sol.u,
+        solve_seconds=sol.solve_seconds,
+        compile_seconds=sol.compile_seconds if np.isfinite(sol.compile_seconds) else 0.0,
+    )
 
 
 def sweep_gaits(
@@ -243,6 +434,7 @@ def sweep_gaits(
     out_dir=None,
     devices=None,
     vectorize: bool | None = None,
+    executor=None,
     progress: bool = True,
 ) -> GaitSweep:
     """Optimize the gait for each mass distribution, batched under `vmap`.
@@ -269,6 +461,12 @@ def sweep_gaits(
             slowest point's loops, about twice the unbatched cost even for a
             batch of one). Default: False when the chunk holds one point per
             device, else True.
+        executor: a `concurrent.futures.Executor` (`jaxbiped.distributed.local_pool`,
+            a Dask client's ``get_executor()``) to solve the points on, one
+            task per point (`solve_point`), instead of in this process;
+            `chunk`, `devices` and `vectorize` do not apply. The point files
+            are the same, so either form resumes the other's sweep; give
+            `out_dir` so that a killed worker or client loses no finished point.
         progress: show a progress bar on stderr.
 
     Returns:
@@ -280,6 +478,13 @@ def sweep_gaits(
     if init is not None and not isinstance(init, GaitSolution):
         raise ValueError("init must be a GaitSolution or None")
     P = m.shape[0]
+    if executor is not None:
+        if chunk is not None or devices is not None or vectorize is not None:
+            raise ValueError(
+                "chunk, devices and vectorize are for the sweep in this process; "
+                "with an executor each task is one point"
+            )
+        return _sweep_tasks(m, spec, init, continuation, options, out_dir, executor, progress)
     devices = list(jax.devices() if devices is None else devices)
     nd = len(devices)
     chunk = P if chunk is None else int(chunk)
@@ -301,20 +506,7 @@ def sweep_gaits(
     stages = continuation.stages(spec)
     warm = init is not None
 
-    points = None
-    if out_dir is not None:
-        points = Path(out_dir) / "points"
-        points.mkdir(parents=True, exist_ok=True)
-        io.atomic_write_json(
-            Path(out_dir) / "sweep.json",
-            dict(
-                masses=m,
-                spec={f.name: getattr(spec, f.name) for f in dataclasses.fields(spec)},
-                warm_start=warm,
-                stages=stages,
-                versions=io.package_versions(),
-            ),
-        )
+    points = _points_dir(out_dir, m, spec, warm, stages)
 
     n1, ni = spec.knots + 1, spec.n_inputs
     out = dict(
