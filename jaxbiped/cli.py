@@ -498,6 +498,9 @@ def build_parser() -> argparse.ArgumentParser:
     from .codesign.cli import add_parser as _add_codesign_parser
 
     _add_codesign_parser(sub)
+    from .studies.sweep_cli import add_parser as _add_sweep_parser
+
+    _add_sweep_parser(sub)
     return parser
 
 

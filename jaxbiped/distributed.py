@@ -290,14 +290,15 @@ def _check_workers(workers) -> int:
     return int(workers)
 
 
-def local_pool(workers: int | None = None, *, one_thread: bool = True) -> cf.ProcessPoolExecutor:
+def local_pool(workers: int | None = None, *, one_thread: bool = False) -> cf.ProcessPoolExecutor:
     """A pool of `workers` local processes (default: one per core available), ``spawn``ed.
 
     Each worker uses this process's persistent compilation cache folder, if
     one is on (`jaxbiped.enable_compilation_cache`), so that all but the
     first load the programs the first compiled. `one_thread`: each worker's
-    XLA runs its operations on one thread (``XLA_FLAGS``), so that W
-    workers use W cores rather than competing for them.
+    XLA runs its operations on one thread (``XLA_FLAGS``). Off by default:
+    the flags change the compiled programs, so the workers would neither
+    share this process's cached programs nor round exactly as it does.
 
     A worker process that dies (killed, out of memory) breaks a Python
     process pool: its tasks in flight and those not yet started are reported
@@ -324,15 +325,29 @@ def _dask():
     return distributed
 
 
+def _worker_env(one_thread: bool) -> dict:
+    """Environment of a local Dask worker: this process's compilation cache,
+    and optionally one intra-op thread in XLA."""
+    env = {}
+    cache = _cache_dir()
+    if cache:
+        env["JAX_COMPILATION_CACHE_DIR"] = cache
+    if one_thread:
+        env["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _ONE_THREAD_FLAGS).strip()
+    return env
+
+
 @contextlib.contextmanager
-def dask_executor(scheduler: str | None = None, *, workers: int | None = None):
+def dask_executor(
+    scheduler: str | None = None, *, workers: int | None = None, one_thread: bool = False
+):
     """A Dask client's executor (``Client.get_executor()``), closed on exit.
 
     `scheduler`: the address of a running Dask scheduler (``tcp://host:8786``),
     whose workers run the tasks; None starts a ``LocalCluster`` of `workers`
-    processes (default: one per core), one thread each, with one intra-op
-    thread in XLA, for as long as the block runs. Dask replaces a worker that
-    dies and runs its unfinished tasks elsewhere.
+    processes (default: one per core), one task at a time each, for as long
+    as the block runs (`one_thread`: as for `local_pool`). Dask replaces a
+    worker that dies and runs its unfinished tasks elsewhere.
 
     Raises:
         ImportError: Dask is not installed (``pip install 'jaxbiped[distributed]'``).
@@ -349,7 +364,7 @@ def dask_executor(scheduler: str | None = None, *, workers: int | None = None):
                     threads_per_worker=1,
                     processes=True,
                     dashboard_address=None,
-                    env={"XLA_FLAGS": (os.environ.get("XLA_FLAGS", "") + " " + _ONE_THREAD_FLAGS)},
+                    env=_worker_env(one_thread),
                 )
             )
             client = stack.enter_context(distributed.Client(cluster))
