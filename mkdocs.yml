@@ -14,6 +14,7 @@ nav:
   - Results: results.md
   - Reproducing the paper: reproduce.md
   - Co-design: codesign.md
+  - Distributed sweeps: distributed.md
   - Reports:
       - Full reproduction: reproduce_full/report.md
       - Quick reproduction: reproduce_quick/report.md
@@ -28,6 +29,7 @@ nav:
       - jaxbiped.studies: api/studies.md
       - jaxbiped.codesign: api/codesign.md
       - jaxbiped.cache: api/cache.md
+      - jaxbiped.distributed: api/distributed.md
 
 theme:
   name: mkdocs

@@ -7,7 +7,17 @@
 (b) a Python loop of `jaxbiped.optimize`, one point at a time;
 (c) a Python loop of IPOPT solves (the strong CasADi baseline of
     `support/casadi_biped`: mapped SX, generated C, MUMPS) on the same
-    formulation.
+    formulation;
+(d) the engines of `jaxbiped.distributed`: the same P points solved cold
+    (the default guess and the full continuation: a study's solves of a few
+    seconds each), one task per point (`sweep_gaits(executor=...)`'s
+    `solve_point`), in one process, on a local pool of 2 processes and on a
+    Dask LocalCluster of 2 worker processes, each after a warm-up of one
+    task per worker (start, sparsity, compile). Per engine: wall time,
+    points per second, and the engine's overhead per point: the time its
+    workers spent, up to their last task, outside the stage solves (the
+    solve's own set-up, the transfers, the scheduling and the point file
+    included), and apart the idle tail of the workers that finished first.
 
 Every point is warm-started (primal and dual) from each solver's own set-5
 optimum and solves the final stage (COT, eps^2 = 0.01), as a sweep around a
@@ -20,20 +30,27 @@ per second count solve time only and, separately, wall time including
 compilation; each point's iteration count is kept for (a), (a') and (b).
 
     python -m benchmarks sweep_throughput
+    python -m benchmarks.sweep_throughput --engines [--quick]   # (d) alone: results/sweep_engines.json
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+import os
+import tempfile
 import time
+from pathlib import Path
 
 import jax
 import numpy as np
 
 import jaxbiped as jb
+from jaxbiped import distributed as dist
 from jaxbiped.gait import transcription as tr
 from jaxbiped.gait.optimize import WARM_RESOLVE, solver_options
 from jaxbiped.model.params import PAPER_MASS_SETS
+from jaxbiped.studies.sweep import PointTask, solve_point
 
 from .tables import fmt, md_table
 
@@ -172,6 +189,132 @@ def run_ipopt(masses, spec, cold, warm_mu=None):
     return out
 
 
+def timed_point(task: PointTask) -> dict:
+    """`solve_point`, with the worker's pid and the wall-clock start and end
+    of the task (s since the epoch: comparable across local processes)."""
+    t0 = time.time()
+    out = solve_point(task)
+    return dict(out, pid=os.getpid(), start=t0, end=time.time())
+
+
+def _engine_run(name, executor, tasks, workers):
+    """Warm-up (one task per worker), then every task, timed; see (d) above."""
+    t0 = time.perf_counter()
+    warm = dist.run_tasks(timed_point, [tasks[0]] * workers, executor=executor, progress=False)
+    warmup_s = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory() as store:  # the point files are part of the cost
+        start = time.time()
+        run = dist.run_tasks(timed_point, tasks, executor=executor, store=store, progress=False)
+        stop = time.time()
+    rows = [r for r in run.results if r is not None]
+    solve = sum(r["solve_seconds"] for r in rows)
+    compile_s = sum(
+        r["compile_seconds"] for r in rows
+    )  # 0 after a warm-up that reached every worker
+    last = {}
+    for r in rows:
+        last[r["pid"]] = max(last.get(r["pid"], start), r["end"])
+    busy = sum(e - start for e in last.values())
+    P = len(tasks)
+    return dict(
+        engine=name,
+        workers=workers,
+        worker_pids_in_warmup=len({r["pid"] for r in warm.results if r is not None}),
+        worker_pids=len(last),
+        points=P,
+        errors=run.errors,
+        statuses=[r["status"] if r is not None else "error" for r in run.results],
+        cot=[r["cot"] if r is not None else None for r in run.results],
+        iterations=[r["iterations"] if r is not None else None for r in run.results],
+        warmup_seconds=warmup_s,
+        wall_seconds=run.wall_seconds,
+        points_per_second=P / run.wall_seconds,
+        solve_seconds=solve,
+        solve_seconds_per_point=solve / max(len(rows), 1),
+        compile_seconds_in_run=compile_s,
+        overhead_seconds_per_point=(busy - solve - compile_s) / P,
+        overhead_fraction=(busy - solve - compile_s) / solve if solve > 0 else None,
+        idle_tail_seconds_per_point=sum(stop - e for e in last.values()) / P,
+    )
+
+
+def run_engines(knots, points, workers=2):
+    """(d): the P cold solves in one process, on `local_pool(workers)` and on a
+    Dask LocalCluster of `workers` processes."""
+    spec = jb.GaitSpec(knots=knots, exempt=5)
+    masses = mass_grid(points)
+    cont = jb.gait.Continuation()
+    tasks = [PointTask(m, spec, cont) for m in masses]
+    out = {"one process": _engine_run("one process", None, tasks, 1)}
+    print("engines: one process done", flush=True)
+    with dist.local_pool(workers) as pool:
+        out["local pool"] = _engine_run(f"local_pool({workers})", pool, tasks, workers)
+    print("engines: local pool done", flush=True)
+    with dist.dask_executor(workers=workers) as ex:
+        out["dask"] = _engine_run(f"Dask LocalCluster, {workers} workers", ex, tasks, workers)
+    print("engines: dask done", flush=True)
+    base = out["one process"]
+    for r in out.values():
+        r["speedup"] = base["wall_seconds"] / r["wall_seconds"]
+        same = [a == b for a, b in zip(r["statuses"], base["statuses"], strict=True)]
+        r["same_status_as_one_process"] = int(sum(same))
+        d = [
+            abs(a - b) / abs(b)
+            for a, b in zip(r["cot"], base["cot"], strict=True)
+            if a is not None and b is not None
+        ]
+        r["max_rel_cot_difference"] = max(d) if d else None
+    return dict(
+        knots=knots,
+        points=points,
+        workers=workers,
+        start="cold (default guess, full continuation)",
+        masses=masses.tolist(),
+        engines=out,
+        cores=len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+    )
+
+
+def engines_table(res):
+    rows = []
+    for r in res["engines"].values():
+        rows.append(
+            (
+                r["engine"],
+                f"{sum(s == 'converged' for s in r['statuses'])}/{r['points']}",
+                fmt(r["warmup_seconds"]),
+                fmt(r["wall_seconds"]),
+                fmt(r["points_per_second"]),
+                fmt(r["speedup"]),
+                fmt(r["solve_seconds_per_point"]),
+                fmt(r["overhead_seconds_per_point"]),
+                f"{100 * r['overhead_fraction']:.1f} %"
+                if r["overhead_fraction"] is not None
+                else "-",
+                fmt(r["idle_tail_seconds_per_point"]),
+            )
+        )
+    return (
+        f"Engines: N = {res['knots']}, {res['points']} points, {res['start']}, "
+        f"{res['workers']} workers.\n\n"
+        + md_table(
+            [
+                "engine",
+                "converged",
+                "warm-up (s)",
+                "wall (s)",
+                "points/s",
+                "vs one process",
+                "solve per point (s)",
+                "overhead per point (s)",
+                "overhead / solve",
+                "idle tail per point (s)",
+            ],
+            rows,
+        )
+    )
+
+
 def run(knots, points, cold=False, warm_mu=None):
     spec = jb.GaitSpec(knots=knots, exempt=5)  # the CasADi baseline exempts 5 knots at each end
     masses = mass_grid(points)
@@ -197,6 +340,7 @@ def run(knots, points, cold=False, warm_mu=None):
     print("loop done", flush=True)
     results["ipopt"] = run_ipopt(masses, spec, cold, warm_mu=warm_mu)
     print("ipopt done", flush=True)
+    results["engines"] = run_engines(knots, points)
     return dict(
         knots=knots,
         points=points,
@@ -211,6 +355,7 @@ def run(knots, points, cold=False, warm_mu=None):
 
 def table(res):
     rows = []
+    engines = res["results"].get("engines")
     for key in ("batched", "chunked", "loop", "ipopt"):
         r = res["results"].get(key)
         if r is None:
@@ -245,6 +390,7 @@ def table(res):
             ],
             rows,
         )
+        + ("" if engines is None else "\n\n" + engines_table(engines))
     )
 
 
@@ -255,3 +401,34 @@ def headline(res):
         f"{fmt(r['batched']['solve_seconds'])} s, IPOPT loop {fmt(r['ipopt']['solve_seconds'])} s, "
         f"`optimize` loop {fmt(r['loop']['solve_seconds'])} s"
     )
+
+
+def main(argv=None) -> int:
+    """``python -m benchmarks.sweep_throughput --engines [--quick]``: (d) alone."""
+    from . import metadata
+
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.sweep_throughput")
+    ap.add_argument("--engines", action="store_true", required=True, help="run (d) alone")
+    ap.add_argument("--quick", action="store_true", help="N = 20, 4 points")
+    ap.add_argument("--out", type=Path, default=None, help="results file")
+    a = ap.parse_args(argv)
+    settings = {"knots": 20, "points": 4} if a.quick else {"knots": 60, "points": 32}
+    if a.quick:  # as `python -m benchmarks --quick`: not results, a check that it runs
+        jb.enable_compilation_cache()
+    root = Path(__file__).resolve().parent / "results"
+    out = a.out or (root / "quick" if a.quick else root) / "sweep_engines.json"
+    t0 = time.perf_counter()
+    res = run_engines(**settings)
+    meta = metadata.collect(a.quick, settings)
+    meta["wall_seconds"] = time.perf_counter() - t0
+    metadata.write_results(out, meta, res)
+    print(engines_table(res))
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    # through the package module, so that the workers unpickle `timed_point` by its name
+    from benchmarks.sweep_throughput import main as _main
+
+    raise SystemExit(_main())

@@ -13,6 +13,7 @@ _jax.config.update("jax_enable_x64", True)
 
 from . import codesign as codesign  # noqa: E402  (the module; codesign.codesign is the optimizer)
 from . import control as control  # noqa: E402
+from . import distributed as distributed  # noqa: E402
 from . import gait as gait  # noqa: E402
 from . import model as model  # noqa: E402
 from . import nlp as nlp  # noqa: E402
@@ -33,6 +34,8 @@ from .codesign import pareto_front as pareto_front  # noqa: E402
 from .control import PFL as PFL  # noqa: E402
 from .control import TVLQR as TVLQR  # noqa: E402
 from .control import Reference as Reference  # noqa: E402
+from .distributed import local_pool as local_pool  # noqa: E402
+from .distributed import run_tasks as run_tasks  # noqa: E402
 from .gait import GaitSolution as GaitSolution  # noqa: E402
 from .gait import GaitSpec as GaitSpec  # noqa: E402
 from .gait import Trajectory as Trajectory  # noqa: E402
@@ -79,10 +82,12 @@ __all__ = [
     "control",
     "default_guess",
     "design_metrics",
+    "distributed",
     "enable_compilation_cache",
     "fixed_point",
     "from_masses",
     "gait",
+    "local_pool",
     "minimize",
     "model",
     "nlp",
@@ -92,6 +97,7 @@ __all__ = [
     "paper_params",
     "pareto_front",
     "reproduce",
+    "run_tasks",
     "simulate",
     "simulate_step",
     "stability",

@@ -32,7 +32,16 @@ MODEL_API = [
     "swing_foot_position",
 ]
 # the documented top level (README, "Layout" and "Using it"): subpackages, then names
-TOP_MODULES = ["control", "codesign", "gait", "model", "nlp", "simulate", "stability"]
+TOP_MODULES = [
+    "control",
+    "codesign",
+    "distributed",
+    "gait",
+    "model",
+    "nlp",
+    "simulate",
+    "stability",
+]
 TOP_API = [
     "optimize",
     "GaitSpec",
@@ -69,6 +78,8 @@ TOP_API = [
     "optimal_cot",
     "optimal_cot_gradient",
     "pareto_front",
+    "run_tasks",
+    "local_pool",
 ]
 
 
