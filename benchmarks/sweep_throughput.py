@@ -200,7 +200,8 @@ def timed_point(task: PointTask) -> dict:
 def _engine_run(name, executor, tasks, workers):
     """Warm-up (one task per worker), then every task, timed; see (d) above."""
     t0 = time.perf_counter()
-    warm = dist.run_tasks(timed_point, [tasks[0]] * workers, executor=executor, progress=False)
+    # distinct tasks: Dask runs identical ones (one key) once
+    warm = dist.run_tasks(timed_point, tasks[:workers], executor=executor, progress=False)
     warmup_s = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as store:  # the point files are part of the cost
         start = time.time()

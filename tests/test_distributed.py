@@ -289,3 +289,25 @@ def test_killed_client_restarted_loses_no_point(dask_client, tmp_path):
     assert sorted(versions) == [f"{i:05d}.npz" for i in range(5)]
     assert all(len(v) == 1 for v in versions.values()), versions
     assert all(versions[n] == v for n, v in before.items())
+
+
+def test_sweep_command_reads_masses(tmp_path):
+    from jaxbiped.cli import build_parser
+    from jaxbiped.studies.sweep_cli import _masses
+
+    parse = build_parser().parse_args
+    text = tmp_path / "m.txt"
+    text.write_text("7, 7, 3, 3, 50\n6 6 4 4 50\n")
+    np.save(tmp_path / "m.npy", SETS[:2])
+    out = ["--out", str(tmp_path / "o")]
+    assert _masses(parse(["sweep", "--masses-file", str(text), *out])).tolist() == [
+        [7, 7, 3, 3, 50],
+        [6, 6, 4, 4, 50],
+    ]
+    npy = _masses(parse(["sweep", "--masses-file", str(tmp_path / "m.npy"), *out]))
+    np.testing.assert_array_equal(npy, SETS[:2])
+    np.testing.assert_array_equal(_masses(parse(["sweep", "--sets", "2", "5", *out])), SETS[[1, 4]])
+    with pytest.raises(ValueError, match="--sets"):
+        _masses(parse(["sweep", "--sets", "7", *out]))
+    with pytest.raises(SystemExit):  # argparse: one engine at a time
+        parse(["sweep", "--workers", "2", "--scheduler", "tcp://x:1", *out])
