@@ -15,6 +15,7 @@ nav:
   - Reproducing the paper: reproduce.md
   - Multi-start search: multistart.md
   - Co-design: codesign.md
+  - Distributed sweeps: distributed.md
   - Reports:
       - Full reproduction: reproduce_full/report.md
       - Quick reproduction: reproduce_quick/report.md
@@ -29,6 +30,7 @@ nav:
       - jaxbiped.studies: api/studies.md
       - jaxbiped.codesign: api/codesign.md
       - jaxbiped.cache: api/cache.md
+      - jaxbiped.distributed: api/distributed.md
 
 theme:
   name: mkdocs
