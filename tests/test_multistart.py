@@ -167,17 +167,19 @@ def test_vectorized_closed_loop_matches_the_loop(two_starts):
     from jaxbiped.studies.closed_loop import gain_study_many
 
     sols = list(two_starts.solutions) + [two_starts.solutions[0]]  # G = 3, padded to 4
-    args = (P5, sols[0].t, [s.q for s in sols], [s.dq for s in sols], [s.u for s in sols], [80.0])
-    kw = dict(warmup_steps=1, push_steps=1, push_points=("hip",))
+    gains = [70.0, 90.0]
+    args = (P5, sols[0].t, [s.q for s in sols], [s.dq for s in sols], [s.u for s in sols], gains)
+    kw = dict(warmup_steps=2, push_steps=3)  # the loop shares the assessment test's program
     vec = gain_study_many(*args, vectorize=True, **kw)
     loop = gain_study_many(*args, vectorize=False, **kw)
     assert len(vec) == len(loop) == 3
-    for a, b in zip(vec, loop, strict=True):
-        assert a[0]["fixed_point_found"] == b[0]["fixed_point_found"]
-        assert a[0]["walk_from_nominal_fell"] == b[0]["walk_from_nominal_fell"]
-        if b[0]["fixed_point_found"]:
-            assert a[0]["lambda"] == pytest.approx(b[0]["lambda"], rel=1e-6)
-            assert a[0]["cot_sim"] == pytest.approx(b[0]["cot_sim"], rel=1e-6)
+    for rows_a, rows_b in zip(vec, loop, strict=True):
+        for a, b in zip(rows_a, rows_b, strict=True):
+            assert a["fixed_point_found"] == b["fixed_point_found"]
+            assert a["walk_from_nominal_fell"] == b["walk_from_nominal_fell"]
+            if b["fixed_point_found"]:
+                assert a["lambda"] == pytest.approx(b["lambda"], rel=1e-6)
+                assert a["cot_sim"] == pytest.approx(b["cot_sim"], rel=1e-6)
 
 
 def test_cli_starts(tmp_path, capsys):
