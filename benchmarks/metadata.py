@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from jaxbiped import reproducible
 from jaxbiped.atomic import atomic_write_json
 from jaxbiped.io import cpu_model, package_versions
 
@@ -38,7 +39,7 @@ def versions() -> dict:
 
 
 def collect(quick: bool, settings: dict) -> dict:
-    """Machine, versions, command line, mode, settings and commit of this run."""
+    """Machine, versions, command line, mode, numerics, settings and commit of this run."""
     import jax
 
     return {
@@ -52,6 +53,9 @@ def collect(quick: bool, settings: dict) -> dict:
         "versions": versions(),
         "command": " ".join(["python", "-m", "benchmarks", *sys.argv[1:]]),
         "mode": "quick" if quick else "full",
+        # default or reproducible numerics (jaxbiped.reproducible): which
+        # round-off produced the numbers
+        "numerics": reproducible.mode(),
         "settings": settings,
         "git_commit": git_commit(),
     }

@@ -401,6 +401,12 @@ def _cmd_stability(args):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="jaxbiped", description=__doc__)
+    parser.add_argument(
+        "--reproducible",
+        action="store_true",
+        help="the same bits on every x86-64 CPU with AVX, at some cost in speed "
+        "(jaxbiped.reproducible; docs/reproducibility.md)",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("model", help="evaluate the model at a sample state and print a summary")
@@ -504,6 +510,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.reproducible:
+        # before anything compiles: XLA and OpenBLAS read the settings once
+        from .reproducible import apply
+
+        apply()
     try:
         if getattr(args, "out", None) is not None:
             # before any solve: a folder that cannot be written would lose it
