@@ -13,6 +13,7 @@ nav:
   - Solver: solver.md
   - Results: results.md
   - Reproducing the paper: reproduce.md
+  - Reproducible results: reproducibility.md
   - Co-design: codesign.md
   - Reports:
       - Full reproduction: reproduce_full/report.md

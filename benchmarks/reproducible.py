@@ -49,7 +49,7 @@ COMPARES = (
     "agreement of the best-of-K choice, and the mode's cost (solve time after compilation, "
     "compile time), each configuration in a fresh process."
 )
-FULL = {"knots": [20, 60], "repeat": 5, "starts": 6, "timeout": 3000}
+FULL = {"knots": [20, 60], "repeat": 5, "starts": 4, "timeout": 3000}
 QUICK = {"knots": [10], "repeat": 1, "starts": 2, "timeout": 900, "machines": ["host", "avx2"]}
 
 #: emulated machine -> (the /proc/cpuinfo flag it needs, its environment, cores)

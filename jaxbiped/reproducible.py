@@ -54,7 +54,8 @@ XLA_FLAGS: dict[str, str] = {
     # LLVM reassociate sums, whose order then follows the vector width.
     "xla_cpu_enable_fast_math": "false",
     # Eigen's products (XLA's larger dots) in one thread: with a thread pool
-    # Eigen may split a product's inner dimension by the core count.
+    # they round according to their split among the threads (the gait's bits
+    # change with this flag alone).
     "xla_cpu_multi_thread_eigen": "false",
 }
 
@@ -68,7 +69,8 @@ GLIBC_HWCAPS: tuple[str, ...] = ("-FMA", "-FMA4")
 ENVIRONMENT: dict[str, str] = {
     # the AVX kernels without FMA, instead of the ones chosen for the host
     "OPENBLAS_CORETYPE": "Sandybridge",
-    # one thread, so no split that depends on the core count
+    # one thread, so no split that depends on the core count (a guard: the
+    # gait's small factorisations gave the same bits either way)
     "OPENBLAS_NUM_THREADS": "1",
 }
 
