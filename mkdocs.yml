@@ -14,6 +14,7 @@ nav:
   - Results: results.md
   - Reproducing the paper: reproduce.md
   - Multi-start search: multistart.md
+  - Reproducible results: reproducibility.md
   - Co-design: codesign.md
   - Distributed sweeps: distributed.md
   - Reports:
