@@ -85,6 +85,7 @@ def _write_gait_outputs(sol, out: Path, figures: bool, animation: bool):
 
     from . import plots
     from .io import atomic_savez, atomic_write_json, package_versions
+    from .reproducible import mode as reproducible_mode
 
     out.mkdir(parents=True, exist_ok=True)
     files = {}
@@ -103,6 +104,7 @@ def _write_gait_outputs(sol, out: Path, figures: bool, animation: bool):
         "solver": _summary(sol),
         "stages": [s.__dict__ for s in sol.stages],
         "versions": package_versions(),
+        "numerics": reproducible_mode(),
     }
     files["metadata"] = atomic_write_json(out / "gait.json", meta)
     if figures:
@@ -225,6 +227,7 @@ def _optimize_starts(args, params, label, spec, progress):
     from . import plots
     from .gait import multistart
     from .io import atomic_savez, atomic_write_json
+    from .reproducible import mode as reproducible_mode
     from .studies.optima import assess_optima, choose
 
     gains = _parse_range(args.wn)
@@ -257,6 +260,7 @@ def _optimize_starts(args, params, label, spec, progress):
         "optima": [_optimum_record(o, a) for o, a in zip(result.optima, assessments, strict=True)],
         "chosen": None if chosen is None else chosen.rank,
         "rule": rule,
+        "numerics": reproducible_mode(),
     }
     if args.out is not None:
         out = Path(args.out)
