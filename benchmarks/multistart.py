@@ -9,8 +9,9 @@ continuation stages (u^2, then COT with eps^2 = 1, 0.3, 0.1, 0.03, 0.01):
   compile time apart. Each is one run of the K solves (K solves are tens of
   seconds to minutes: no medians of repeated runs here; per-solve timing with
   medians is in `gait_vs_ipopt`);
-- IPOPT strong (`support.casadi_biped.gait.GaitSolver("strong")`: mapped SX,
-  exact Hessian, generated C, MUMPS) from each of the same starts.
+- IPOPT strong (`support.casadi_biped.gait.GaitSolver("strong")`: per-block
+  exact derivatives, generated C, MUMPS) from each of the same starts, with
+  jaxbiped's iteration limit per stage (1000).
 
 Each solver's converged starts (max violation <= 1e-8) are grouped into
 distinct optima by the same rule (`jaxbiped.gait.distinct_optima`), and every
@@ -24,6 +25,7 @@ from its own initial state, the three 10 N s pushes).
 from __future__ import annotations
 
 import dataclasses
+import sys
 import time
 
 import numpy as np
@@ -44,7 +46,10 @@ COMPARES = (
     "paper set: `jaxbiped.gait.multistart` (loop, and a vmapped batch) against IPOPT strong "
     "from the same starts: distinct optima, best COT, how many walk stably, time for the 16."
 )
-FULL = {"sets": [1, 2, 3, 4, 5], "starts": 16, "knots": 60, "batch_sets": [5], "seed": 0}
+FULL = {"sets": [5, 1, 2, 3, 4], "starts": 16, "knots": 60, "batch_sets": [5], "seed": 0}
+#: IPOPT's iteration limit per stage: jaxbiped's (`solver_options`), so that a start
+#: neither solver can solve costs both the same budget
+IPOPT_MAX_ITER = 1000
 QUICK = {"sets": [5], "starts": 3, "knots": 20, "batch_sets": [5], "seed": 0}
 
 
@@ -122,7 +127,14 @@ def _summary(optima_rows, per_start):
 
 def _jaxbiped(params, spec, starts, seed, batch):
     t0 = time.perf_counter()
-    loop = multistart(params, spec, starts=starts, seed=seed, mode="loop")
+    loop = multistart(
+        params,
+        spec,
+        starts=starts,
+        seed=seed,
+        mode="loop",
+        progress=lambda line: print(f"  jaxbiped {line}", file=sys.stderr, flush=True),
+    )
     loop_wall = time.perf_counter() - t0
     # solve times exclude compilation (timed apart by `optimize`)
     single = loop.solutions[0]
@@ -156,6 +168,12 @@ def _ipopt(solver, params, spec, guesses):
     t = np.linspace(0.0, float(spec.duration), spec.knots + 1)
     for i, g in enumerate(guesses):
         s = solver.solve(masses, w0=np.asarray(tr.flatten(g)))
+        print(
+            f"  IPOPT start {i}: {'converged' if s.success else 'failed'}, {s.iters} iterations, "
+            f"COT {s.cot_reg:.5f}, {s.solve_time:.1f} s",
+            file=sys.stderr,
+            flush=True,
+        )
         arr = s.arrays(spec.knots, float(spec.duration))
         viol = float(s.violation["max"])
         ok = bool(s.success) and viol <= VIOLATION_TOL
@@ -188,7 +206,7 @@ def run(sets, starts, knots, batch_sets, seed):
     from support.casadi_biped import gait as cg
 
     spec = _spec(knots)
-    solver = cg.GaitSolver("strong", N=knots)
+    solver = cg.GaitSolver("strong", N=knots, ipopt_options={"max_iter": IPOPT_MAX_ITER})
     rows = []
     for k in sets:
         p = model.paper_params(k)
@@ -211,6 +229,7 @@ def run(sets, starts, knots, batch_sets, seed):
         "gains": list(DEFAULT_GAINS),
         "options": spec.options_summary(),
         "setup_seconds_ipopt": float(solver.setup_s),
+        "ipopt_max_iter_per_stage": IPOPT_MAX_ITER,
         "sets": rows,
     }
 
