@@ -17,6 +17,7 @@ CODES = {
     "RESTORATION_FAILED": 5,
     "LINEAR_SOLVER_FAILED": 6,
     "DIVERGING": 7,
+    "ACCEPTABLE": 8,
 }
 
 

@@ -7,8 +7,15 @@ import pytest
 
 from jaxbiped.nlp import SolverOptions, Status
 from jaxbiped.nlp._minimize import _Spec
+from jaxbiped.nlp.ipm.barrier import barrier_floor
 from jaxbiped.nlp.ipm.problem import make_problem
-from jaxbiped.nlp.ipm.termination import converged, optimality_measures, stop_status
+from jaxbiped.nlp.ipm.termination import (
+    acceptable,
+    acceptable_count,
+    converged,
+    optimality_measures,
+    stop_status,
+)
 
 OPT = SolverOptions()
 
@@ -80,3 +87,47 @@ def test_stop_status_precedence():
     assert int(stop_status(F, T, z + 1e21, it, OPT)) == Status.DIVERGING
     assert int(stop_status(F, T, z, it, OPT)) == Status.MAX_ITERATIONS
     assert int(stop_status(F, T, z, it - 1, OPT)) == Status.RUNNING
+
+
+def test_acceptable_level_is_looser_than_convergence():
+    # |grad L| = 1e-7: above tol (s_d = 1 here), below acceptable_tol
+    p, z, meas = _point(1.0 - 1e-7)
+    viol = p.violation(z, jnp.zeros(1), jnp.ones(1))
+    assert not bool(converged(meas, viol, 1.0, OPT))
+    assert bool(acceptable(meas, viol, 1.0, OPT))
+    # each acceptable tolerance applies
+    assert not bool(acceptable(meas, viol, 1.0, SolverOptions(acceptable_tol=1e-8)))
+    assert not bool(acceptable(meas, jnp.asarray(0.1), 1.0, OPT))  # violation > 1e-2
+    _, _, far = _point(1.0, shift=0.1)  # complementarity 0.1 > 1e-2
+    assert not bool(acceptable(far, viol, 1.0, SolverOptions(acceptable_tol=1.0)))
+
+
+def test_the_acceptable_run_counts_only_floor_iterates():
+    T, F = jnp.asarray(True), jnp.asarray(False)
+    c = jnp.asarray(4)
+    assert int(acceptable_count(c, T, T, T)) == 5
+    assert int(acceptable_count(c, T, F, T)) == 0  # mu above its floor
+    assert int(acceptable_count(c, F, T, T)) == 0  # not acceptable: the run restarts
+    assert int(acceptable_count(c, F, T, F)) == 4  # restoration / estimate: not counted
+
+
+def test_stop_status_acceptable_after_the_run():
+    z = jnp.zeros(2)
+    T, F = jnp.asarray(True), jnp.asarray(False)
+    it, k = jnp.asarray(3), OPT.acceptable_iter
+    assert int(stop_status(F, T, z, it, OPT, k)) == Status.ACCEPTABLE
+    assert int(stop_status(F, T, z, it, OPT, k - 1)) == Status.RUNNING
+    assert int(stop_status(T, T, z, it, OPT, k)) == Status.CONVERGED  # converged first
+    off = SolverOptions(acceptable_iter=0)
+    assert int(stop_status(F, T, z, it, off, 10**6)) == Status.RUNNING
+    with pytest.raises(ValueError, match="acceptable_iter"):
+        SolverOptions(acceptable_iter=-1)
+
+
+def test_the_barrier_floor_carries_the_complementarity_tolerance_into_the_scaling():
+    # with the objective scaled by 4e-7 (HS99) the unscaled complementarity
+    # compl / obj_scale <= compl_inf_tol needs mu below 4e-11
+    assert barrier_floor(OPT, 1.0) == barrier_floor(OPT)
+    assert float(barrier_floor(OPT, jnp.asarray(4e-7))) == pytest.approx(4e-7 * 1e-4 / 10)
+    # scaled down only moderately, the floor is tol / 10 as without scaling
+    assert float(barrier_floor(OPT, jnp.asarray(0.5))) == pytest.approx(OPT.tol / 10)

@@ -14,6 +14,7 @@ algorithm's parts live in `ipm`.
 from ._minimize import minimize
 from ._options import SolverOptions
 from ._results import (
+    ACCEPTABLE,
     CONVERGED,
     DIVERGING,
     INFEASIBLE,
@@ -50,4 +51,5 @@ __all__ = [
     "RESTORATION_FAILED",
     "LINEAR_SOLVER_FAILED",
     "DIVERGING",
+    "ACCEPTABLE",
 ]

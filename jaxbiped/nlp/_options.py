@@ -32,6 +32,14 @@ class SolverOptions:
       compl_inf_tol: unscaled complementarity tolerance.
       max_iter: maximum number of interior-point iterations (restoration
         iterations included).
+      acceptable_tol, acceptable_iter, acceptable_dual_inf_tol,
+        acceptable_constr_viol_tol, acceptable_compl_inf_tol: IPOPT's
+        acceptable level: a solve whose iterates pass these looser tests
+        (``E_0 <= acceptable_tol``, the unscaled dual infeasibility,
+        violation and complementarity) ``acceptable_iter`` times in a row,
+        with the barrier parameter at its floor, stops with status
+        ``acceptable`` (not ``converged``); ``acceptable_iter = 0`` turns
+        the test off.
       mu_init: initial barrier parameter (use e.g. 1e-6 for a warm start).
       bound_push: relative push of ``x0`` (and slacks) into the interior.
       warm_start_bound_push: push used instead when ``init_multipliers`` is
@@ -61,6 +69,11 @@ class SolverOptions:
     dual_inf_tol: float = 1.0
     compl_inf_tol: float = 1e-4
     max_iter: int = 500
+    acceptable_tol: float = 1e-6
+    acceptable_iter: int = 15
+    acceptable_dual_inf_tol: float = 1e10
+    acceptable_constr_viol_tol: float = 1e-2
+    acceptable_compl_inf_tol: float = 1e-2
     mu_init: float = 0.1
     bound_push: float = 1e-2
     warm_start_bound_push: float = 1e-6
@@ -88,7 +101,17 @@ class SolverOptions:
     implicit_gmres_iter: int = 10  # GMRES steps per restart of the "kkt" tangent solve
 
     def __post_init__(self):
-        for name in ("tol", "feas_tol", "dual_inf_tol", "compl_inf_tol", "mu_init"):
+        for name in (
+            "tol",
+            "feas_tol",
+            "dual_inf_tol",
+            "compl_inf_tol",
+            "mu_init",
+            "acceptable_tol",
+            "acceptable_dual_inf_tol",
+            "acceptable_constr_viol_tol",
+            "acceptable_compl_inf_tol",
+        ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"SolverOptions.{name} must be > 0")
         if self.implicit_diff not in ("auto", "pinv", "kkt"):
@@ -98,6 +121,10 @@ class SolverOptions:
             )
         if int(self.max_iter) < 0:
             raise ValueError("SolverOptions.max_iter must be >= 0")
+        if not (isinstance(self.acceptable_iter, int) and self.acceptable_iter >= 0):
+            raise ValueError(
+                f"SolverOptions.acceptable_iter must be an int >= 0, got {self.acceptable_iter!r}"
+            )
         for name, base in (("kkt_solver", AbstractKKTSolver), ("derivatives", AbstractDerivatives)):
             if not isinstance(getattr(self, name), base):
                 raise ValueError(

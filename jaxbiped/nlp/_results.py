@@ -24,6 +24,7 @@ class Status(enum.IntEnum):
     RESTORATION_FAILED = 5
     LINEAR_SOLVER_FAILED = 6
     DIVERGING = 7
+    ACCEPTABLE = 8
 
     @property
     def label(self) -> str:
@@ -51,6 +52,11 @@ _MESSAGES = {
     Status.RESTORATION_FAILED: "restoration phase exceeded max_resto_iter",
     Status.LINEAR_SOLVER_FAILED: "inertia correction exceeded delta_w_max",
     Status.DIVERGING: "|x| exceeded 1e20",
+    Status.ACCEPTABLE: (
+        "solved to an acceptable level only: the acceptable tolerances held for "
+        "acceptable_iter iterations in a row at the smallest barrier parameter, "
+        "the convergence tolerances did not"
+    ),
 }
 
 RUNNING = Status.RUNNING
@@ -62,6 +68,7 @@ LINE_SEARCH_FAILED = Status.LINE_SEARCH_FAILED
 RESTORATION_FAILED = Status.RESTORATION_FAILED
 LINEAR_SOLVER_FAILED = Status.LINEAR_SOLVER_FAILED
 DIVERGING = Status.DIVERGING
+ACCEPTABLE = Status.ACCEPTABLE
 
 #: code -> name, e.g. ``STATUS_NAMES[0] == "converged"``
 STATUS_NAMES = {int(s): s.label for s in Status}

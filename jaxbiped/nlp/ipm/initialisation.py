@@ -168,6 +168,7 @@ def initial_state(problem, opt, x0, init, mu_init, bound_push):
         alpha_dual=jnp.asarray(0.0, DTYPE),
         step_norm=jnp.asarray(0.0, DTYPE),
         delta_w_used=jnp.asarray(0.0, DTYPE),
+        acceptable_count=jnp.asarray(0, i32),
         kkt_error=jnp.asarray(jnp.inf, DTYPE),
         dual_inf=jnp.asarray(jnp.inf, DTYPE),
     )

@@ -16,7 +16,7 @@ import jax.numpy as jnp
 from .. import _batching
 from .._scope import part
 from .initialisation import scaled_start
-from .termination import OptimalityMeasures, converged, optimality_measures
+from .termination import OptimalityMeasures, acceptable, converged, optimality_measures
 
 
 class IterateInfo(eqx.Module):
@@ -32,6 +32,7 @@ class IterateInfo(eqx.Module):
       kkt_error: ``E_0``.
       violation: largest violation of the original constraints and bounds.
       converged: the termination test holds.
+      acceptable: the acceptable-level test holds.
       dual_inf: unscaled dual infeasibility ``||grad L||_inf / obj_scale``.
       dist_lower, dist_upper: ``z - zl``, ``zu - z`` (1 where infinite).
     """
@@ -45,6 +46,7 @@ class IterateInfo(eqx.Module):
     kkt_error: jax.Array
     violation: jax.Array
     converged: jax.Array
+    acceptable: jax.Array
     dual_inf: jax.Array
     dist_lower: jax.Array
     dist_upper: jax.Array
@@ -111,6 +113,7 @@ def evaluate_iterate(problem, start, opt, st):
         kkt_error=measures.error(0.0),
         violation=viol,
         converged=conv,
+        acceptable=acceptable(measures, viol, df, opt),
         dual_inf=measures.dual / df,
         dist_lower=dL,
         dist_upper=dU,

@@ -21,13 +21,13 @@ from jax import lax
 
 from .. import _batching
 from .._results import Status
-from .barrier import update_barrier
+from .barrier import barrier_floor, update_barrier
 from .initialisation import initial_state
 from .iterate import evaluate_iterate
 from .output import print_header, print_row, to_result
 from .problem import DTYPE, make_problem
 from .step import take_step
-from .termination import stop_status
+from .termination import acceptable_count, stop_status
 
 
 def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None):
@@ -50,11 +50,19 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         st = dataclasses.replace(st, kkt_error=info.kkt_error, dual_inf=info.dual_inf)
         if opt.verbose:
             lax.cond(est, lambda: None, lambda: print_row(st, info))
-        mu_new = update_barrier(st.mu, info.measures.error, opt)
+        mu_new = update_barrier(st.mu, info.measures.error, opt, st.obj_scale)
         mu_new = jnp.where(st.in_restoration | est, st.mu, mu_new)
         changed = mu_new < st.mu
-        st = dataclasses.replace(st, mu=mu_new, filter=st.filter.reset_where(changed))
-        stop = stop_status(info.converged, info.finite, st.z, st.iteration, opt)
+        run = acceptable_count(
+            st.acceptable_count,
+            info.acceptable,
+            st.mu <= barrier_floor(opt, st.obj_scale),
+            ~(st.in_restoration | est),
+        )
+        st = dataclasses.replace(
+            st, mu=mu_new, filter=st.filter.reset_where(changed), acceptable_count=run
+        )
+        stop = stop_status(info.converged, info.finite, st.z, st.iteration, opt, run)
         # a multiplier estimate's iteration only estimates: the next one,
         # with those multipliers, tests for convergence and failure
         stop = jnp.where(est, Status.RUNNING, stop)

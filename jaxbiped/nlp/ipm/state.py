@@ -44,6 +44,8 @@ class IterateState(eqx.Module):
       estimate_y: the next iteration is a least-squares estimate of ``y``.
       alpha_primal, alpha_dual, step_norm, delta_w_used: the last step's
         step sizes, ``max |dz|`` and Hessian perturbation (iteration table).
+      acceptable_count: consecutive iterates that passed the acceptable
+        test (`termination`).
       kkt_error: scaled optimality error ``E_0`` at ``z``.
       dual_inf: unscaled dual infeasibility at ``z``.
       obj_scale: objective scaling factor.
@@ -73,6 +75,7 @@ class IterateState(eqx.Module):
     alpha_dual: jax.Array
     step_norm: jax.Array
     delta_w_used: jax.Array
+    acceptable_count: jax.Array
     kkt_error: jax.Array
     dual_inf: jax.Array
     obj_scale: jax.Array

@@ -9,7 +9,18 @@ options).  As in IPOPT, ``converged`` needs ``E_0 <= tol`` and the unscaled
 tolerances: dual infeasibility ``<= dual_inf_tol``, complementarity ``<=
 compl_inf_tol`` and, in place of IPOPT's ``constr_viol_tol``, the largest
 violation of the original constraints *and bounds* ``<= feas_tol``
-(absolute).  Departure: no "acceptable" termination level.
+(absolute).
+
+IPOPT's acceptable level: an iterate is *acceptable* when ``E_0 <=
+acceptable_tol`` and, unscaled, its dual infeasibility, violation and
+complementarity are below the ``acceptable_*`` tolerances; after
+``acceptable_iter`` acceptable iterates in a row the solve stops with status
+``acceptable``.  Departure: only iterates at the barrier parameter's floor
+count (IPOPT counts every one), so a solve still lowering ``mu`` toward
+convergence is never cut short; a solve that reaches the floor and then
+only creeps (a problem without multipliers at its solution, HS13) or
+stalls just above ``tol`` stops with an honest status instead of running
+to ``max_iter``.
 """
 
 from __future__ import annotations
@@ -97,10 +108,33 @@ def converged(measures, violation, obj_scale, opt):
     )
 
 
-def stop_status(is_converged, finite, z, iteration, opt):
+def acceptable(measures, violation, obj_scale, opt):
+    """The acceptable-level test of one iterate (IPOPT's ``acceptable_*``
+    tolerances; ``violation``: of the original constraints and bounds)."""
+    return (
+        (measures.error(0.0) <= opt.acceptable_tol)
+        & (violation <= opt.acceptable_constr_viol_tol)
+        & (measures.dual / obj_scale <= opt.acceptable_dual_inf_tol)
+        & (measures.complementarity(0.0) / obj_scale <= opt.acceptable_compl_inf_tol)
+    )
+
+
+def acceptable_count(count, is_acceptable, at_floor, counts):
+    """The run of acceptable iterates after this one: ``count + 1`` if the
+    iterate is acceptable with ``mu`` at its floor, else 0; unchanged where
+    the iterate does not count (``counts`` false: a multiplier estimate or
+    restoration)."""
+    return jnp.where(counts, jnp.where(is_acceptable & at_floor, count + 1, 0), count)
+
+
+def stop_status(is_converged, finite, z, iteration, opt, acceptable_run=0):
     """Status at an iterate, in order of precedence: converged, non-finite
-    derivatives or values, ``max |z| > 1e20`` (diverging), iteration limit;
-    else ``RUNNING``."""
+    derivatives or values, ``max |z| > 1e20`` (diverging), acceptable
+    (``acceptable_run``, the run of acceptable iterates, reached
+    ``acceptable_iter > 0``), iteration limit; else ``RUNNING``."""
+    stop_acceptable = (opt.acceptable_iter > 0) & (
+        jnp.asarray(acceptable_run) >= opt.acceptable_iter
+    )
     return jnp.where(
         is_converged,
         Status.CONVERGED,
@@ -110,7 +144,11 @@ def stop_status(is_converged, finite, z, iteration, opt):
             jnp.where(
                 amax(z) > 1e20,
                 Status.DIVERGING,
-                jnp.where(iteration >= opt.max_iter, Status.MAX_ITERATIONS, Status.RUNNING),
+                jnp.where(
+                    stop_acceptable,
+                    Status.ACCEPTABLE,
+                    jnp.where(iteration >= opt.max_iter, Status.MAX_ITERATIONS, Status.RUNNING),
+                ),
             ),
         ),
     )
