@@ -3,13 +3,18 @@
 IPOPT: ``casadi.nlpsol('ipopt')`` with MUMPS and default options
 (print_level 0).  jaxbiped: one ``jax.jit`` per problem; compile time is
 measured separately, wall time is the median of ``--repeats`` runs after
-compilation (``block_until_ready``).  Success: solver reports success and
-the objective is within 1e-6 (relative, ``max(1, |f*|)``) of the published
-optimum.  Both solvers' final points are also checked by one evaluator of
-the problem's constraints and bounds (``max_violation_checked``); a point
-that is feasible to 1e-8 with an objective below the published optimum is flagged
-``below_published`` (it is not a success: it did not reach the published
-point, but it is no false answer either).
+compilation (``block_until_ready``).  Each solver's outcome on a problem:
+``published`` (it reports success and the objective is within 1e-6,
+relative to ``max(1, |f*|)``, of the published optimum, or below it by at
+most 1e-4 at a point feasible to 1e-8: published optima are rounded and
+IPOPT relaxes bounds by 1e-8), ``other_local
+(it reports success at a point that passes the common feasibility check
+to 1e-6 with another objective: a different local minimum, the known ones
+listed in the problem's ``f_local``) or ``failed`` (no success reported, or
+a reported success that fails the check).  Both solvers' final points are
+checked by one evaluator of the problem's constraints and bounds
+(``max_violation_checked``); a point that is feasible to 1e-8 with an
+objective below the published optimum is flagged ``below_published``.
 
     python -m benchmarks nlp_vs_ipopt
 """
@@ -24,7 +29,7 @@ import jax.numpy as jnp
 
 import jaxbiped  # noqa: F401  (float64)
 from jaxbiped.nlp import minimize
-from support.hock_schittkowski import HARD, PROBLEMS, casadi_namespace
+from support.hock_schittkowski import ALL, casadi_namespace
 
 from .tables import fmt, md_table
 
@@ -32,8 +37,9 @@ NAME = "nlp_vs_ipopt"
 COMPARES = (
     "`jaxbiped.nlp.minimize` (dense KKT, one `jax.jit` per problem) against IPOPT through "
     "`casadi.nlpsol` (MUMPS, default options) on the Hock-Schittkowski problems of "
-    "`support/hock_schittkowski.py`: success (reported success and the published optimum "
-    "to 1e-6), iterations, wall time after compilation, compile time."
+    "`support/hock_schittkowski.py`, every problem from its published start: the published "
+    "optimum reached (to 1e-6), another local minimum, or a failure; iterations, wall time "
+    "after compilation, compile time."
 )
 FULL = {"repeats": 5, "only": None}
 QUICK = {"repeats": 2, "only": [1, 6, 10, 14, 71]}
@@ -56,12 +62,26 @@ def violation(p, x):
     return float(jnp.max(jnp.stack(v)))
 
 
-def _checked(p, row, x):
+def _checked(p, row, x, reported):
+    """``row`` with the common feasibility check, the outcome and ``x``;
+    ``reported``: the solver reported success."""
     row["max_violation_checked"] = violation(p, x)
     row["below_published"] = bool(
         row["fun"] < p.f_star - 1e-6 * max(1.0, abs(p.f_star))
         and row["max_violation_checked"] <= 1e-8
     )
+    # a feasible point slightly below the published optimum is that optimum
+    # (published values are rounded; IPOPT relaxes bounds by 1e-8)
+    at_published = _rel(row["fun"], p.f_star) <= 1e-6 or (
+        row["below_published"] and _rel(row["fun"], p.f_star) <= 1e-4
+    )
+    row["success"] = bool(reported and at_published)
+    if row["success"]:
+        row["outcome"] = "published"
+    elif reported and row["max_violation_checked"] <= 1e-6:
+        row["outcome"] = "other_local"
+    else:
+        row["outcome"] = "failed"
     row["x"] = [float(v) for v in x]
     return row
 
@@ -96,17 +116,16 @@ def run_ipopt(p, repeats):
         times.append(time.perf_counter() - t)
     st = solver.stats()
     f = float(sol["f"])
-    ok = bool(st["success"]) and _rel(f, p.f_star) <= 1e-6
     return _checked(
         p,
         dict(
-            success=ok,
             status=st["return_status"],
             iterations=int(st["iter_count"]),
             fun=f,
             wall_s=statistics.median(times),
         ),
         [float(v) for v in sol["x"].full().ravel()],
+        bool(st["success"]),
     )
 
 
@@ -124,11 +143,9 @@ def run_jax(p, repeats):
         res = jax.block_until_ready(compiled(x0))
         times.append(time.perf_counter() - t)
     f = float(res.fun)
-    ok = bool(res.converged) and _rel(f, p.f_star) <= 1e-6
     return _checked(
         p,
         dict(
-            success=ok,
             status=res.status_name,
             iterations=int(res.iterations),
             fun=f,
@@ -138,30 +155,39 @@ def run_jax(p, repeats):
             kkt_residual=float(res.kkt_residual),
         ),
         res.x.tolist(),
+        bool(res.converged),
     )
 
 
 def run(repeats, only):
     rows = []
-    for setname, probs in (("test", PROBLEMS), ("hard", HARD)):
-        for p in probs:
-            if only and p.number not in only:
-                continue
-            ip, jx = run_ipopt(p, repeats), run_jax(p, repeats)
-            rows.append(
-                dict(problem=p.number, kind=p.kind, set=setname, f_star=p.f_star, ipopt=ip, jax=jx)
+    for p in ALL:
+        if only and p.number not in only:
+            continue
+        ip, jx = run_ipopt(p, repeats), run_jax(p, repeats)
+        rows.append(
+            dict(
+                problem=p.number,
+                kind=p.kind,
+                f_star=p.f_star,
+                f_local=list(p.f_local),
+                ipopt=ip,
+                jax=jx,
             )
-            print(
-                f"HS{p.number:<3} {setname}: IPOPT {ip['success']} {ip['iterations']} it "
-                f"{1e3 * ip['wall_s']:.2f} ms | jax {jx['success']} {jx['iterations']} it "
-                f"{1e3 * jx['wall_s']:.2f} ms, compile {jx['compile_s']:.1f} s ({jx['status']})",
-                flush=True,
-            )
+        )
+        print(
+            f"HS{p.number:<3}: IPOPT {ip['outcome']} {ip['iterations']} it "
+            f"{1e3 * ip['wall_s']:.2f} ms | jax {jx['outcome']} {jx['iterations']} it "
+            f"{1e3 * jx['wall_s']:.2f} ms, compile {jx['compile_s']:.1f} s ({jx['status']})",
+            flush=True,
+        )
     summary = {}
     for solver in ("ipopt", "jax"):
         rr = [r[solver] for r in rows]
         summary[solver] = dict(
             solved=sum(r["success"] for r in rr),
+            other_local=sum(r["outcome"] == "other_local" for r in rr),
+            failed=sum(r["outcome"] == "failed" for r in rr),
             total=len(rr),
             below_published=sum(r["below_published"] for r in rr),
             median_iterations=statistics.median([r["iterations"] for r in rr]) if rr else None,
@@ -178,12 +204,25 @@ def run(repeats, only):
     return dict(summary=summary, problems=rows, settings={"repeats": repeats})
 
 
+def _outcome(r):
+    """The row's outcome (files written before outcomes were recorded: success or not)."""
+    return r.get("outcome", "published" if r["success"] else "failed")
+
+
 def _ok(r):
-    return (
-        "yes"
-        if r["success"]
-        else ("no, below the published optimum" if r["below_published"] else "no")
-    )
+    out = _outcome(r)
+    if out == "published":
+        return "yes"
+    if out == "other_local":
+        return "other local min" + (", below the published optimum" if r["below_published"] else "")
+    return "no, below the published optimum" if r["below_published"] else "no"
+
+
+def _counts(s):
+    """'published / other local / failed of total' where recorded, else 'solved / total'."""
+    if "other_local" in s:
+        return f"{s['solved']} / {s['other_local']} / {s['failed']} of {s['total']}"
+    return f"{s['solved']} / {s['total']}"
 
 
 def table(res):
@@ -192,18 +231,26 @@ def table(res):
     if ratio is None:  # older files: the median of the per-problem ratios, from the same rows
         ratio = statistics.median([r["ipopt"]["wall_s"] / r["jax"]["wall_s"] for r in rows])
     head = md_table(
-        ["solver", "solved", "median iterations", "median wall (ms)", "median compile (s)"],
+        [
+            "solver",
+            "published optimum / other local min / failed"
+            if "other_local" in s["jax"]
+            else "solved",
+            "median iterations",
+            "median wall (ms)",
+            "median compile (s)",
+        ],
         [
             (
                 "IPOPT (casadi, MUMPS)",
-                f"{s['ipopt']['solved']} / {s['ipopt']['total']}",
+                _counts(s["ipopt"]),
                 fmt(s["ipopt"]["median_iterations"]),
                 fmt(s["ipopt"]["median_wall_ms"]),
                 "-",
             ),
             (
                 "`jaxbiped.nlp.minimize` (dense)",
-                f"{s['jax']['solved']} / {s['jax']['total']}",
+                _counts(s["jax"]),
                 fmt(s["jax"]["median_iterations"]),
                 fmt(s["jax"]["median_wall_ms"]),
                 fmt(s["jax"]["median_compile_s"]),
@@ -214,7 +261,6 @@ def table(res):
         [
             "HS",
             "kind",
-            "set",
             "IPOPT ok",
             "IPOPT it",
             "IPOPT ms",
@@ -228,7 +274,6 @@ def table(res):
             (
                 r["problem"],
                 r["kind"],
-                r["set"],
                 _ok(r["ipopt"]),
                 r["ipopt"]["iterations"],
                 fmt(1e3 * r["ipopt"]["wall_s"]),
@@ -243,8 +288,8 @@ def table(res):
     )
     return (
         head + f"\n\nMedian over the problems of IPOPT's wall time / jaxbiped's: {fmt(ratio)}. "
-        "Set `test`: the problems the test suite requires; `hard`: problems on which a local "
-        "method from the published start may legitimately end elsewhere.\n\n" + per
+        "`ok`: the published optimum reached (yes), another local minimum (a reported success "
+        "at a point feasible to 1e-6), or a failure (no).\n\n" + per
     )
 
 
@@ -253,7 +298,12 @@ def headline(res):
     ratio = s.get("median_wall_ratio_ipopt_over_jax") or statistics.median(
         [r["ipopt"]["wall_s"] / r["jax"]["wall_s"] for r in rows]
     )
-    return (
-        f"solved {s['jax']['solved']}/{s['jax']['total']} (IPOPT {s['ipopt']['solved']}); "
-        f"IPOPT / jaxbiped wall time after compile, median {fmt(ratio)}"
-    )
+    if "other_local" in s["jax"]:
+        counts = (
+            f"published optimum {s['jax']['solved']}, other local min {s['jax']['other_local']}, "
+            f"failed {s['jax']['failed']} of {s['jax']['total']} (IPOPT {s['ipopt']['solved']}, "
+            f"{s['ipopt']['other_local']}, {s['ipopt']['failed']})"
+        )
+    else:
+        counts = f"solved {s['jax']['solved']}/{s['jax']['total']} (IPOPT {s['ipopt']['solved']})"
+    return f"{counts}; IPOPT / jaxbiped wall time after compile, median {fmt(ratio)}"
