@@ -34,6 +34,8 @@ JNP = types.SimpleNamespace(
     sqrt=jnp.sqrt,
     erf=jax.scipy.special.erf,
     vec=lambda items: jnp.stack([jnp.asarray(v) for v in items]),
+    const=jnp.asarray,
+    sum=jnp.sum,
 )
 
 
@@ -48,6 +50,8 @@ def casadi_namespace():
         sqrt=ca.sqrt,
         erf=ca.erf,
         vec=lambda items: ca.vertcat(*items),
+        const=ca.DM,
+        sum=ca.sum1,
     )
 
 
@@ -733,12 +737,14 @@ def _phi(t, m):
     return 0.5 * (1.0 + m.erf(t / S2))
 
 
+_HS25_I = np.arange(1.0, 100.0)
+_HS25_U = 25.0 + (-50.0 * np.log(0.01 * _HS25_I)) ** (2.0 / 3.0)
+
+
 def _hs25(x, m):
-    total = 0.0
-    for i in range(1, 100):
-        u = 25.0 + (-50.0 * math.log(0.01 * i)) ** (2.0 / 3.0)
-        total = total + (-0.01 * i + m.exp(-_pw(u - x[1], x[2], m) / x[0])) ** 2
-    return total
+    # as one vector expression: 99 unrolled terms take minutes to compile
+    u, i = m.const(_HS25_U), m.const(_HS25_I)
+    return m.sum((-0.01 * i + m.exp(-m.exp(x[2] * m.log(u - x[1])) / x[0])) ** 2)
 
 
 _HS57_A = [8.0] * 2 + [10.0] * 4 + [12.0] * 4 + [14.0] * 3 + [16.0] * 3 + [18.0] * 2
@@ -751,10 +757,8 @@ _HS57_B += [0.38, 0.40, 0.40, 0.39, 0.39]
 
 
 def _hs57(x, m):
-    return sum(
-        (b - x[0] - (0.49 - x[0]) * m.exp(-x[1] * (a - 8.0))) ** 2
-        for a, b in zip(_HS57_A, _HS57_B, strict=True)
-    )
+    a, b = m.const(np.asarray(_HS57_A)), m.const(np.asarray(_HS57_B))
+    return m.sum((b - x[0] - (0.49 - x[0]) * m.exp(-x[1] * (a - 8.0))) ** 2)
 
 
 def _hs62(x, m):
@@ -1413,6 +1417,7 @@ EXTENDED = [
             ]
         ),
         lower=(0.0,) * 4,
+        f_local=(-13.0,),  # a vertex where IPOPT ends
     ),
     # Hock & Schittkowski 1981, problem 47
     HS(
@@ -1486,6 +1491,7 @@ EXTENDED = [
         ),
         lower=(0.0,) * 6,
         upper=(1.0, INF, INF, 1.0, INF, INF),
+        f_local=(20.0 / 3.0,),  # the vertex x1 = 1, x4 = 0, where IPOPT ends
     ),
     # Hock & Schittkowski 1981, problem 56
     HS(
@@ -1514,6 +1520,7 @@ EXTENDED = [
         0.02845966972,
         ineq=lambda x, m: m.vec([0.49 * x[1] - x[0] * x[1] - 0.09]),
         lower=(0.4, -4.0),
+        f_local=(0.030647619,),  # where IPOPT ends
     ),
     # Hock & Schittkowski 1981, problem 60
     HS(
@@ -1860,6 +1867,7 @@ EXTENDED = [
         ineq=_hs95_98((32.97, 25.12, -124.08, -173.02)),
         lower=(0.0,) * 6,
         upper=_HS95_UP,
+        f_local=(4.071240824,),  # where IPOPT ends
     ),
     # Hock & Schittkowski 1981, problem 99
     HS(
@@ -1981,6 +1989,7 @@ EXTENDED = [
         -0.5 * S3,
         ineq=_hs108_ineq,
         lower=(-INF,) * 8 + (0.0,),
+        f_local=(-0.6749814346,),  # where IPOPT ends
     ),
     # Hock & Schittkowski 1981, problem 109
     HS(
