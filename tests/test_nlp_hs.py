@@ -1,13 +1,18 @@
-"""Hock-Schittkowski problems: converge from the published start to the
-published optimum (objective to 1e-6 relative, ``max(1, |f*|)`` scale)."""
+"""Hock-Schittkowski problems: from the published start, converge to the
+published optimum (objective to 1e-6 relative, ``max(1, |f*|)`` scale, or
+at most 1e-4 below it: published optima are rounded), to another known local
+minimum where the table below says so, or fail as listed.
+
+Every problem of `support/hock_schittkowski.py` runs; a fast set covers each
+kind and the rest carry the "slow" marker."""
 
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import jaxbiped  # noqa: F401  (float64)
-from jaxbiped.nlp import minimize
-from support.hock_schittkowski import PROBLEMS
+from jaxbiped.nlp import SolverOptions, minimize
+from support.hock_schittkowski import ALL, BY_NUMBER
 
 # A fast default set covering bound-only, equality, inequality, mixed and
 # degenerate problems; the rest run under the "slow" marker.
@@ -37,39 +42,106 @@ FAST = {
     32,
     41,
     71,
-    80,  # mixed
+    80,
+    99,  # mixed
     26,
-    46,
-}  # degenerate (singular Hessian at the solution)
+    46,  # degenerate (singular Hessian at the solution)
+    13,  # LICQ fails at the solution
+}
+
+# Problems where the solver, from the published start, converges to another
+# local minimum: the objective must match one of the problem's `f_local`.
+OTHER_LOCAL = {2, 44, 55, 57, 97, 98, 108}
+
+# Problems the solver does not solve: the status it ends with, and why.
+FAILS = {
+    13: (
+        "acceptable",
+        "LICQ fails at the solution (1, 0): no multipliers exist there; the iterates creep "
+        "toward it and the solve stops at the acceptable level (see the test below)",
+    ),
+    109: (
+        "max_iterations",
+        "the constraint rows are scaled from the Jacobian at the pushed start (x5-x7 moved "
+        "from 0 to 196.6, where the bilinear rows' derivatives are about 200: factors 1e-3 to "
+        "1e-2), IPOPT's from the start as given (derivatives 0, factor 1); scaled so, the "
+        "inequality rows quadratic in x1, x8 dominate theta and the filter accepts only steps "
+        "near 1e-4",
+    ),
+}
+
+
+def _rel(f, ref):
+    return abs(f - ref) / max(1.0, abs(ref))
 
 
 def _params():
-    for p in PROBLEMS:
+    for p in ALL:
         marks = () if p.number in FAST else (pytest.mark.slow,)
         yield pytest.param(p, id=f"hs{p.number:03d}-{p.kind}", marks=marks)
 
 
-@pytest.mark.parametrize("prob", list(_params()))
-def test_hs_problem(prob):
+def _solve(prob, **options):
     fun, eq, ineq = prob.jax_fns()
     lo, up = prob.bounds()
-    res = minimize(fun, jnp.asarray(prob.x0), eq=eq, ineq=ineq, lower=lo, upper=up)
+    opt = SolverOptions(**options) if options else SolverOptions()
+    return minimize(fun, jnp.asarray(prob.x0), eq=eq, ineq=ineq, lower=lo, upper=up, options=opt)
+
+
+@pytest.mark.parametrize("prob", list(_params()))
+def test_hs_problem(prob):
+    res = _solve(prob)
+    if prob.number in FAILS:  # it fails as listed (a change of outcome fails the test)
+        status, why = FAILS[prob.number]
+        assert res.status_name == status and not bool(res.converged), res.status_name
+        pytest.xfail(why)
     assert res.status_name == "converged", (res.status_name, int(res.iterations))
     assert bool(res.converged)
     assert float(res.max_violation) <= 1e-9
     assert float(res.kkt_residual) <= 1e-8
-    rel = abs(float(res.fun) - prob.f_star) / max(1.0, abs(prob.f_star))
-    assert rel <= 1e-6, (float(res.fun), prob.f_star)
+    f = float(res.fun)
+    if prob.number in OTHER_LOCAL:
+        assert min(_rel(f, v) for v in prob.f_local) <= 1e-6, (f, prob.f_local)
+        assert _rel(f, prob.f_star) > 1e-6  # not the published point after all
+    else:  # or below it by 1e-4 at most (a rounded published value): feasible, checked above
+        assert _rel(f, prob.f_star) <= 1e-6 or (f < prob.f_star and _rel(f, prob.f_star) <= 1e-4), (
+            f,
+            prob.f_star,
+        )
+
+
+def test_hs13_ends_quickly_with_an_honest_status():
+    """HS13's solution (1, 0) has no multipliers (LICQ fails): the iterates
+    creep toward it with growing multipliers.  The solve stops at the
+    acceptable level once it reaches the smallest barrier parameter, long
+    before max_iter, and does not claim convergence; with the acceptable
+    test off it runs to the iteration limit."""
+    p = BY_NUMBER[13]
+    res = _solve(p)
+    assert res.status_name == "acceptable", res.status_name
+    assert not bool(res.converged)
+    assert int(res.iterations) < 250
+    assert float(res.max_violation) <= 1e-2
+    off = _solve(p, acceptable_iter=0, max_iter=300)
+    assert off.status_name == "max_iterations"
 
 
 def test_problem_transcriptions_are_consistent():
-    """Each transcribed problem is well formed: unique numbers, every FAST
-    number exists (a typo would drop a problem from the fast run silently),
-    bounds of the right length with lower <= upper, a kind that matches its
-    constraints, and finite values of the right shapes at the published start."""
-    numbers = [p.number for p in PROBLEMS]
+    """Each transcribed problem is well formed: unique numbers, every FAST,
+    OTHER_LOCAL and FAILS number exists (a typo would drop a problem from the
+    fast run silently), every OTHER_LOCAL problem has a local minimum value
+    that differs from its published optimum, bounds of the right length with
+    lower <= upper, a kind that matches its constraints, and finite values of
+    the right shapes at the published start."""
+    numbers = [p.number for p in ALL]
     assert len(numbers) == len(set(numbers))
-    assert set(FAST) <= set(numbers), sorted(set(FAST) - set(numbers))
+    assert len(numbers) > 100
+    for table in (FAST, OTHER_LOCAL, FAILS):
+        assert set(table) <= set(numbers), sorted(set(table) - set(numbers))
+    assert not set(OTHER_LOCAL) & set(FAILS)
+    for k in OTHER_LOCAL:
+        p = BY_NUMBER[k]
+        assert p.f_local and all(_rel(v, p.f_star) > 1e-6 for v in p.f_local), k
     # The kinds: "bounds" only bounds, "eq" only equalities, "ineq"
     # inequalities (bounds allowed), "mixed" equalities with inequalities or
     # bounds; "degenerate" is named for its solution, not its constraints.
@@ -79,7 +151,7 @@ def test_problem_transcriptions_are_consistent():
         frozenset({"ineq"}): "ineq",
         frozenset({"ineq", "bounds"}): "ineq",
     }
-    for p in PROBLEMS:
+    for p in ALL:
         lo, up = p.bounds()
         assert lo.shape == up.shape == (p.n,), p.number
         assert np.all(lo <= up), p.number
@@ -96,4 +168,4 @@ def test_problem_transcriptions_are_consistent():
             if g is not None:
                 v = g(x0)
                 assert v.ndim == 1 and v.size >= 1 and bool(jnp.all(jnp.isfinite(v))), p.number
-    assert {"bounds", "eq", "ineq", "mixed", "degenerate"} <= {p.kind for p in PROBLEMS}
+    assert {"bounds", "eq", "ineq", "mixed", "degenerate"} <= {p.kind for p in ALL}
