@@ -75,8 +75,15 @@ def _rel(f, ref):
     return abs(f - ref) / max(1.0, abs(ref))
 
 
-def _params():
+#: Problems up to this number run here, the rest in `test_nlp_hs_high.py`: two
+#: files, so that pytest-xdist (``--dist loadfile``) gives them to two workers.
+SPLIT = 59
+
+
+def hs_params(low=0, high=SPLIT):
     for p in ALL:
+        if not low <= p.number <= high:
+            continue
         marks = () if p.number in FAST else (pytest.mark.slow,)
         yield pytest.param(p, id=f"hs{p.number:03d}-{p.kind}", marks=marks)
 
@@ -88,8 +95,8 @@ def _solve(prob, **options):
     return minimize(fun, jnp.asarray(prob.x0), eq=eq, ineq=ineq, lower=lo, upper=up, options=opt)
 
 
-@pytest.mark.parametrize("prob", list(_params()))
-def test_hs_problem(prob):
+def check_problem(prob):
+    """Solve `prob` and check its outcome against the tables above."""
     res = _solve(prob)
     if prob.number in FAILS:  # it fails as listed (a change of outcome fails the test)
         status, why = FAILS[prob.number]
@@ -108,6 +115,11 @@ def test_hs_problem(prob):
             f,
             prob.f_star,
         )
+
+
+@pytest.mark.parametrize("prob", list(hs_params()))
+def test_hs_problem(prob):
+    check_problem(prob)
 
 
 def test_hs13_ends_quickly_with_an_honest_status():
