@@ -49,7 +49,9 @@ COMPARES = (
     "agreement of the best-of-K choice, and the mode's cost (solve time after compilation, "
     "compile time), each configuration in a fresh process."
 )
-FULL = {"knots": [20, 60], "repeat": 5, "starts": 4, "timeout": 3000}
+# N = 20 only: each of the 11 configurations is a fresh process that compiles
+# its solve, so N = 60 (its compile and its longer solves) makes this an hour
+FULL = {"knots": [20], "repeat": 3, "starts": 4, "timeout": 3000}
 QUICK = {"knots": [10], "repeat": 1, "starts": 2, "timeout": 900, "machines": ["host", "avx2"]}
 
 #: emulated machine -> (the /proc/cpuinfo flag it needs, its environment, cores)
