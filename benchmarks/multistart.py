@@ -25,13 +25,17 @@ from its own initial state, the three 10 N s pushes).
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 import jaxbiped  # noqa: F401  (float64)
 from jaxbiped import model
+from jaxbiped.atomic import atomic_write_json
 from jaxbiped.gait import GaitSpec, distinct_optima, multistart, start_family
 from jaxbiped.gait import transcription as tr
 from jaxbiped.gait.multistart import VIOLATION_TOL
@@ -125,7 +129,22 @@ def _summary(optima_rows, per_start):
     }
 
 
-def _jaxbiped(params, spec, starts, seed, batch):
+def _batch(params, spec, starts, seed):
+    t0 = time.perf_counter()
+    b = multistart(params, spec, starts=starts, seed=seed, mode="batch")
+    return {
+        "solve_seconds": b.solve_seconds,
+        "wall_seconds": time.perf_counter() - t0,
+        "compile_seconds": b.compile_seconds,
+        "converged": int(b.accepted.sum()),
+        "best_cot": b.best.cot if b.best else None,
+        "n_optima": len(b.optima),
+        "cot": [s.cot for s in b.solutions],
+        "iterations": [s.iterations for s in b.solutions],
+    }
+
+
+def _jaxbiped(params, spec, starts, seed):
     t0 = time.perf_counter()
     loop = multistart(
         params,
@@ -146,19 +165,6 @@ def _jaxbiped(params, spec, starts, seed, batch):
         "loop_compile_seconds": loop.compile_seconds,
         "single_solve_seconds": single.solve_seconds,
     }
-    if batch:
-        t0 = time.perf_counter()
-        b = multistart(params, spec, starts=starts, seed=seed, mode="batch")
-        row["batch"] = {
-            "solve_seconds": b.solve_seconds,
-            "wall_seconds": time.perf_counter() - t0,
-            "compile_seconds": b.compile_seconds,
-            "converged": int(b.accepted.sum()),
-            "best_cot": b.best.cot if b.best else None,
-            "n_optima": len(b.optima),
-            "cot": [s.cot for s in b.solutions],
-            "iterations": [s.iterations for s in b.solutions],
-        }
     return row
 
 
@@ -202,27 +208,65 @@ def _ipopt(solver, params, spec, guesses):
     return row
 
 
+def _checkpoint(settings: dict) -> Path:
+    """The folder of this configuration's finished sets (git-ignored)."""
+    key = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:12]
+    return Path(__file__).resolve().parent / "results" / "checkpoints" / f"multistart-{key}"
+
+
+def _stage(folder: Path, name: str, fn):
+    """`fn()`'s JSON-ready result, loaded from `folder/name.json` when an earlier run saved it."""
+    path = folder / f"{name}.json"
+    if path.exists():
+        print(f"  {name}: loaded from {path}", file=sys.stderr, flush=True)
+        return json.loads(path.read_text())
+    out = fn()
+    atomic_write_json(path, out)
+    return out
+
+
 def run(sets, starts, knots, batch_sets, seed):
     from support.casadi_biped import gait as cg
 
     spec = _spec(knots)
+    # each set's results are kept as they finish: an interrupted run resumes
+    folder = _checkpoint(
+        dict(
+            starts=starts,
+            knots=knots,
+            seed=seed,
+            gains=list(DEFAULT_GAINS),
+            ipopt_max_iter=IPOPT_MAX_ITER,
+        )
+    )
+    folder.mkdir(parents=True, exist_ok=True)
     solver = cg.GaitSolver("strong", N=knots, ipopt_options={"max_iter": IPOPT_MAX_ITER})
     rows = []
     for k in sets:
         p = model.paper_params(k)
-        j = _jaxbiped(p, spec, starts, seed, k in batch_sets)
-        i = _ipopt(solver, p, spec, start_family(p, spec, starts, seed))
+        j = _stage(folder, f"set{k}_jaxbiped", lambda p=p: _jaxbiped(p, spec, starts, seed))
+        i = _stage(
+            folder,
+            f"set{k}_ipopt",
+            lambda p=p: _ipopt(solver, p, spec, start_family(p, spec, starts, seed)),
+        )
         rows.append({"set": k, "jaxbiped": j, "ipopt_strong": i})
-        b = j.get("batch")
         print(
             f"set {k}: jaxbiped {j['converged']}/{starts} converged, {j['n_optima']} optima, "
             f"best COT {fmt(j['best_cot'], 4)}, {j['n_walking_stably']} walk stably, "
             f"loop {j['loop_solve_seconds']:.1f} s"
-            + (f", batch {b['solve_seconds']:.1f} s" if b else "")
             + f" | IPOPT {i['converged']}/{starts}, {i['n_optima']} optima, best COT "
             f"{fmt(i['best_cot'], 4)}, {i['n_walking_stably']} walk stably, {i['solve_seconds']:.1f} s",
             flush=True,
         )
+    # the batches last: the loop and IPOPT of every set are saved before them
+    for row in rows:
+        k = row["set"]
+        if k in batch_sets:
+            p = model.paper_params(k)
+            b = _stage(folder, f"set{k}_batch", lambda p=p: _batch(p, spec, starts, seed))
+            row["jaxbiped"]["batch"] = b
+            print(f"set {k}: batch of {starts}: {b['solve_seconds']:.1f} s", flush=True)
     return {
         "starts": starts,
         "seed": seed,
