@@ -250,23 +250,20 @@ def run(sets, starts, knots, batch_sets, seed):
             f"set{k}_ipopt",
             lambda p=p: _ipopt(solver, p, spec, start_family(p, spec, starts, seed)),
         )
+        if k in batch_sets:
+            j = dict(
+                j, batch=_stage(folder, f"set{k}_batch", lambda p=p: _batch(p, spec, starts, seed))
+            )
         rows.append({"set": k, "jaxbiped": j, "ipopt_strong": i})
         print(
             f"set {k}: jaxbiped {j['converged']}/{starts} converged, {j['n_optima']} optima, "
             f"best COT {fmt(j['best_cot'], 4)}, {j['n_walking_stably']} walk stably, "
             f"loop {j['loop_solve_seconds']:.1f} s"
+            + (f", batch {j['batch']['solve_seconds']:.1f} s" if "batch" in j else "")
             + f" | IPOPT {i['converged']}/{starts}, {i['n_optima']} optima, best COT "
             f"{fmt(i['best_cot'], 4)}, {i['n_walking_stably']} walk stably, {i['solve_seconds']:.1f} s",
             flush=True,
         )
-    # the batches last: the loop and IPOPT of every set are saved before them
-    for row in rows:
-        k = row["set"]
-        if k in batch_sets:
-            p = model.paper_params(k)
-            b = _stage(folder, f"set{k}_batch", lambda p=p: _batch(p, spec, starts, seed))
-            row["jaxbiped"]["batch"] = b
-            print(f"set {k}: batch of {starts}: {b['solve_seconds']:.1f} s", flush=True)
     return {
         "starts": starts,
         "seed": seed,
