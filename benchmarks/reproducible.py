@@ -174,12 +174,11 @@ def _run_child(
         "import json, sys; from benchmarks.reproducible import worker; "
         f"print('RESULT ' + json.dumps(worker({knots}, {repeat}, {starts})))"
     )
-    preexec = None
     if cores is not None:
+        # the child pins itself first thing: a preexec_fn would run Python in a
+        # fork of this (JAX-threaded) process
         cpus = sorted(os.sched_getaffinity(0))[:cores]
-
-        def preexec():
-            os.sched_setaffinity(0, cpus)
+        code = f"import os; os.sched_setaffinity(0, {cpus!r})\n" + code
 
     t0 = time.perf_counter()
     proc = subprocess.run(
@@ -189,7 +188,6 @@ def _run_child(
         capture_output=True,
         text=True,
         timeout=timeout,
-        preexec_fn=preexec,
     )
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
     if proc.returncode != 0 or not lines:

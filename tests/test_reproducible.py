@@ -78,12 +78,11 @@ def _run(code, env_extra=None, reproducible_mode=False, cores=None):
     env.update(env_extra or {})
     if reproducible_mode:
         env.update(reproducible.environment(env))
-    preexec = None
     if cores is not None:
+        # the child pins itself first thing: a preexec_fn would run Python in a
+        # fork of this (JAX-threaded) process
         cpus = sorted(os.sched_getaffinity(0))[:cores]
-
-        def preexec():
-            os.sched_setaffinity(0, cpus)
+        code = f"import os; os.sched_setaffinity(0, {cpus!r})\n" + code
 
     return subprocess.run(
         [sys.executable, "-c", code],
@@ -92,7 +91,6 @@ def _run(code, env_extra=None, reproducible_mode=False, cores=None):
         env=env,
         cwd=ROOT,
         timeout=600,
-        preexec_fn=preexec,
     )
 
 
