@@ -297,8 +297,15 @@ def table(res):
         f"{res['starts']} starts of the seeded family (seed {res['seed']}) per set; each cell "
         "jaxbiped / IPOPT strong. Converged: max violation <= 1e-8. Walk stably: lambda < 1 at "
         "some wn in 60..100. Time: the solves after compilation (jaxbiped loop / IPOPT); batch: "
-        "jaxbiped's vmapped batch; 16 / 1: the loop's time over one solve from the default "
-        "guess.\n\n"
+        "jaxbiped's vmapped batch; K / 1: the loop's time over one solve from the default "
+        "guess."
+        + (
+            f" Sets not yet run: {', '.join(map(str, res['sets_pending']))} (the run resumes "
+            "from its saved sets)."
+            if res.get("sets_pending")
+            else ""
+        )
+        + "\n\n"
         + md_table(
             [
                 "set",
