@@ -39,8 +39,7 @@ from jaxbiped.atomic import atomic_write_json
 from jaxbiped.gait import GaitSpec, distinct_optima, multistart, start_family
 from jaxbiped.gait import transcription as tr
 from jaxbiped.gait.multistart import VIOLATION_TOL
-from jaxbiped.studies.closed_loop import gain_study_many
-from jaxbiped.studies.optima import DEFAULT_GAINS, PUSH_POINTS
+from jaxbiped.studies.optima import DEFAULT_GAINS, assess
 
 from .tables import fmt, md_table
 
@@ -74,46 +73,19 @@ class _Solved:
     cot: float
 
 
-def _closed_loop(params, spec, optima):
-    """Per optimum: lambda, COT_sim, walks and pushes recovered at each gain."""
-    if not optima:
-        return []
-    sols = [o.solution for o in optima]
-    rows = gain_study_many(
-        params,
-        np.asarray(sols[0].t),
-        np.stack([s.q for s in sols]),
-        np.stack([s.dq for s in sols]),
-        np.stack([s.u for s in sols]),
-        DEFAULT_GAINS,
-        warmup_steps=10,
-        push_points=PUSH_POINTS,
-    )
-    out = []
-    for o, rr in zip(optima, rows, strict=True):
-        found = [r["fixed_point_found"] for r in rr]
-        lam = [r["lambda"] if f else None for r, f in zip(rr, found, strict=True)]
-        stable = [x is not None and x < 1 for x in lam]
-        out.append(
-            {
-                "rank": o.rank,
-                "cot": float(o.solution.cot),
-                "count": o.count,
-                "starts": list(o.starts),
-                "traits": dataclasses.asdict(o.traits),
-                "lambda": lam,
-                "cot_sim": [r["cot_sim"] if f else None for r, f in zip(rr, found, strict=True)],
-                "walks": [not r["walk_from_nominal_fell"] for r in rr],
-                "recovered": {
-                    p: [
-                        bool(f and r[f"push_{p}_recovered"]) for r, f in zip(rr, found, strict=True)
-                    ]
-                    for p in PUSH_POINTS
-                },
-                "walks_stably": any(stable),
-            }
-        )
-    return out
+def _closed_loop(params, optima):
+    """Per optimum: its COT, starts and traits, and the closed loop at each gain."""
+    return [
+        {
+            "rank": o.rank,
+            "cot": float(o.solution.cot),
+            "count": o.count,
+            "starts": list(o.starts),
+            "traits": dataclasses.asdict(o.traits),
+            **a.summary(),
+        }
+        for o, a in zip(optima, assess(params, optima, DEFAULT_GAINS), strict=True)
+    ]
 
 
 def _summary(optima_rows, per_start):
@@ -158,7 +130,7 @@ def _jaxbiped(params, spec, starts, seed):
     # solve times exclude compilation (timed apart by `optimize`)
     single = loop.solutions[0]
     per_start = loop.per_start()
-    row = _summary(_closed_loop(params, spec, loop.optima), per_start)
+    row = _summary(_closed_loop(params, loop.optima), per_start)
     row |= {
         "loop_solve_seconds": loop.solve_seconds,
         "loop_wall_seconds": loop_wall,
@@ -201,7 +173,7 @@ def _ipopt(solver, params, spec, guesses):
         )
     accepted = np.array([r["accepted"] for r in per_start])
     optima = distinct_optima(sols, accepted)
-    row = _summary(_closed_loop(params, spec, optima), per_start)
+    row = _summary(_closed_loop(params, optima), per_start)
     row["solve_seconds"] = seconds
     row["iterations"] = int(sum(r["iterations"] for r in per_start))
     row["seconds_per_iteration"] = seconds / max(row["iterations"], 1)

@@ -96,12 +96,37 @@ def assess_optima(
     """
     if not isinstance(result, MultiStartResult):
         raise ValueError(f"result must be a MultiStartResult, got {type(result).__name__}")
-    g = _check_gains(gains)
-    if not result.optima:
-        return []
-    sols = [o.solution for o in result.optima]
-    rows = gain_study_many(
+    return assess(
         result.params,
+        result.optima,
+        gains,
+        walk_steps=walk_steps,
+        push_impulse=push_impulse,
+        push_steps=push_steps,
+        hold=hold,
+        vectorize=vectorize,
+    )
+
+
+def assess(
+    params,
+    optima,
+    gains=DEFAULT_GAINS,
+    *,
+    walk_steps: int = 10,
+    push_impulse: float = 10.0,
+    push_steps: int = 12,
+    hold: str = "still",
+    vectorize: bool | None = None,
+) -> list[Assessment]:
+    """`assess_optima` of any optima of one knot grid: each with `.rank` and a
+    `.solution` holding `t`, `q`, `dq`, `u` (another solver's optima too)."""
+    g = _check_gains(gains)
+    if not optima:
+        return []
+    sols = [o.solution for o in optima]
+    rows = gain_study_many(
+        params,
         sols[0].t,
         np.stack([s.q for s in sols]),
         np.stack([s.dq for s in sols]),
@@ -115,7 +140,7 @@ def assess_optima(
         vectorize=vectorize,
     )
     out = []
-    for opt, rr in zip(result.optima, rows, strict=True):
+    for opt, rr in zip(optima, rows, strict=True):
         found = np.array([r["fixed_point_found"] for r in rr])
         lam = np.where(found, [r["lambda"] for r in rr], np.nan)
         cot = np.where(found, [r["cot_sim"] for r in rr], np.nan)
