@@ -9,6 +9,10 @@ from pathlib import Path
 
 from .cache import enable_compilation_cache
 
+#: Exit status when the work finished but `--out` could not take it: the results
+#: went to a new temporary folder, which the error line names.
+EXIT_RESCUED = 3
+
 
 def _params_from_args(args):
     from . import model
@@ -142,7 +146,7 @@ def _summary(sol) -> dict:
 
 def _cmd_optimize(args):
     from .gait import optimize
-    from .io import load_trajectory
+    from .io import load_trajectory, write_or_rescue
 
     enable_compilation_cache()
     params, label = _params_from_args(args)
@@ -168,10 +172,15 @@ def _cmd_optimize(args):
         return _optimize_starts(args, params, label, spec, progress)
     sol = optimize(params, spec, init, verbose=args.verbose, progress=progress)
     summary = _summary(sol)
+    failure = None
     if args.out is not None:
-        summary["files"] = _write_gait_outputs(
-            sol, Path(args.out), not args.no_figures, not args.no_figures
+        summary["files"], failure = write_or_rescue(
+            lambda out: _write_gait_outputs(sol, out, not args.no_figures, not args.no_figures),
+            args.out,
+            "optimize",
         )
+        if failure is not None:
+            summary["write_error"] = failure
     if args.json:
         print(json.dumps(summary))
     else:
@@ -184,17 +193,17 @@ def _cmd_optimize(args):
         print(f"  solve {sol.solve_seconds:.2f} s, compile {sol.compile_seconds:.2f} s")
         for name, path in summary.get("files", {}).items():
             print(f"  wrote {name}: {path}")
+    if failure is not None:
+        print(f"jaxbiped optimize: error: {failure}", file=sys.stderr)
+        return EXIT_RESCUED
     return 0 if sol.converged else 1
 
 
 def _optimum_record(opt, assessment) -> dict:
-    import dataclasses
+    from .studies.optima import optimum_record
 
-    rec = {"rank": opt.rank, "starts": list(opt.starts), "count": opt.count}
-    rec |= _summary(opt.solution)
-    rec["traits"] = dataclasses.asdict(opt.traits)
-    rec["closed_loop"] = assessment.summary()
-    return rec
+    # the solve's own summary (status, iterations, report) beside the shared record
+    return _summary(opt.solution) | optimum_record(opt, assessment)
 
 
 def _optima_table(result, assessments, chosen) -> str:
@@ -226,7 +235,7 @@ def _optimize_starts(args, params, label, spec, progress):
 
     from . import plots
     from .gait import multistart
-    from .io import atomic_savez, atomic_write_json
+    from .io import atomic_savez, atomic_write_json, write_or_rescue
     from .reproducible import mode as reproducible_mode
     from .studies.optima import assess_optima, choose
 
@@ -262,8 +271,8 @@ def _optimize_starts(args, params, label, spec, progress):
         "rule": rule,
         "numerics": reproducible_mode(),
     }
-    if args.out is not None:
-        out = Path(args.out)
+
+    def write(out: Path) -> dict:
         files = {}
         for o in result.optima:
             s = o.solution
@@ -293,8 +302,14 @@ def _optimize_starts(args, params, label, spec, progress):
                 path=str(scatter),
             )
             files["scatter"] = str(scatter)
-        summary["files"] = files
-        atomic_write_json(out / "optima.json", summary)
+        atomic_write_json(out / "optima.json", summary | {"files": files})
+        return files
+
+    failure = None
+    if args.out is not None:
+        summary["files"], failure = write_or_rescue(write, args.out, "optimize")
+        if failure is not None:
+            summary["write_error"] = failure
     if args.json:
         print(json.dumps(summary))
     else:
@@ -315,6 +330,9 @@ def _optimize_starts(args, params, label, spec, progress):
         print(f"chosen: {'none' if chosen is None else f'optimum {chosen.rank}'}: {rule}")
         for name, path in summary.get("files", {}).items():
             print(f"  wrote {name}: {path}")
+    if failure is not None:
+        print(f"jaxbiped optimize: error: {failure}", file=sys.stderr)
+        return EXIT_RESCUED
     return 0 if chosen is not None else 1
 
 

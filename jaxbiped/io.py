@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import os
+import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +33,24 @@ def ensure_writable_dir(path, field: str = "out") -> Path:
     return path
 
 
+def write_or_rescue(write: Callable[[Path], dict], out, command: str) -> tuple[dict, str | None]:
+    """`write(out)`; when that fails with an `OSError` (a disk that filled, a folder
+    removed during the run), `write` again into a new folder under the system's
+    temporary directory, so that finished work is not lost.
+
+    Returns:
+        (files, error): `write`'s result, and None, or a message naming the failure
+        and the folder that holds the results instead.
+    """
+    out = Path(out)
+    try:
+        return write(out), None
+    except OSError as exc:
+        failure = f"writing to {str(out)!r} failed ({exc.strerror or exc})"
+    rescue = Path(tempfile.mkdtemp(prefix=f"jaxbiped-{command}-"))
+    return write(rescue), f"{failure}; the results are saved in {rescue} instead"
+
+
 __all__ = [
     "atomic_savez",
     "atomic_write_bytes",
@@ -41,6 +61,7 @@ __all__ = [
     "load_trajectory",
     "machine_info",
     "package_versions",
+    "write_or_rescue",
 ]
 
 

@@ -2,6 +2,7 @@
 
 import importlib
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -143,6 +144,39 @@ def test_cli_json(tmp_path, capsys):
         "gait.gif",
     ):
         assert (tmp_path / fig).stat().st_size > 1000
+
+
+def test_cli_saves_elsewhere_when_out_fails_after_the_solve(tmp_path, monkeypatch, capsys):
+    """A disk that fills during the writes does not lose the solve: the results
+    go to a new temporary folder, named on stderr and in the JSON, exit code 3."""
+    import errno
+    import tempfile
+
+    import jaxbiped.io as jio
+
+    out, tmp = tmp_path / "out", tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
+    real = jio.atomic_savez
+
+    def full_disk(path, **arrays):
+        if Path(path).is_relative_to(out):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(path, **arrays)
+
+    monkeypatch.setattr(jio, "atomic_savez", full_disk)
+    argv = ["optimize", "--knots", "20", "--no-figures", "--json", "--out", str(out)]
+    assert cli.main(argv) == cli.EXIT_RESCUED
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out)
+    (rescue,) = tmp.iterdir()
+    assert str(rescue) in captured.err and "No space left" in captured.err
+    assert summary["write_error"] in captured.err
+    assert Path(summary["files"]["trajectory"]).parent == rescue
+    with np.load(rescue / "gait.npz") as g:
+        assert g["q"].shape == (21, 5) and np.all(np.isfinite(g["q"]))
+        assert float(g["cot"]) == summary["cot"]
+    assert not (out / "gait.npz").exists()
 
 
 @pytest.mark.parametrize(

@@ -160,6 +160,20 @@ def assess(
     return out
 
 
+def optimum_record(opt: Optimum, assessment: Assessment) -> dict:
+    """JSON-ready record of one distinct optimum: rank, the starts that reached it,
+    COT (regularised and not), traits and the closed loop of `assessment`."""
+    return {
+        "rank": opt.rank,
+        "starts": list(opt.starts),
+        "count": opt.count,
+        "cot": float(opt.cot),
+        "cot_unregularised": float(opt.solution.cot_unregularised),
+        "traits": dataclasses.asdict(opt.traits),
+        "closed_loop": assessment.summary(),
+    }
+
+
 def choose(result: MultiStartResult, assessments) -> tuple[Optimum | None, str]:
     """The optimum `optimize --starts` writes as `gait.npz`, and the rule that chose it."""
     if not result.optima:

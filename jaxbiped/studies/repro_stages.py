@@ -20,7 +20,7 @@ from ..control import PFL, TVLQR, Reference
 from ..gait import GaitSpec, multistart, optimize
 from ..model import from_masses, paper_params
 from .closed_loop import gain_study
-from .optima import assess_optima, choose
+from .optima import assess_optima, choose, optimum_record
 from .repro_config import ReproConfig
 from .sweep import sweep_gaits
 
@@ -63,8 +63,6 @@ def multistart_set(cfg: ReproConfig, k: int) -> dict:
     loop), `chosen` (its rank or None), `rule`, `chosen_gait` (a `gait_record`)
     and `chosen_closed` (its `gain_study` rows).
     """
-    import dataclasses
-
     result = multistart(paper_params(k), gait_spec(cfg), starts=cfg.starts)
     ass = assess_optima(
         result, list(cfg.gains), walk_steps=cfg.warmup_steps, push_steps=cfg.push_steps
@@ -72,17 +70,7 @@ def multistart_set(cfg: ReproConfig, k: int) -> dict:
     chosen, rule = choose(result, ass)
     return dict(
         per_start=result.per_start(),
-        optima=[
-            dict(
-                rank=o.rank,
-                starts=list(o.starts),
-                cot=float(o.cot),
-                cot_unregularised=float(o.solution.cot_unregularised),
-                traits=dataclasses.asdict(o.traits),
-                closed_loop=a.summary(),
-            )
-            for o, a in zip(result.optima, ass, strict=True)
-        ],
+        optima=[optimum_record(o, a) for o, a in zip(result.optima, ass, strict=True)],
         chosen=None if chosen is None else chosen.rank,
         rule=rule,
         chosen_gait=None if chosen is None else gait_record(chosen.solution),
