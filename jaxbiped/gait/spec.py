@@ -77,21 +77,24 @@ class GaitSpec(eqx.Module):
             raise ValueError(
                 f"GaitSpec.exempt must be an integer in [0, knots/2), got {self.exempt!r}"
             )
-        if not isinstance(self.clearance, jax.core.Tracer) and float(self.clearance) < 0:
-            raise ValueError(f"GaitSpec.clearance must be >= 0, got {self.clearance!r}")
+        if not isinstance(self.clearance, jax.core.Tracer) and not (
+            math.isfinite(float(self.clearance)) and float(self.clearance) >= 0
+        ):
+            raise ValueError(f"GaitSpec.clearance must be finite and >= 0, got {self.clearance!r}")
         if self.scheme not in SCHEMES:
             raise ValueError(f"GaitSpec.scheme must be one of {SCHEMES}, got {self.scheme!r}")
         if self.cost not in COSTS:
             raise ValueError(f"GaitSpec.cost must be one of {COSTS}, got {self.cost!r}")
-        if self.friction is not None and not float(self.friction) > 0:
-            raise ValueError(f"GaitSpec.friction must be positive or None, got {self.friction!r}")
-        if self.torque_bound is not None and not float(self.torque_bound) > 0:
+        for name in ("friction", "torque_bound"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(float(value)) and float(value) > 0):
+                raise ValueError(
+                    f"GaitSpec.{name} must be finite and positive, or None, got {value!r}"
+                )
+        w = self.torque_rate_weight
+        if w is not None and not (math.isfinite(float(w)) and float(w) >= 0):
             raise ValueError(
-                f"GaitSpec.torque_bound must be positive or None, got {self.torque_bound!r}"
-            )
-        if self.torque_rate_weight is not None and float(self.torque_rate_weight) < 0:
-            raise ValueError(
-                f"GaitSpec.torque_rate_weight must be >= 0 or None, got {self.torque_rate_weight!r}"
+                f"GaitSpec.torque_rate_weight must be finite and >= 0, or None, got {w!r}"
             )
 
     @property

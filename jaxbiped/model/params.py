@@ -113,11 +113,17 @@ def from_masses(masses, lengths=PAPER_LENGTHS, g: float = 9.81) -> BipedParams:
             raise ValueError(
                 f"{name} must have shape (5,) (one entry per link), got shape {arr.shape}"
             )
+    inertia = masses_arr * lengths_arr**2 / 12.0
+    if _is_concrete(masses_arr) and _is_concrete(lengths_arr):
+        m = np.asarray(masses_arr)
+        if np.all(np.isfinite(m)) and np.all(m > 0) and np.any(np.asarray(inertia) <= 0):
+            # a subnormal mass: positive, but its inertia underflows to zero
+            raise ValueError(f"BipedParams.masses are too small (m L^2 / 12 is 0): {m.tolist()}")
     return BipedParams(
         masses=masses_arr,
         lengths=lengths_arr,
         com=0.5 * lengths_arr,
-        inertia=masses_arr * lengths_arr**2 / 12.0,
+        inertia=inertia,
         g=g,
     )
 

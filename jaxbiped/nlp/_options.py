@@ -8,6 +8,7 @@ options object (or an equal one) reuses the compiled solver.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 from .linalg import (
     AbstractDerivatives,
@@ -112,8 +113,9 @@ class SolverOptions:
             "acceptable_constr_viol_tol",
             "acceptable_compl_inf_tol",
         ):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"SolverOptions.{name} must be > 0")
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"SolverOptions.{name} must be finite and > 0, got {value!r}")
         if self.implicit_diff not in ("auto", "pinv", "kkt"):
             raise ValueError(
                 "SolverOptions.implicit_diff must be 'auto', 'pinv' or 'kkt', "
