@@ -4,9 +4,11 @@ For each paper mass set, in one run, from the K starts of
 `jaxbiped.gait.start_family` (start 0 the default guess), with the same
 continuation stages (u^2, then COT with eps^2 = 1, 0.3, 0.1, 0.03, 0.01):
 
-- jaxbiped: `jaxbiped.gait.multistart` as a loop (every set) and as one
-  vmapped batch (the sets of `batch_sets`); solve time after compilation,
-  compile time apart. Each is one run of the K solves (K solves are tens of
+- jaxbiped: `jaxbiped.gait.multistart` as a loop (every set), as one
+  vmapped batch (the sets of `batch_sets`) and on a pool of `workers` local
+  processes (every set, when `workers` > 1; timed after a first run has
+  compiled in every worker); solve time after compilation, compile time
+  apart. Each is one run of the K solves (K solves are tens of
   seconds to minutes: no medians of repeated runs here; per-solve timing with
   medians is in `gait_vs_ipopt`);
 - IPOPT strong (`support.casadi_biped.gait.GaitSolver("strong")`: per-block
@@ -49,11 +51,18 @@ COMPARES = (
     "paper set: `jaxbiped.gait.multistart` (loop, and a vmapped batch) against IPOPT strong "
     "from the same starts: distinct optima, best COT, how many walk stably, time for the 16."
 )
-FULL = {"sets": [5, 1, 2, 3, 4], "starts": 16, "knots": 60, "batch_sets": [5], "seed": 0}
+FULL = {
+    "sets": [5, 1, 2, 3, 4],
+    "starts": 16,
+    "knots": 60,
+    "batch_sets": [5],
+    "seed": 0,
+    "workers": 2,
+}
 #: IPOPT's iteration limit per stage: jaxbiped's (`solver_options`), so that a start
 #: neither solver can solve costs both the same budget
 IPOPT_MAX_ITER = 1000
-QUICK = {"sets": [5], "starts": 3, "knots": 20, "batch_sets": [5], "seed": 0}
+QUICK = {"sets": [5], "starts": 3, "knots": 20, "batch_sets": [5], "seed": 0, "workers": 2}
 
 
 def _spec(knots):
@@ -113,6 +122,26 @@ def _batch(params, spec, starts, seed):
         "n_optima": len(b.optima),
         "cot": [s.cot for s in b.solutions],
         "iterations": [s.iterations for s in b.solutions],
+    }
+
+
+def _pool(params, spec, starts, seed, workers):
+    """The K starts on `workers` local processes, timed after every worker has
+    compiled (a first run of `workers` starts warms them)."""
+    from jaxbiped.distributed import local_pool
+
+    with local_pool(workers) as pool:
+        warm = multistart(params, spec, starts=workers, seed=seed, executor=pool)
+        r = multistart(params, spec, starts=starts, seed=seed, executor=pool)
+    return {
+        "workers": workers,
+        "solve_seconds": r.solve_seconds,
+        "warmup_seconds": warm.solve_seconds,
+        "converged": int(r.accepted.sum()),
+        "best_cot": r.best.cot if r.best else None,
+        "n_optima": len(r.optima),
+        "cot": [s.cot for s in r.solutions],
+        "iterations": [s.iterations for s in r.solutions],
     }
 
 
@@ -197,7 +226,7 @@ def _stage(folder: Path, name: str, fn):
     return out
 
 
-def run(sets, starts, knots, batch_sets, seed):
+def run(sets, starts, knots, batch_sets, seed, workers=2):
     from support.casadi_biped import gait as cg
 
     spec = _spec(knots)
@@ -226,12 +255,22 @@ def run(sets, starts, knots, batch_sets, seed):
             j = dict(
                 j, batch=_stage(folder, f"set{k}_batch", lambda p=p: _batch(p, spec, starts, seed))
             )
+        if workers > 1:
+            j = dict(
+                j,
+                pool=_stage(
+                    folder,
+                    f"set{k}_pool{workers}",
+                    lambda p=p: _pool(p, spec, starts, seed, workers),
+                ),
+            )
         rows.append({"set": k, "jaxbiped": j, "ipopt_strong": i})
         print(
             f"set {k}: jaxbiped {j['converged']}/{starts} converged, {j['n_optima']} optima, "
             f"best COT {fmt(j['best_cot'], 4)}, {j['n_walking_stably']} walk stably, "
             f"loop {j['loop_solve_seconds']:.1f} s"
             + (f", batch {j['batch']['solve_seconds']:.1f} s" if "batch" in j else "")
+            + (f", {workers} processes {j['pool']['solve_seconds']:.1f} s" if "pool" in j else "")
             + f" | IPOPT {i['converged']}/{starts}, {i['n_optima']} optima, best COT "
             f"{fmt(i['best_cot'], 4)}, {i['n_walking_stably']} walk stably, {i['solve_seconds']:.1f} s",
             flush=True,
@@ -251,7 +290,7 @@ def table(res):
     rows = []
     for r in res["sets"]:
         j, i = r["jaxbiped"], r["ipopt_strong"]
-        b = j.get("batch")
+        b, pl = j.get("batch"), j.get("pool")
         rows.append(
             (
                 r["set"],
@@ -262,15 +301,18 @@ def table(res):
                 f"{fmt(j['best_walking_cot'], 4)} / {fmt(i['best_walking_cot'], 4)}",
                 f"{fmt(j['loop_solve_seconds'])} / {fmt(i['solve_seconds'])}",
                 fmt(b["solve_seconds"]) if b else "-",
+                fmt(pl["solve_seconds"]) if pl else "-",
                 fmt(j["loop_solve_seconds"] / j["single_solve_seconds"]),
+                fmt(pl["solve_seconds"] / j["single_solve_seconds"]) if pl else "-",
             )
         )
     return (
         f"{res['starts']} starts of the seeded family (seed {res['seed']}) per set; each cell "
         "jaxbiped / IPOPT strong. Converged: max violation <= 1e-8. Walk stably: lambda < 1 at "
         "some wn in 60..100. Time: the solves after compilation (jaxbiped loop / IPOPT); batch: "
-        "jaxbiped's vmapped batch; K / 1: the loop's time over one solve from the default "
-        "guess."
+        "jaxbiped's vmapped batch; processes: the starts on a pool of local processes, one per "
+        "core, after each has compiled; K / 1: the loop's (or the pool's) time over one solve "
+        "from the default guess."
         + (
             f" Sets not yet run: {', '.join(map(str, res['sets_pending']))} (the run resumes "
             "from its saved sets)."
@@ -288,7 +330,9 @@ def table(res):
                 "best walking COT",
                 "time (s)",
                 "batch (s)",
+                "processes (s)",
                 "K / 1",
+                "K / 1, processes",
             ],
             rows,
         )

@@ -38,8 +38,10 @@ from .distributed import local_pool as local_pool  # noqa: E402
 from .distributed import run_tasks as run_tasks  # noqa: E402
 from .gait import GaitSolution as GaitSolution  # noqa: E402
 from .gait import GaitSpec as GaitSpec  # noqa: E402
+from .gait import MultiStartResult as MultiStartResult  # noqa: E402
 from .gait import Trajectory as Trajectory  # noqa: E402
 from .gait import default_guess as default_guess  # noqa: E402
+from .gait import multistart as multistart  # noqa: E402
 from .gait import optimize as optimize  # noqa: E402
 from .model import BipedParams as BipedParams  # noqa: E402
 from .model import from_masses as from_masses  # noqa: E402
@@ -66,6 +68,7 @@ __all__ = [
     "GaitSolution",
     "GaitSpec",
     "GaitSweep",
+    "MultiStartResult",
     "Objective",
     "PFL",
     "PoincareResult",
@@ -90,6 +93,7 @@ __all__ = [
     "local_pool",
     "minimize",
     "model",
+    "multistart",
     "nlp",
     "optimal_cot",
     "optimal_cot_gradient",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 from pathlib import Path
@@ -166,6 +167,8 @@ def _cmd_optimize(args):
     def progress(line):
         print(f"  {line}", file=sys.stderr if args.json else sys.stdout, flush=True)
 
+    if args.starts is None and (args.workers is not None or args.scheduler is not None):
+        raise ValueError("--workers and --scheduler need --starts (they run the starts)")
     if args.starts is not None:
         if init is not None:
             raise ValueError("--init and --starts exclude each other (the starts are the family's)")
@@ -234,6 +237,7 @@ def _optimize_starts(args, params, label, spec, progress):
     import numpy as np
 
     from . import plots
+    from .distributed import dask_executor, local_pool
     from .gait import multistart
     from .io import atomic_savez, atomic_write_json, write_or_rescue
     from .reproducible import mode as reproducible_mode
@@ -247,9 +251,23 @@ def _optimize_starts(args, params, label, spec, progress):
     for name in ("walk_steps", "push_steps"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
-    result = multistart(
-        params, spec, starts=args.starts, seed=args.seed, mode=args.mode, progress=progress
-    )
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    with contextlib.ExitStack() as stack:
+        executor = None
+        if args.workers is not None:
+            executor = stack.enter_context(local_pool(args.workers))
+        elif args.scheduler is not None:
+            executor = stack.enter_context(dask_executor(args.scheduler))
+        result = multistart(
+            params,
+            spec,
+            starts=args.starts,
+            seed=args.seed,
+            mode=args.mode,
+            executor=executor,
+            progress=progress,
+        )
     progress(
         f"closed loop of the {len(result.optima)} distinct optima at wn "
         + ", ".join(f"{g:g}" for g in gains)
@@ -623,6 +641,20 @@ def build_parser() -> argparse.ArgumentParser:
         default="auto",
         help="with --starts: solve one after another, as a vmapped batch, or pick by "
         "backend (default: loop on CPU, batch elsewhere)",
+    )
+    e = p.add_mutually_exclusive_group()
+    e.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="with --starts: solve the starts on N local worker processes",
+    )
+    e.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="with --starts: solve the starts on the workers of a running Dask scheduler "
+        "(needs pip install 'jaxbiped[distributed]')",
     )
     p.add_argument(
         "--out", type=Path, default=None, help="directory for trajectory, metadata, figures"

@@ -134,6 +134,30 @@ def test_two_starts(two_starts):
     assert [o.cot for o in r.optima] == sorted(o.cot for o in r.optima)
 
 
+def test_starts_on_an_executor_equal_the_loop(two_starts):
+    """Each start as a task (its solution pickled back, as from another process)
+    gives the loop's solutions bit for bit. A thread pool runs the tasks here,
+    through the one compiled program; `local_pool` runs the same tasks in
+    spawned processes."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(1) as ex:
+        r = multistart(P5, SET5_N12_SPEC, starts=2, seed=0, executor=ex)
+    assert r.mode == "executor"
+    for a, b in zip(r.solutions, two_starts.solutions, strict=True):
+        assert a.status == b.status and a.iterations == b.iterations
+        np.testing.assert_array_equal(a.q, b.q)
+        np.testing.assert_array_equal(a.u, b.u)
+    assert [o.starts for o in r.optima] == [o.starts for o in two_starts.optima]
+    with pytest.raises(ValueError, match="executor"):
+        multistart(P5, SET5_N12_SPEC, starts=2, executor="pool")
+    with (
+        ThreadPoolExecutor(1) as ex,
+        pytest.raises(ValueError, match="mode must be 'auto' or 'loop' with an executor"),
+    ):
+        multistart(P5, SET5_N12_SPEC, starts=2, mode="batch", executor=ex)
+
+
 def test_assessment_and_choice(two_starts):
     """The assessment's per-gain numbers are the closed-loop rows' (lambda only on a
     fixed point that was found), and `choose` takes the lowest-COT stable optimum."""
@@ -225,7 +249,11 @@ def test_cli_starts_bad_input(capsys):
     assert main(["optimize", "--knots", "12", "--starts", "2", "--wn", "0:10:-1"]) == 2
     assert main(["optimize", "--knots", "12", "--starts", "2", "--walk-steps", "0"]) == 2
     assert "--walk-steps" in capsys.readouterr().err
+    assert main(["optimize", "--knots", "12", "--workers", "2"]) == 2
+    assert "need --starts" in capsys.readouterr().err
+    assert main(["optimize", "--knots", "12", "--starts", "2", "--workers", "0"]) == 2
+    assert "--workers" in capsys.readouterr().err
 
 
 def test_exported():
-    assert jaxbiped.gait.multistart is multistart
+    assert jaxbiped.gait.multistart is multistart and jaxbiped.multistart is multistart

@@ -5,9 +5,11 @@ from .guess import default_guess as default_guess
 from .multistart import GaitTraits as GaitTraits
 from .multistart import MultiStartResult as MultiStartResult
 from .multistart import Optimum as Optimum
+from .multistart import StartTask as StartTask
 from .multistart import distinct_optima as distinct_optima
 from .multistart import gait_traits as gait_traits
 from .multistart import multistart as multistart
+from .multistart import solve_start as solve_start
 from .optimize import optimize as optimize
 from .optimize import solver_options as solver_options
 from .solution import ConstraintReport as ConstraintReport

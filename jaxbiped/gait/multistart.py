@@ -7,13 +7,17 @@ the K starts of `start_family` (start 0 the default guess, so `starts=1` is
 groups the converged solves into distinct optima ranked by COT. Every start
 keeps its own status; failures are reported, never dropped.
 
-Two ways to run the K solves:
+Three ways to run the K solves:
 
 - ``"loop"``: one solve after the other, all through one compiled program;
 - ``"batch"``: one `vmap`ped batch per continuation stage. A batch runs in
   lockstep until its slowest start is done, and on a CPU a batch adds no
   parallel width, so there the loop is faster (`benchmarks/multistart.py`
-  measures both); on an accelerator the batch is the form.
+  measures both); on an accelerator the batch is the form;
+- ``executor=``: each start a task of `jaxbiped.distributed.run_tasks` on
+  any `concurrent.futures.Executor` (`jaxbiped.distributed.local_pool`, a
+  Dask client's executor), so the starts run side by side in other
+  processes, one per core or across a cluster.
 
 ``"auto"`` (the default) picks the loop on a CPU backend and the batch
 elsewhere.
@@ -21,10 +25,13 @@ elsewhere.
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import dataclasses
 import functools
+import pickle
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -139,8 +146,10 @@ class MultiStartResult:
         solutions: one `GaitSolution` per start, in start order.
         optima: the distinct optima (`Optimum`), lowest COT first.
         accepted: (K,) bool, the start converged with max violation <= `VIOLATION_TOL`.
-        seed, mode: the start family's seed and how the solves ran ("loop" or "batch").
-        solve_seconds: wall time of the K solves after compilation (s).
+        seed, mode: the start family's seed and how the solves ran ("loop",
+            "batch" or "executor").
+        solve_seconds: wall time of the K solves after compilation (s); with
+            an executor, of the whole run.
         compile_seconds: compilation time within the call (s; 0 when cached).
     """
 
@@ -221,6 +230,72 @@ def distinct_optima(
         )
         for k, g in enumerate(groups)
     )
+
+
+@dataclasses.dataclass(frozen=True)
+class StartTask:
+    """One start of a multi-start search as a worker process receives it.
+
+    `params` and `guess` with NumPy leaves; `options` None for
+    `solver_options(spec)` (built by the worker, so the knot structure is not
+    shipped with every task); `cache_dir`: the client's persistent
+    compilation cache folder, used by a worker that has none.
+    """
+
+    params: BipedParams
+    spec: GaitSpec
+    guess: tr.Trajectory
+    continuation: Continuation
+    options: nlp.SolverOptions | None = None
+    cache_dir: str | None = None
+
+
+def solve_start(task: StartTask) -> dict:
+    """Solve one start in this process, for `jaxbiped.distributed.run_tasks`.
+
+    Returns the `GaitSolution` (NumPy leaves) pickled into a byte array under
+    ``"solution"``, with `status`, `converged`, `iterations` and `cot` beside
+    it for progress and failure counts.
+    """
+    from ..cache import enable_compilation_cache
+
+    if (
+        task.cache_dir
+        and Path(task.cache_dir).is_dir()
+        and not jax.config.jax_compilation_cache_dir
+    ):
+        enable_compilation_cache(task.cache_dir)
+    sol = optimize(
+        task.params, task.spec, task.guess, continuation=task.continuation, options=task.options
+    )
+    blob = pickle.dumps(sol.on_host(), protocol=pickle.HIGHEST_PROTOCOL)
+    return dict(
+        solution=np.frombuffer(blob, np.uint8),
+        status=sol.status,
+        converged=sol.converged,
+        iterations=sol.iterations,
+        cot=sol.cot,
+    )
+
+
+def _solve_on(executor, params, spec, guesses, continuation, options, say):
+    from ..distributed import run_tasks
+
+    cache = jax.config.jax_compilation_cache_dir
+    cache = str(cache) if cache and "://" not in str(cache) else None
+    host = functools.partial(jax.tree_util.tree_map, np.asarray)
+    tasks = [StartTask(host(params), spec, host(g), continuation, options, cache) for g in guesses]
+    run = run_tasks(solve_start, tasks, executor=executor, progress=False)
+    if run.errors:
+        i = run.failed[0]
+        raise RuntimeError(f"start {i} raised on the executor: {run.errors[i]}")
+    sols = [pickle.loads(r["solution"].tobytes()) for r in run.results]
+    for i, s in enumerate(sols):
+        say(f"start {i + 1}/{len(sols)}: {s.message()} ({s.solve_seconds:.2f} s)")
+    compile_seconds = max(
+        (s.compile_seconds for s in sols if np.isfinite(s.compile_seconds)), default=0.0
+    )
+    return sols, run.wall_seconds, compile_seconds
 
 
 def _check_mode(mode: str) -> str:
@@ -311,6 +386,7 @@ def multistart(
     options: nlp.SolverOptions | None = None,
     cot_rtol: float = 1e-3,
     distance_tol: float = 0.01,
+    executor: cf.Executor | None = None,
     progress: bool | Callable[[str], None] = False,
 ) -> MultiStartResult:
     """Solve the gait problem from `starts` starts of `start_family` and rank the optima.
@@ -324,6 +400,11 @@ def multistart(
         continuation, options: as for `optimize` (default `Continuation()`,
             `solver_options(spec)`), for every start.
         cot_rtol, distance_tol: when two solves are one optimum (`distinct_optima`).
+        executor: a `concurrent.futures.Executor` to run the starts on, one
+            task each (module docstring); with it `mode` must be "auto" or
+            "loop", and `solve_seconds` is the wall time of the whole run,
+            the workers' start-up and compilation included (each worker
+            compiles, or loads from the persistent cache, once).
         progress: True prints one line per start (loop) or stage (batch) on
             stderr; a callable gets each line; False: silent.
 
@@ -337,14 +418,24 @@ def multistart(
     for name, v in (("cot_rtol", cot_rtol), ("distance_tol", distance_tol)):
         if not (np.isfinite(v) and v >= 0):
             raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
-    mode = _check_mode(mode)
+    if executor is not None:
+        if not isinstance(executor, cf.Executor):
+            raise ValueError(
+                "executor must be a concurrent.futures.Executor or None, "
+                f"got {type(executor).__name__}"
+            )
+        if mode not in ("auto", "loop"):
+            raise ValueError(f"mode must be 'auto' or 'loop' with an executor, got {mode!r}")
+    mode = "executor" if executor is not None else _check_mode(mode)
     say = _reporter(progress)
     guesses = start_family(params, spec, starts, seed, ranges)
-    options = solver_options(spec) if options is None else options
     continuation = Continuation() if continuation is None else continuation
+    if mode == "executor":
+        sols, wall, comp = _solve_on(executor, params, spec, guesses, continuation, options, say)
+    options = solver_options(spec) if options is None else options
     if mode == "batch":
         sols, wall, comp = _solve_batch(params, spec, guesses, continuation, options, say)
-    else:
+    elif mode == "loop":
         sols, wall, comp = [], 0.0, 0.0
         for i, g in enumerate(guesses):
             s = optimize(params, spec, g, continuation=continuation, options=options)

@@ -6,6 +6,7 @@ import dataclasses
 import functools
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -181,6 +182,12 @@ class GaitSolution:
     @property
     def trajectory(self) -> Trajectory:
         return Trajectory(q=jnp.asarray(self.q), dq=jnp.asarray(self.dq), u=jnp.asarray(self.u))
+
+    def on_host(self) -> GaitSolution:
+        """This solution with NumPy leaves: values that pickle, no device arrays
+        (what a task sent to another process carries)."""
+        host = functools.partial(jax.tree_util.tree_map, np.asarray)
+        return dataclasses.replace(self, params=host(self.params), result=host(self.result))
 
     def message(self) -> str:
         """One readable line: status, and on failure the worst residuals in words."""

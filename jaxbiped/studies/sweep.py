@@ -383,10 +383,7 @@ def _option_changes(options, spec: GaitSpec) -> tuple:
 
 def _on_host(sol: GaitSolution | None):
     """`sol` with NumPy leaves: what a task carries is values, not device arrays."""
-    if sol is None:
-        return None
-    host = functools.partial(jax.tree_util.tree_map, np.asarray)
-    return dataclasses.replace(sol, params=host(sol.params), result=host(sol.result))
+    return None if sol is None else sol.on_host()
 
 
 def solve_point(task: PointTask) -> dict:
