@@ -121,53 +121,85 @@ def test_fallback_parks_converged_points_at_their_optimum(batched):
     assert fallback["converged"][0] and fallback["iterations"][0] <= 1
 
 
-def test_killed_sweep_resumes_without_losing_points(tmp_path):
-    out = tmp_path / "sweep"
-    first = out / "points" / "00000.npz"
+def _run_worker(out, env, kill_after=None):
+    """Run the resumable sweep in a subprocess; with `kill_after` (s), SIGKILL it
+    that long after its first new point file appears. Returns whether it was killed."""
+    before = set((out / "points").glob("*.npz")) if (out / "points").exists() else set()
     proc = subprocess.Popen(
         [sys.executable, str(WORKER), "resumable", str(out)],
-        env=_env(),
+        env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
     try:
+        if kill_after is None:
+            assert proc.wait(timeout=1200) == 0
+            return False
         t0 = time.time()
-        while not first.exists():
-            assert proc.poll() is None, "worker ended before writing a point"
+        while not (
+            set((out / "points").glob("*.npz")) - before if (out / "points").exists() else ()
+        ):
+            if proc.poll() is not None:
+                assert proc.returncode == 0
+                return False
             assert time.time() - t0 < 1200, "no point written"
-            time.sleep(0.2)
+            time.sleep(0.05)
+        time.sleep(kill_after)
+        if proc.poll() is not None:
+            return False
         os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        return True
     finally:
         proc.kill()
         proc.wait()
-    done_before = sorted(p.name for p in (out / "points").glob("*.npz"))
-    assert done_before and len(done_before) < 3, done_before
-    stamp = first.stat().st_mtime_ns
-    masses = sweep_worker.RESUME
-    res = sweep_gaits(masses, sweep_worker.SPEC, chunk=1, out_dir=out, progress=False)
-    assert first.stat().st_mtime_ns == stamp  # the finished point was loaded, not redone
-    assert sorted(p.name for p in (out / "points").glob("*.npz")) == [
-        "00000.npz",
-        "00001.npz",
-        "00002.npz",
+
+
+def test_killed_sweep_resumes_without_losing_points(tmp_path):
+    """A sweep killed (SIGKILL) at seeded random moments, several times, and
+    resumed each time: every finished point survives as written, none is
+    computed twice, and the final results equal an uninterrupted run's (in a
+    subprocess too: the same program, so bit for bit)."""
+    # the suite's persistent compilation cache (conftest.py): a restarted
+    # worker loads the solve instead of compiling it again
+    env = _env()
+    whole = tmp_path / "whole"
+    _run_worker(whole, env)
+    out = tmp_path / "killed"
+    rng = np.random.default_rng(7)
+    stamps: dict = {}
+    kills = 0
+    for _ in range(8):
+        killed = _run_worker(out, env, kill_after=float(rng.uniform(0.0, 1.5)))
+        for f in (out / "points").glob("*.npz"):
+            stamp = f.stat().st_mtime_ns
+            assert stamps.setdefault(f.name, stamp) == stamp, f"{f.name} was computed twice"
+        kills += killed
+        if not killed:
+            break
+    else:
+        _run_worker(out, env)
+    assert kills >= 2, kills
+    n = len(sweep_worker.RESUME)
+    names = sorted(p.name for p in (out / "points").glob("*.npz"))
+    assert names == [f"{i:05d}.npz" for i in range(n)]
+    for f in (out / "points").glob("*.npz"):
+        assert f.stat().st_mtime_ns == stamps[f.name]
+    for i in range(n):
+        with (
+            np.load(out / "points" / f"{i:05d}.npz") as a,
+            np.load(whole / "points" / f"{i:05d}.npz") as b,
+        ):
+            assert str(a["status"]) == str(b["status"])
+            for k in ("cot", "q", "dq", "u"):
+                np.testing.assert_array_equal(a[k], b[k])
+    # a rerun in this process loads every point and solves none
+    res = sweep_gaits(sweep_worker.RESUME, sweep_worker.SPEC, chunk=1, out_dir=out, progress=False)
+    assert [f.stat().st_mtime_ns for f in sorted((out / "points").glob("*.npz"))] == [
+        stamps[f"{i:05d}.npz"] for i in range(n)
     ]
-    # the loaded points are the killed process's results, as it wrote them
-    k = len(done_before)
-    for i in range(k):
-        saved = np.load(out / "points" / f"{i:05d}.npz")
-        assert res.cot[i] == saved["cot"] and res.status[i] == str(saved["status"])
-        np.testing.assert_array_equal(res.q[i], saved["q"])
-    # the points solved after the restart equal a fresh sweep's in this
-    # process. The loaded ones are not compared with it: these are cold
-    # starts, whose path round-off can steer to another local optimum, and
-    # once (in the full suite only) this process's fresh sweep
-    # reached COT 0.1088 for point 0 where the killed worker, and four fresh
-    # processes since, reached 0.0981.
-    fresh = sweep_gaits(masses, sweep_worker.SPEC, chunk=1, progress=False)
-    assert res.status[k:] == fresh.status[k:]
-    np.testing.assert_allclose(res.cot[k:], fresh.cot[k:], rtol=1e-9)
-    np.testing.assert_allclose(res.q[k:], fresh.q[k:], atol=1e-9)
-    np.testing.assert_array_equal(res.iterations[k:], fresh.iterations[k:])
+    with np.load(out / "points" / "00000.npz") as a:
+        np.testing.assert_array_equal(res.q[0], a["q"])
 
 
 def test_bad_masses():

@@ -21,7 +21,10 @@ SPEC = jb.GaitSpec(knots=12, exempt=2)
 SET5 = np.array(PAPER_MASS_SETS[5], float)
 # torso mass moved into the tibias and back: neighbours of set 5
 NEAR = np.array([SET5 + [0.3, 0, 0, 0.3, -0.6], SET5 + [-0.3, 0, 0, -0.3, 0.6]])
-RESUME = np.array([PAPER_MASS_SETS[5], PAPER_MASS_SETS[2], PAPER_MASS_SETS[1]], float)
+RESUME = np.array(
+    [PAPER_MASS_SETS[5], PAPER_MASS_SETS[2], PAPER_MASS_SETS[1], PAPER_MASS_SETS[4], SET5 * 1.1],
+    float,
+)
 
 if __name__ == "__main__":
     mode, out = sys.argv[1], sys.argv[2]
