@@ -31,14 +31,22 @@ from . import model
 from .model import BipedParams
 
 PUSH_POINTS = ("hip", "knee", "torso")
+ADJOINTS = ("forward", "reverse", "direct")
+_ADJOINT = {
+    "forward": diffrax.ForwardMode,
+    "reverse": diffrax.RecursiveCheckpointAdjoint,
+    "direct": diffrax.DirectAdjoint,
+}
 
 
 class SimOptions(eqx.Module):
     """Integrator settings. Tolerances default to 1e-9 (the paper's).
 
     `adjoint`: ``"forward"`` (default; `jax.jvp`/`jax.jacfwd` through the step, which is
-    what Poincare Jacobians and few-parameter gradients need) or ``"reverse"``
-    (`jax.grad`, recursive checkpointing; no forward mode).
+    what Poincare Jacobians and few-parameter gradients need), ``"reverse"``
+    (`jax.grad`, recursive checkpointing; no forward mode) or ``"direct"``
+    (diffrax `DirectAdjoint`: both modes, so reverse over forward for mixed second
+    derivatives; slower, and its cost grows with `max_steps`).
     """
 
     rtol: float = eqx.field(default=1e-9, static=True)
@@ -50,10 +58,8 @@ class SimOptions(eqx.Module):
     adjoint: str = eqx.field(default="forward", static=True)
 
     def __check_init__(self):
-        if self.adjoint not in ("forward", "reverse"):
-            raise ValueError(
-                f"SimOptions.adjoint must be 'forward' or 'reverse', got {self.adjoint!r}"
-            )
+        if self.adjoint not in ADJOINTS:
+            raise ValueError(f"SimOptions.adjoint must be one of {ADJOINTS}, got {self.adjoint!r}")
         if not (self.rtol > 0 and self.atol > 0):
             raise ValueError(
                 f"SimOptions.rtol and atol must be positive, got {self.rtol}, {self.atol}"
@@ -210,9 +216,7 @@ def solve_segment(controller, params, y0, t0, t1, k, armed, opts: SimOptions, sa
         saveat=saveat,
         max_steps=opts.max_steps,
         throw=False,
-        adjoint=diffrax.ForwardMode()
-        if opts.adjoint == "forward"
-        else diffrax.RecursiveCheckpointAdjoint(),
+        adjoint=_ADJOINT[opts.adjoint](),
     )
     y_end = sol.ys[0][-1]
     hit = sol.event_mask
