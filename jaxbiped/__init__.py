@@ -28,6 +28,7 @@ from .codesign import DesignMetrics as DesignMetrics  # noqa: E402
 from .codesign import Objective as Objective  # noqa: E402
 from .codesign import closed_loop_metrics as closed_loop_metrics  # noqa: E402
 from .codesign import design_metrics as design_metrics  # noqa: E402
+from .codesign import lambda_and_gradient as lambda_and_gradient  # noqa: E402
 from .codesign import optimal_cot as optimal_cot  # noqa: E402
 from .codesign import optimal_cot_gradient as optimal_cot_gradient  # noqa: E402
 from .codesign import pareto_front as pareto_front  # noqa: E402
@@ -87,6 +88,7 @@ __all__ = [
     "fixed_point",
     "from_masses",
     "gait",
+    "lambda_and_gradient",
     "local_pool",
     "minimize",
     "model",

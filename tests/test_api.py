@@ -75,6 +75,7 @@ TOP_API = [
     "Objective",
     "closed_loop_metrics",
     "design_metrics",
+    "lambda_and_gradient",
     "optimal_cot",
     "optimal_cot_gradient",
     "pareto_front",

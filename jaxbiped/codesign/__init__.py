@@ -3,6 +3,8 @@ masses and the PFL gain, and a gradient-based outer optimizer.
 
 - `optimal_cot`, `optimal_cot_gradient`: COT*(masses) and dCOT*/dm (implicit layer; envelope theorem);
 - `closed_loop_metrics`: lambda and the simulated COT at the Poincare fixed point, differentiable;
+- `lambda_and_gradient`: lambda and the simulated COT with their gradients in every knot
+  value of the gait (q, dq, u) and in wn, by reverse mode; `gait_lambda` the values alone;
 - `design_metrics`: both for a design (femur kg, tibia kg, wn) with gradients, gait sensitivity included;
 - `codesign`, `pareto_front`: the outer optimization and the weight sweep.
 """
@@ -14,6 +16,9 @@ from .design import DesignBounds as DesignBounds
 from .design import DesignMetrics as DesignMetrics
 from .design import GaitState as GaitState
 from .design import design_metrics as design_metrics
+from .gait_gradient import GaitGradient as GaitGradient
+from .gait_gradient import gait_lambda as gait_lambda
+from .gait_gradient import lambda_and_gradient as lambda_and_gradient
 from .gradients import optimal_cot as optimal_cot
 from .gradients import optimal_cot_gradient as optimal_cot_gradient
 from .outer import CodesignOptions as CodesignOptions
