@@ -17,6 +17,7 @@ BENCHMARKS = {
     "sweep_throughput": "benchmarks.sweep_throughput",
     "gradients": "benchmarks.gradients",
     "implicit_diff": "benchmarks.implicit_diff",
+    "gait_gradient": "benchmarks.gait_gradient",
     "reproducible": "benchmarks.reproducible",
 }
 #: studies of jaxbiped's own optima (no baseline), beyond `jaxbiped reproduce`
