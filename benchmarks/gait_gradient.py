@@ -82,16 +82,20 @@ def run(wn, repeat, fd_entries, forward_chunk, h, seed):
     g0 = jax.block_until_ready(lambda_and_gradient(p, **gait, wn=wn))
     first_s = time.perf_counter() - t0
     xs = np.asarray(g0.fixed_point)
-    g, t_grad, grad_times = _timed(
-        lambda: lambda_and_gradient(p, **gait, wn=wn, x_guess=xs), repeat
-    )
-    _, t_value, _ = _timed(lambda: gait_lambda(p, **gait, wn=wn, x_guess=xs), repeat)
-
     tk = jnp.asarray(gait["t"])
     ctrl = PFL(Reference(t=tk, q=gait["q"], dq=gait["dq"], u=gait["u"]), wn)
     step = jax.jit(lambda x: simulate_step(p, ctrl, x, tk).x_plus)
     jax.block_until_ready(step(jnp.asarray(xs)))
-    _, t_step, _ = _timed(lambda: step(jnp.asarray(xs)), 3 * repeat)
+    jax.block_until_ready(gait_lambda(p, **gait, wn=wn, x_guess=xs))
+    # interleaved, so that the ratios compare times taken under the same load
+    grad_times, value_times, step_times = [], [], []
+    for _ in range(repeat):
+        g, t, _ = _timed(lambda: lambda_and_gradient(p, **gait, wn=wn, x_guess=xs), 1)
+        grad_times.append(t)
+        value_times.append(_timed(lambda: gait_lambda(p, **gait, wn=wn, x_guess=xs), 1)[1])
+        step_times += _timed(lambda: step(jnp.asarray(xs)), 3)[2]
+    t_grad, t_value = statistics.median(grad_times), statistics.median(value_times)
+    t_step = statistics.median(step_times)
 
     def lam(**change):
         out = gait_lambda(p, **(gait | {"wn": wn} | change), x_guess=xs)
