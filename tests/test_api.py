@@ -81,6 +81,8 @@ TOP_API = [
     "pareto_front",
     "run_tasks",
     "local_pool",
+    "multistart",
+    "MultiStartResult",
 ]
 
 
