@@ -221,7 +221,10 @@ def _optima_table(result, assessments, chosen) -> str:
     lines = [head]
     for o, a in zip(result.optima, assessments, strict=True):
         tr = o.traits
-        lam = "  ".join(f"{x:6.3f}" if np.isfinite(x) else "   -  " for x in a.lam)
+        lam = "  ".join(
+            f"{x:6.3f}" if on else ("  off " if np.isfinite(x) else "   -  ")
+            for x, on in zip(a.lam, a.on_orbit, strict=True)
+        )
         pushes = sum(int(a.recovered[p].any()) for p in a.recovered)
         mark = "*" if chosen is not None and o.rank == chosen.rank else " "
         lines.append(
@@ -229,6 +232,10 @@ def _optima_table(result, assessments, chosen) -> str:
             f"{tr.torso_turns:+4d}  {tr.peak_torque:8.1f}  {tr.direction:9s}  {lam}  "
             f"{int(a.walks.sum())}/{a.walks.size}  {pushes}/{len(a.recovered)}"
         )
+    lines.append(
+        "lam@wn: lambda on the gait's own orbit; off: the closed loop settled on another "
+        "orbit; -: no fixed point"
+    )
     return "\n".join(lines)
 
 

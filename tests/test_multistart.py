@@ -166,17 +166,27 @@ def test_assessment_and_choice(two_starts):
     # the CLI test below uses the same closed-loop settings: one compilation for both
     ass = assess_optima(two_starts, (70.0, 90.0), walk_steps=2, push_steps=3)
     assert [a.rank for a in ass] == [o.rank for o in two_starts.optima]
+    spec = two_starts.spec
     for a in ass:
         found = np.array([r["fixed_point_found"] for r in a.rows])
         lam = np.array([r["lambda"] for r in a.rows])
         np.testing.assert_array_equal(np.isfinite(a.lam), found)
         np.testing.assert_array_equal(a.lam[found], lam[found])
+        # the gait's own orbit: its stride and duration to 2 %
+        own = found & np.array(
+            [
+                abs(r["step_length_m"] - spec.stride) <= 0.02 * spec.stride
+                and abs(r["step_duration_s"] - spec.duration) <= 0.02 * spec.duration
+                for r in a.rows
+            ]
+        )
+        assert a.on_orbit.tolist() == own.tolist()
         assert a.walks.tolist() == [not r["walk_from_nominal_fell"] for r in a.rows]
         for p, rec in a.recovered.items():
             assert rec.tolist() == [
-                f and r[f"push_{p}_recovered"] for f, r in zip(found, a.rows, strict=True)
+                f and r[f"push_{p}_recovered"] for f, r in zip(own, a.rows, strict=True)
             ]
-        assert a.walks_stably == bool(np.any(found & (lam < 1)))
+        assert a.walks_stably == bool(np.any(own & (lam < 1)))
     chosen, rule = choose(two_starts, ass)
     stable = [a.walks_stably for a in ass]
     if any(stable):

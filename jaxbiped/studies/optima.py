@@ -10,8 +10,9 @@ the optimum's own initial state stays up, and whether the walk recovers from
 each of the three 10 N s pushes of the paper (hip, stance knee, torso).
 
 `choose` applies the rule of `jaxbiped optimize --starts`: the lowest-COT
-optimum that walks stably (lambda < 1 at some gain, with the fixed point
-found), or the lowest-COT optimum when none does.
+optimum that walks stably (lambda < 1 at some gain, on a fixed point that is
+the gait's own orbit: its step length and duration within `ORBIT_RTOL` of the
+gait's), or the lowest-COT optimum when none does.
 """
 
 from __future__ import annotations
@@ -25,6 +26,11 @@ from .closed_loop import gain_study_many
 
 #: The default gains of the assessment (rad/s).
 DEFAULT_GAINS = (60.0, 70.0, 80.0, 90.0, 100.0)
+#: A fixed point is on the gait's own orbit when its step length and duration are
+#: within this fraction of the gait's stride and duration. The closed loop from a
+#: gait's start can settle on another orbit (a shorter, slower step at several times
+#: the COT); lambda there says nothing about the gait.
+ORBIT_RTOL = 0.02
 PUSH_POINTS = ("hip", "knee", "torso")
 
 
@@ -37,8 +43,11 @@ class Assessment:
         gains: (G,) wn in rad/s.
         lam: (G,) lambda on the fixed point (nan where none was found).
         cot_sim: (G,) simulated COT on the fixed point (nan where none).
+        on_orbit: (G,) a fixed point was found and it is the gait's own orbit:
+            step length and duration within `ORBIT_RTOL` of the gait's.
         walks: (G,) the walk from the optimum's initial state stayed up.
-        recovered: {point: (G,) bool} the walk recovered from the push there.
+        recovered: {point: (G,) bool} on the gait's own orbit, the walk
+            recovered from the push there.
         rows: the `gain_study` rows, for the full detail.
     """
 
@@ -46,14 +55,15 @@ class Assessment:
     gains: np.ndarray
     lam: np.ndarray
     cot_sim: np.ndarray
+    on_orbit: np.ndarray
     walks: np.ndarray
     recovered: dict
     rows: tuple
 
     @property
     def stable(self) -> np.ndarray:
-        """(G,) lambda < 1 on a fixed point that was found."""
-        return np.isfinite(self.lam) & (self.lam < 1.0)
+        """(G,) lambda < 1 on the gait's own orbit."""
+        return self.on_orbit & np.isfinite(self.lam) & (self.lam < 1.0)
 
     @property
     def walks_stably(self) -> bool:
@@ -65,6 +75,7 @@ class Assessment:
             "gains": self.gains.tolist(),
             "lambda": [None if not np.isfinite(x) else float(x) for x in self.lam],
             "cot_sim": [None if not np.isfinite(x) else float(x) for x in self.cot_sim],
+            "on_orbit": self.on_orbit.tolist(),
             "walks": self.walks.tolist(),
             "stable": self.stable.tolist(),
             "recovered": {p: v.tolist() for p, v in self.recovered.items()},
@@ -141,18 +152,29 @@ def assess(
     )
     out = []
     for opt, rr in zip(optima, rows, strict=True):
+        sol = opt.solution
         found = np.array([r["fixed_point_found"] for r in rr])
         lam = np.where(found, [r["lambda"] for r in rr], np.nan)
         cot = np.where(found, [r["cot_sim"] for r in rr], np.nan)
+        length = np.array([r["step_length_m"] for r in rr])
+        duration = np.array([r["step_duration_s"] for r in rr])
+        stride, period = float(sol.spec.stride), float(sol.t[-1] - sol.t[0])
+        on_orbit = (
+            found
+            & (np.abs(length - stride) <= ORBIT_RTOL * stride)
+            & (np.abs(duration - period) <= ORBIT_RTOL * period)
+        )
         out.append(
             Assessment(
                 rank=opt.rank,
                 gains=g,
                 lam=lam,
                 cot_sim=cot,
+                on_orbit=on_orbit,
                 walks=np.array([not r["walk_from_nominal_fell"] for r in rr]),
                 recovered={
-                    p: found & np.array([r[f"push_{p}_recovered"] for r in rr]) for p in PUSH_POINTS
+                    p: on_orbit & np.array([r[f"push_{p}_recovered"] for r in rr])
+                    for p in PUSH_POINTS
                 },
                 rows=tuple(rr),
             )
@@ -180,5 +202,8 @@ def choose(result: MultiStartResult, assessments) -> tuple[Optimum | None, str]:
         return None, "no start converged"
     for opt, a in zip(result.optima, assessments, strict=True):
         if a.walks_stably:
-            return opt, "the lowest-COT optimum that walks stably (lambda < 1 at some gain)"
+            return opt, (
+                "the lowest-COT optimum that walks stably (lambda < 1 at some gain, "
+                "on its own orbit)"
+            )
     return result.optima[0], "the lowest-COT optimum (none walks stably at these gains)"
