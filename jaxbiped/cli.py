@@ -522,6 +522,20 @@ def _cmd_stability(args):
     if args.warmup_steps < 0:
         raise ValueError(f"--warmup-steps must be >= 0, got {args.warmup_steps}")
 
+    margin_kw = None
+    if args.push_margin:
+        from .studies.push_margin import check_options
+
+        margin_kw = dict(
+            max_impulse=args.max_impulse,
+            tol=args.margin_tol,
+            steps=args.margin_steps,
+            push_time=args.push_time,
+            recover_tol=args.recover_tol,
+        )
+        # before any simulation: bad options give the one-line error at once
+        check_options(t, gains, **margin_kw, flag=True)
+
     def one(wn):
         return stability.fixed_point(
             params, PFL(ref, wn), x0, ref.t, warmup_steps=args.warmup_steps
@@ -545,18 +559,44 @@ def _cmd_stability(args):
                 "fixed_point_residual": float(res.residual[i]),
             }
         )
-    if args.json:
-        print(
-            json.dumps(
-                {
-                    "params": label,
-                    "hold": args.hold,
-                    "warmup_steps": args.warmup_steps,
-                    "cot_optimized": cot_opt,
-                    "gains": rows,
-                }
-            )
+    margins = None
+    if margin_kw is not None:
+        from .studies.push_margin import push_margins
+
+        margins = push_margins(
+            params,
+            t,
+            traj.q,
+            traj.dq,
+            traj.u[: len(t) - 1],
+            gains,
+            hold=args.hold,
+            interpolation=args.interpolation,
+            warmup_steps=args.warmup_steps,
+            **margin_kw,
         )
+    if args.json:
+        out = {
+            "params": label,
+            "hold": args.hold,
+            "warmup_steps": args.warmup_steps,
+            "cot_optimized": cot_opt,
+            "gains": rows,
+        }
+        if margins is not None:
+            out["push_margins"] = {
+                "impulse_unit": "N s",
+                "direction": "forward",
+                "max_impulse": margins.max_impulse,
+                "tol": margins.tol,
+                "steps": margins.steps,
+                "push_time_s": margins.push_time,
+                # JSON has no inf: null means "not falling is recovering"
+                "recover_tol": margins.recover_tol if np.isfinite(margins.recover_tol) else None,
+                "points": list(margins.points),
+                "gains": margins.rows(),
+            }
+        print(json.dumps(out))
     else:
         print(
             f"Poincare stability of the PFL walk, {label}, hold={args.hold}, "
@@ -569,7 +609,32 @@ def _cmd_stability(args):
                 f" {r['wn']:5.1f}  {r['lambda']:.4f}  {r['cot_sim']:.5f}  {ratio}  "
                 f"{'found' if r['converged'] else 'NOT found'} ({r['fixed_point_residual']:.1e})"
             )
+        if margins is not None:
+            print()
+            print(_margin_table(margins))
     return 0
+
+
+def _margin_table(m):
+    """The push margins as text: one row per gain, one column per point."""
+    back = f", max|x - x*| < {m.recover_tol:g} after them" if m.recover_tol < float("inf") else ""
+    head = (
+        f"Push margins (N s, forward, {m.push_time:g} s into the step from the fixed point; "
+        f"recovered: no fall in {m.steps} steps{back}; "
+        f"bisection on [0, {m.max_impulse:g}] to {m.tol:g}; '>=': the largest recovered)"
+    )
+    lines = [head, "    wn  " + "".join(f"{p:>10}" for p in m.points)]
+    for i, wn in enumerate(m.gains):
+        if not m.fixed_point_found[i]:
+            cells = "".join(f"{'-':>10}" for _ in m.points)
+            lines.append(f" {wn:5.1f}  {cells}  (no fixed point)")
+            continue
+        cells = "".join(
+            f"{('>=' if m.saturated[i, j] else '') + f'{m.margins[i, j]:.2f}':>10}"
+            for j in range(len(m.points))
+        )
+        lines.append(f" {wn:5.1f}  {cells}")
+    return "\n".join(lines)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -713,6 +778,31 @@ def build_parser() -> argparse.ArgumentParser:
         help="steps walked from the gait's initial state before Newton starts, so it "
         "finds the orbit the walk settles on (0, or a walk that falls: the orbit "
         "nearest the nominal state)",
+    )
+    p.add_argument(
+        "--push-margin",
+        action="store_true",
+        help="also find, per gain, the largest forward impulse at the hip, stance knee and "
+        "torso that the walk recovers from (bisection, studies.push_margin)",
+    )
+    p.add_argument(
+        "--max-impulse", type=float, default=40.0, help="N s, bisection's upper end (default 40)"
+    )
+    p.add_argument(
+        "--margin-tol", type=float, default=0.25, help="N s, bracket width (default 0.25)"
+    )
+    p.add_argument(
+        "--margin-steps", type=int, default=20, help="steps walked after the push (default 20)"
+    )
+    p.add_argument(
+        "--push-time", type=float, default=0.1, help="s into the pushed step (default 0.1)"
+    )
+    p.add_argument(
+        "--recover-tol",
+        type=float,
+        default=1e-3,
+        help="max|x - x*| after the last step counted as recovered (default 1e-3; inf: "
+        "no fall suffices)",
     )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_stability)

@@ -1,5 +1,6 @@
 """Push margins: the bisection's bracket against plain walks, and bad input."""
 
+import json
 from pathlib import Path
 
 import jax
@@ -7,10 +8,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxbiped import model
+from jaxbiped import cli, model
 from jaxbiped import simulate as sim
 from jaxbiped.control import PFL, Reference
-from jaxbiped.studies import push_margins
+from jaxbiped.studies import PushMargins, push_margins
 
 GAIT_FILE = Path(__file__).parent / "data" / "set5_gait.npz"
 PARAMS = model.paper_params(5)
@@ -78,3 +79,51 @@ def test_bad_input_names_the_field(change, field):
     gains, points = kw.pop("gains"), kw.pop("points")
     with pytest.raises(ValueError, match=field):
         push_margins(PARAMS, T, Q, DQ, U, gains, points, **kw)
+
+
+@pytest.mark.parametrize(
+    "flag, value",
+    [
+        ("--max-impulse", "0"),
+        ("--margin-tol", "nan"),
+        ("--margin-steps", "0"),
+        ("--push-time", "-0.1"),
+        ("--recover-tol", "-1"),
+    ],
+)
+def test_cli_rejects_bad_margin_options_before_simulating(capsys, flag, value):
+    argv = ["stability", "--gait", str(GAIT_FILE), "--wn", "80", "--push-margin", flag, value]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert flag in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def _margins(found, saturated):
+    G = len(found)
+    lower = np.where(saturated, 40.0, 3.5)
+    return PushMargins(
+        gains=np.array([60.0, 80.0])[:G],
+        points=("hip", "torso"),
+        margins=np.where(np.asarray(found)[:, None], lower, 0.0),
+        lower=np.where(np.asarray(found)[:, None], lower, np.nan),
+        upper=np.where(np.asarray(found)[:, None], np.where(saturated, np.inf, 3.75), np.nan),
+        saturated=np.asarray(saturated),
+        fixed_point_found=np.asarray(found),
+        fixed_points=np.zeros((G, 10)),
+        spectral_radius=np.full(G, 0.8),
+        max_impulse=40.0,
+        tol=0.25,
+        steps=20,
+        recover_tol=1e-3,
+        push_time=0.1,
+        evaluations=9,
+    ).rows()
+
+
+def test_rows_are_json_ready_and_mark_saturation_and_missing_orbits():
+    rows = _margins([True, False], [[True, False], [False, False]])
+    json.dumps(rows, allow_nan=False)  # no inf or NaN: brackets open at an end are null
+    assert rows[0]["push_hip_saturated"] and rows[0]["push_hip_bracket"] == [40.0, None]
+    assert rows[0]["push_torso_bracket"] == [3.5, 3.75]
+    assert not rows[1]["fixed_point_found"] and rows[1]["push_hip_margin"] == 0.0
+    assert rows[1]["push_hip_bracket"] == [None, None]

@@ -1,5 +1,5 @@
-"""Studies: gain studies of a gait (closed_loop), push margins (push_margin), batched gait sweeps (sweep), the paper's
-section IV reproduced with its report (reproduce)."""
+"""Studies: gain studies of a gait (closed_loop), push margins (push_margin), batched
+gait sweeps (sweep), the paper's section IV reproduced with its report (reproduce)."""
 
 from .push_margin import PushMargins as PushMargins
 from .push_margin import push_margins as push_margins

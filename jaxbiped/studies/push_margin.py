@@ -115,24 +115,56 @@ def _recovered(params, ref, gains, x_star, impulses, push_time, recover_tol, *, 
     return jax.vmap(one)(gains, x_star, impulses)
 
 
-def _check(params_t, gains, points, max_impulse, tol, steps, push_time, recover_tol):
+_FLAGS = {
+    "max_impulse": "--max-impulse",
+    "tol": "--margin-tol",
+    "steps": "--margin-steps",
+    "push_time": "--push-time",
+    "recover_tol": "--recover-tol",
+    "gains": "--wn",
+    "points": "points",
+}
+
+
+def check_options(
+    t,
+    gains,
+    points=POINTS,
+    *,
+    max_impulse=40.0,
+    tol=0.25,
+    steps=20,
+    push_time=0.1,
+    recover_tol=1e-3,
+    flag=False,
+):
+    """Validate `push_margins`' options (ValueError naming the field, or with `flag`
+    the command-line option); returns the gains (G,) and the points as a tuple."""
+
+    def name(field):
+        return _FLAGS[field] if flag else field
+
     g = np.asarray(gains, dtype=float)
     if g.ndim != 1 or g.size == 0 or not np.all(np.isfinite(g)) or not np.all(g > 0):
-        raise ValueError(f"gains must be a non-empty 1-D array of finite values > 0, got {gains!r}")
+        raise ValueError(
+            f"{name('gains')} must be a non-empty 1-D array of finite values > 0, got {gains!r}"
+        )
     points = tuple(points)
     if not points or any(p not in POINTS for p in points) or len(set(points)) != len(points):
-        raise ValueError(f"points must be distinct names from {POINTS}, got {points!r}")
-    for name, v in (("max_impulse", max_impulse), ("tol", tol)):
+        raise ValueError(f"{name('points')} must be distinct names from {POINTS}, got {points!r}")
+    for field, v in (("max_impulse", max_impulse), ("tol", tol)):
         if not (np.isscalar(v) and math.isfinite(float(v)) and float(v) > 0):
-            raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+            raise ValueError(f"{name(field)} must be finite and > 0, got {v!r}")
     # inf is allowed: "recovered" is then "did not fall"
     if not (np.isscalar(recover_tol) and float(recover_tol) > 0):
-        raise ValueError(f"recover_tol must be > 0 (inf: no fall suffices), got {recover_tol!r}")
+        raise ValueError(
+            f"{name('recover_tol')} must be > 0 (inf: no fall suffices), got {recover_tol!r}"
+        )
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
-    T = float(params_t[-1])
+        raise ValueError(f"{name('steps')} must be an integer >= 1, got {steps!r}")
+    T = float(np.asarray(t)[-1])
     if not (np.isscalar(push_time) and 0.0 <= float(push_time) < T):
-        raise ValueError(f"push_time must be in [0, T) = [0, {T}) s, got {push_time!r}")
+        raise ValueError(f"{name('push_time')} must be in [0, T) = [0, {T:g}) s, got {push_time!r}")
     return g, points
 
 
@@ -151,12 +183,14 @@ def push_margins(
     push_time=0.1,
     recover_tol=1e-3,
     hold="still",
+    interpolation="linear",
     warmup_steps=12,
 ) -> PushMargins:
     """Largest forward impulse (N s) recovered, per gain and push point, by bisection.
 
     `t` (N+1,) s, `q`, `dq` (N+1, 5), `u` (N, 4): the optimized gait; `gains`
-    (G,) rad/s; `points` from ("hip", "knee", "torso"). "Recovered": see the
+    (G,) rad/s; `points` from ("hip", "knee", "torso"); `hold`, `interpolation`:
+    the PFL reference's (`control.Reference`). "Recovered": see the
     module docstring (no fall within `steps` steps, state within `recover_tol`
     of x* after them). A push of `max_impulse` is tried first; then
     ceil(log2(max_impulse / tol)) halvings of [0, max_impulse], each one jitted
@@ -167,8 +201,19 @@ def push_margins(
     boundary bisection finds from [0, max_impulse], not necessarily the
     smallest impulse that fails.
     """
-    g, points = _check(t, gains, points, max_impulse, tol, steps, push_time, recover_tol)
-    ref = Reference(t=jnp.asarray(t, float), q=q, dq=dq, u=u, hold=hold)
+    g, points = check_options(
+        t,
+        gains,
+        points,
+        max_impulse=max_impulse,
+        tol=tol,
+        steps=steps,
+        push_time=push_time,
+        recover_tol=recover_tol,
+    )
+    ref = Reference(
+        t=jnp.asarray(t, float), q=q, dq=dq, u=u, hold=hold, interpolation=interpolation
+    )
     x0 = jnp.concatenate([jnp.asarray(q[0], float), jnp.asarray(dq[0], float)])
     gj = jnp.asarray(g)
     x_star, found, lam = _fixed_points(params, ref, x0, gj, warmup_steps=int(warmup_steps))
