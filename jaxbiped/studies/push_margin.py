@@ -199,7 +199,9 @@ def push_margins(
     Bisection assumes recovery is monotone in the impulse; it need not be (a
     push can also land the walk on a luckier step), so the margin is the
     boundary bisection finds from [0, max_impulse], not necessarily the
-    smallest impulse that fails.
+    smallest impulse that fails. The error test is the least monotone part
+    (the error left after `steps` steps can rise and fall with the impulse);
+    `recover_tol=inf` judges falls only.
     """
     g, points = check_options(
         t,
