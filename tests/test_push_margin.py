@@ -20,6 +20,7 @@ T, Q, DQ, U = (np.asarray(_D[k]) for k in ("t", "q", "dq", "u"))
 STEPS, RECOVER_TOL, WN = 6, 5e-2, 80.0
 
 
+@pytest.mark.slow  # compiles the Newton fixed point and the pushed walks
 def test_bracket_holds_against_plain_walks():
     r = push_margins(
         PARAMS,
@@ -41,6 +42,7 @@ def test_bracket_holds_against_plain_walks():
     assert not r.saturated[0, 0] and np.isfinite(hi)
     assert 0.0 <= lo < hi and hi - lo <= 1.0
     assert r.margins[0, 0] == lo
+    assert r.evaluations == 1 + 6  # the push of 40 N s, then halvings to 40 / 2^6 <= 1 N s
 
     # the plain walk, one impulse at a time, outside the vmapped bisection
     x_star = jnp.asarray(r.fixed_points[0])
@@ -72,6 +74,7 @@ def test_bracket_holds_against_plain_walks():
         ({"steps": 0}, "steps"),
         ({"recover_tol": 0.0}, "recover_tol"),
         ({"push_time": 0.6}, "push_time"),
+        ({"warmup_steps": -1}, "warmup_steps"),
     ],
 )
 def test_bad_input_names_the_field(change, field):

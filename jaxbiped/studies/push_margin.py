@@ -213,6 +213,10 @@ def push_margins(
         push_time=push_time,
         recover_tol=recover_tol,
     )
+    if isinstance(warmup_steps, bool) or not isinstance(warmup_steps, (int, np.integer)):
+        raise ValueError(f"warmup_steps must be an integer >= 0, got {warmup_steps!r}")
+    if warmup_steps < 0:
+        raise ValueError(f"warmup_steps must be an integer >= 0, got {warmup_steps!r}")
     ref = Reference(
         t=jnp.asarray(t, float), q=q, dq=dq, u=u, hold=hold, interpolation=interpolation
     )
@@ -239,8 +243,11 @@ def push_margins(
     shape = (g.size, len(points))
     lo, hi = np.zeros(shape), np.full(shape, float(max_impulse))
     top = rec(hi)
+    evaluations = 1
+    open_ = ~top & found[:, None]  # pairs still to bisect
     n = max(0, math.ceil(math.log2(float(max_impulse) / float(tol))))
-    for _ in range(n):
+    for _ in range(n if open_.any() else 0):
+        evaluations += 1
         mid = 0.5 * (lo + hi)
         ok = rec(mid)
         lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
@@ -263,5 +270,5 @@ def push_margins(
         steps=int(steps),
         recover_tol=float(recover_tol),
         push_time=float(push_time),
-        evaluations=n + 1,
+        evaluations=evaluations,
     )
