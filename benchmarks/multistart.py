@@ -286,10 +286,36 @@ def run(sets, starts, knots, batch_sets, seed, workers=2):
     }
 
 
+#: Results saved before the assessment recorded the orbit (`on_orbit`) tell the
+#: gait's own orbit by its COT: on it COT_sim is 1.05-1.25 COT_opt over wn 60..100
+#: (the full reproduction's closed-loop tables), on the other orbits the closed loop
+#: settles on 6-11 COT_opt, or negative (a step backwards).
+OWN_ORBIT_COT_RATIO = 1.5
+
+
+def own_orbit_stable(o) -> list:
+    """Per gain: lambda < 1 on the gait's own orbit (`on_orbit`, or the COT test)."""
+    lam = o["lambda"]
+    if "on_orbit" in o:
+        return [
+            bool(on and x is not None and x < 1) for x, on in zip(lam, o["on_orbit"], strict=True)
+        ]
+    return [
+        bool(x is not None and c is not None and x < 1 and 0 < c <= OWN_ORBIT_COT_RATIO * o["cot"])
+        for x, c in zip(lam, o["cot_sim"], strict=True)
+    ]
+
+
+def _stable_counts(solver_row):
+    stable = [o for o in solver_row["optima"] if any(own_orbit_stable(o))]
+    return len(stable), (stable[0]["cot"] if stable else None)
+
+
 def table(res):
     rows = []
     for r in res["sets"]:
         j, i = r["jaxbiped"], r["ipopt_strong"]
+        (nj, bj), (ni, bi) = _stable_counts(j), _stable_counts(i)
         b, pl = j.get("batch"), j.get("pool")
         rows.append(
             (
@@ -298,7 +324,8 @@ def table(res):
                 f"{j['n_optima']} / {i['n_optima']}",
                 f"{fmt(j['best_cot'], 4)} / {fmt(i['best_cot'], 4)}",
                 f"{j['n_walking_stably']} / {i['n_walking_stably']}",
-                f"{fmt(j['best_walking_cot'], 4)} / {fmt(i['best_walking_cot'], 4)}",
+                f"{nj} / {ni}",
+                f"{fmt(bj, 4)} / {fmt(bi, 4)}",
                 f"{fmt(j['loop_solve_seconds'])} / {fmt(i['solve_seconds'])}",
                 fmt(b["solve_seconds"]) if b else "-",
                 fmt(pl["solve_seconds"]) if pl else "-",
@@ -308,8 +335,11 @@ def table(res):
         )
     return (
         f"{res['starts']} starts of the seeded family (seed {res['seed']}) per set; each cell "
-        "jaxbiped / IPOPT strong. Converged: max violation <= 1e-8. Walk stably: lambda < 1 at "
-        "some wn in 60..100. Time: the solves after compilation (jaxbiped loop / IPOPT); batch: "
+        "jaxbiped / IPOPT strong. Converged: max violation <= 1e-8. A stable fixed point: "
+        "lambda < 1 at some wn in 60..100 on a fixed point found from the optimum's start, on "
+        "any orbit; on their own orbit: that fixed point is the gait's (where the results "
+        "predate the orbit record, `on_orbit`, told by its COT_sim <= "
+        f"{OWN_ORBIT_COT_RATIO} COT_opt: `own_orbit_stable`). Time: the solves after compilation (jaxbiped loop / IPOPT); batch: "
         "jaxbiped's vmapped batch; processes: the starts on a pool of local processes, one per "
         "core, after each has compiled; K / 1: the loop's (or the pool's) time over one solve "
         "from the default guess."
@@ -326,8 +356,9 @@ def table(res):
                 "converged",
                 "distinct optima",
                 "best COT",
-                "optima walking stably",
-                "best walking COT",
+                "a stable fixed point",
+                "stable on their own orbit",
+                "best COT stable on its orbit",
                 "time (s)",
                 "batch (s)",
                 "processes (s)",
@@ -349,8 +380,8 @@ def headline(res):
         )
         for x in r
     )
-    walk = sum(x["jaxbiped"]["n_walking_stably"] > 0 for x in r)
+    walk = sum(_stable_counts(x["jaxbiped"])[0] > 0 for x in r)
     return (
         f"{len(r)} sets, {res['starts']} starts: jaxbiped's best COT <= IPOPT's on {wins}; "
-        f"a stably walking optimum on {walk}"
+        f"an optimum stable on its own orbit on {walk}"
     )
