@@ -115,8 +115,9 @@ def from_masses(masses, lengths=PAPER_LENGTHS, g: float = 9.81) -> BipedParams:
             )
     inertia = masses_arr * lengths_arr**2 / 12.0
     if _is_concrete(masses_arr) and _is_concrete(lengths_arr):
-        m = np.asarray(masses_arr)
-        if np.all(np.isfinite(m)) and np.all(m > 0) and np.any(np.asarray(inertia) <= 0):
+        m, L = np.asarray(masses_arr), np.asarray(lengths_arr)
+        valid = np.all(np.isfinite(m) & (m > 0)) and np.all(np.isfinite(L) & (L > 0))
+        if valid and np.any(np.asarray(inertia) <= 0):
             # a subnormal mass: positive, but its inertia underflows to zero
             raise ValueError(f"BipedParams.masses are too small (m L^2 / 12 is 0): {m.tolist()}")
     return BipedParams(
