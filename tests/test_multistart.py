@@ -181,6 +181,9 @@ def test_assessment_and_choice(two_starts):
             ]
         )
         assert a.on_orbit.tolist() == own.tolist()
+        length = np.array([r["step_length_m"] for r in a.rows])
+        np.testing.assert_array_equal(a.step_length[found], length[found])
+        assert np.isnan(a.step_length[~found]).all()
         assert a.walks.tolist() == [not r["walk_from_nominal_fell"] for r in a.rows]
         for p, rec in a.recovered.items():
             assert rec.tolist() == [

@@ -45,6 +45,8 @@ class Assessment:
         cot_sim: (G,) simulated COT on the fixed point (nan where none).
         on_orbit: (G,) a fixed point was found and it is the gait's own orbit:
             step length and duration within `ORBIT_RTOL` of the gait's.
+        step_length, step_duration: (G,) m and s, of the step from the fixed
+            point (nan where none was found).
         walks: (G,) the walk from the optimum's initial state stayed up.
         recovered: {point: (G,) bool} on the gait's own orbit, the walk
             recovered from the push there.
@@ -56,6 +58,8 @@ class Assessment:
     lam: np.ndarray
     cot_sim: np.ndarray
     on_orbit: np.ndarray
+    step_length: np.ndarray
+    step_duration: np.ndarray
     walks: np.ndarray
     recovered: dict
     rows: tuple
@@ -76,6 +80,8 @@ class Assessment:
             "lambda": [None if not np.isfinite(x) else float(x) for x in self.lam],
             "cot_sim": [None if not np.isfinite(x) else float(x) for x in self.cot_sim],
             "on_orbit": self.on_orbit.tolist(),
+            "step_length": [None if not np.isfinite(x) else float(x) for x in self.step_length],
+            "step_duration": [None if not np.isfinite(x) else float(x) for x in self.step_duration],
             "walks": self.walks.tolist(),
             "stable": self.stable.tolist(),
             "recovered": {p: v.tolist() for p, v in self.recovered.items()},
@@ -171,6 +177,8 @@ def assess(
                 lam=lam,
                 cot_sim=cot,
                 on_orbit=on_orbit,
+                step_length=np.where(found, length, np.nan),
+                step_duration=np.where(found, duration, np.nan),
                 walks=np.array([not r["walk_from_nominal_fell"] for r in rr]),
                 recovered={
                     p: on_orbit & np.array([r[f"push_{p}_recovered"] for r in rr])
