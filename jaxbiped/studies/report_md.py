@@ -85,7 +85,8 @@ def multistart_table(gaits, multi) -> str:
     """Best of K per set beside the single-start optimum, the spread of the optima and the choice."""
     lines = [
         "| set | single start COT | converged starts | distinct optima | best COT | "
-        "COT of the optima (min .. max) | walking stably | chosen COT | chosen lambda (best wn) |"
+        "COT of the optima (min .. max) | walking stably (own orbit) | chosen COT | "
+        "chosen lambda on its orbit (best wn) |"
         " knee bent back (chosen) |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
@@ -100,11 +101,18 @@ def multistart_table(gaits, multi) -> str:
             chosen = lam = knee = "-"
         else:
             c = opt[m["chosen"]]
-            lams = [x for x in c["closed_loop"]["lambda"] if x is not None]
-            best = min(lams) if lams else None
-            wn = c["closed_loop"]["gains"][c["closed_loop"]["lambda"].index(best)] if lams else None
+            cl = c["closed_loop"]
+            # lambda on the gait's own orbit only (where the record says which)
+            own = cl.get("on_orbit", [True] * len(cl["lambda"]))
+            pairs = [
+                (x, wn)
+                for x, wn, on in zip(cl["lambda"], cl["gains"], own, strict=True)
+                if x is not None and on
+            ]
+            lams = [x for x, _ in pairs]
+            best, wn = min(pairs) if pairs else (None, None)
             chosen = _f(c["cot"])
-            lam = f"{best:.3f} ({wn:g})" if lams else "no fixed point"
+            lam = f"{best:.3f} ({wn:g})" if lams else "no fixed point on its orbit"
             knee = "yes" if c["traits"]["hyperextended"] else "no"
         spread = f"{_f(min(cots))} .. {_f(max(cots))}" if cots else "-"
         lines.append(
