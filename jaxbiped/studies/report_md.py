@@ -185,7 +185,8 @@ def build(
             "start 0 is the default guess of Table II), each through the full continuation. "
             "Converged starts (max violation <= 1e-8) are grouped into distinct optima by COT "
             "and joint-path distance; every optimum gets the closed loop above at each gain. "
-            "Chosen: the lowest-COT optimum that walks stably (lambda < 1 at some gain), or the "
+            "Chosen: the lowest-COT optimum that walks stably (lambda < 1 at some gain, on its own "
+            "orbit: step length and duration within 2 % of the gait's), or the "
             "lowest-COT optimum when none does.",
             "",
             multistart_table(gaits, multi),
