@@ -110,6 +110,17 @@ def _summary(optima_rows, per_start):
     }
 
 
+def _outcome(r):
+    """What a batch or pool run found: converged starts, best COT, optima, per start."""
+    return {
+        "converged": int(r.accepted.sum()),
+        "best_cot": r.best.cot if r.best else None,
+        "n_optima": len(r.optima),
+        "cot": [s.cot for s in r.solutions],
+        "iterations": [s.iterations for s in r.solutions],
+    }
+
+
 def _batch(params, spec, starts, seed):
     t0 = time.perf_counter()
     b = multistart(params, spec, starts=starts, seed=seed, mode="batch")
@@ -117,11 +128,7 @@ def _batch(params, spec, starts, seed):
         "solve_seconds": b.solve_seconds,
         "wall_seconds": time.perf_counter() - t0,
         "compile_seconds": b.compile_seconds,
-        "converged": int(b.accepted.sum()),
-        "best_cot": b.best.cot if b.best else None,
-        "n_optima": len(b.optima),
-        "cot": [s.cot for s in b.solutions],
-        "iterations": [s.iterations for s in b.solutions],
+        **_outcome(b),
     }
 
 
@@ -137,11 +144,7 @@ def _pool(params, spec, starts, seed, workers):
         "workers": workers,
         "solve_seconds": r.solve_seconds,
         "warmup_seconds": warm.solve_seconds,
-        "converged": int(r.accepted.sum()),
-        "best_cot": r.best.cot if r.best else None,
-        "n_optima": len(r.optima),
-        "cot": [s.cot for s in r.solutions],
-        "iterations": [s.iterations for s in r.solutions],
+        **_outcome(r),
     }
 
 

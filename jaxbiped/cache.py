@@ -116,6 +116,25 @@ def enable_compilation_cache(path=None, *, min_compile_seconds: float = 0.5) -> 
     return path
 
 
+def local_cache_dir() -> str | None:
+    """This process's persistent compilation cache folder, or None when none is
+    on or it is not a local path (a ``gs://`` cache)."""
+    import jax
+
+    d = jax.config.jax_compilation_cache_dir
+    return str(d) if d and "://" not in str(d) else None
+
+
+def join_cache(path: str | None) -> None:
+    """In a worker process: use `path` (a client's `local_cache_dir`) as the
+    persistent compilation cache, when the folder exists here (a shared
+    filesystem) and this process has no cache of its own."""
+    import jax
+
+    if path and Path(path).is_dir() and not jax.config.jax_compilation_cache_dir:
+        enable_compilation_cache(path)
+
+
 @functools.lru_cache(maxsize=1)
 def _source_fingerprint() -> str:
     """sha256 of jaxbiped's source files and the JAX version: a pattern on
@@ -133,12 +152,8 @@ def _source_fingerprint() -> str:
 def sparsity_cache_dir() -> Path | None:
     """``<JAX's cache directory>/jaxbiped-sparsity``, or None when JAX has no
     local cache directory (then patterns are not kept)."""
-    import jax
-
-    d = jax.config.jax_compilation_cache_dir
-    if not d or "://" in str(d):
-        return None
-    return Path(d) / "jaxbiped-sparsity"
+    d = local_cache_dir()
+    return None if d is None else Path(d) / "jaxbiped-sparsity"
 
 
 def cached_sparsity(name: str, detect, *, n: int):

@@ -46,6 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_savez
+from .cache import local_cache_dir
 
 __all__ = ["TaskRun", "dask_executor", "local_pool", "run_tasks", "task_key"]
 
@@ -272,14 +273,6 @@ def _init_worker(flags: str | None, cache_dir: str | None) -> None:
             enable_compilation_cache(cache_dir)
 
 
-def _cache_dir() -> str | None:
-    """This process's persistent compilation cache folder, if one is on and local."""
-    import jax
-
-    d = jax.config.jax_compilation_cache_dir
-    return str(d) if d and "://" not in str(d) else None
-
-
 def _check_workers(workers) -> int:
     if workers is None:
         return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1)
@@ -310,7 +303,7 @@ def local_pool(workers: int | None = None, *, one_thread: bool = False) -> cf.Pr
         max_workers=n,
         mp_context=multiprocessing.get_context("spawn"),
         initializer=_init_worker,
-        initargs=(_ONE_THREAD_FLAGS if one_thread else None, _cache_dir()),
+        initargs=(_ONE_THREAD_FLAGS if one_thread else None, local_cache_dir()),
     )
 
 
@@ -329,7 +322,7 @@ def _worker_env(one_thread: bool) -> dict:
     """Environment of a local Dask worker: this process's compilation cache,
     and optionally one intra-op thread in XLA."""
     env = {}
-    cache = _cache_dir()
+    cache = local_cache_dir()
     if cache:
         env["JAX_COMPILATION_CACHE_DIR"] = cache
     if one_thread:

@@ -31,13 +31,13 @@ import functools
 import pickle
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .. import nlp
+from ..cache import join_cache, local_cache_dir
 from ..model import BipedParams
 from . import transcription as tr
 from .continuation import Continuation, run_continuation
@@ -257,14 +257,7 @@ def solve_start(task: StartTask) -> dict:
     ``"solution"``, with `status`, `converged`, `iterations` and `cot` beside
     it for progress and failure counts.
     """
-    from ..cache import enable_compilation_cache
-
-    if (
-        task.cache_dir
-        and Path(task.cache_dir).is_dir()
-        and not jax.config.jax_compilation_cache_dir
-    ):
-        enable_compilation_cache(task.cache_dir)
+    join_cache(task.cache_dir)
     sol = optimize(
         task.params, task.spec, task.guess, continuation=task.continuation, options=task.options
     )
@@ -281,8 +274,7 @@ def solve_start(task: StartTask) -> dict:
 def _solve_on(executor, params, spec, guesses, continuation, options, say):
     from ..distributed import run_tasks
 
-    cache = jax.config.jax_compilation_cache_dir
-    cache = str(cache) if cache and "://" not in str(cache) else None
+    cache = local_cache_dir()
     host = functools.partial(jax.tree_util.tree_map, np.asarray)
     tasks = [StartTask(host(params), spec, host(g), continuation, options, cache) for g in guesses]
     run = run_tasks(solve_start, tasks, executor=executor, progress=False)

@@ -40,7 +40,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from tqdm import tqdm
 
 from .. import io, nlp
-from ..cache import ProgramCache, enable_compilation_cache
+from ..cache import ProgramCache, join_cache, local_cache_dir
 from ..distributed import run_tasks
 from ..gait import transcription as tr
 from ..gait.continuation import NO_CONTINUATION, Continuation, run_continuation
@@ -274,8 +274,7 @@ def _sweep_tasks(m, spec, init, continuation, options, out_dir, executor, progre
         continuation = NO_CONTINUATION if init is not None else Continuation()
     warm = init is not None
     points = _points_dir(out_dir, m, spec, warm, continuation.stages(spec))
-    d = jax.config.jax_compilation_cache_dir
-    cache = str(d) if d and "://" not in str(d) else None
+    cache = local_cache_dir()
     start = _on_host(init)
     tasks = [PointTask(m[i], spec, continuation, start, changes, cache) for i in range(len(m))]
     run = run_tasks(
@@ -391,9 +390,7 @@ def solve_point(task: PointTask) -> dict:
     unbatched), for `jaxbiped.distributed.run_tasks`: the point file's
     entries, plus `solve_seconds` and `compile_seconds` (s)."""
     spec = task.spec
-    cache = task.cache_dir
-    if cache and Path(cache).is_dir() and not jax.config.jax_compilation_cache_dir:
-        enable_compilation_cache(cache)
+    join_cache(task.cache_dir)
     sol = optimize(
         from_masses(task.masses),
         spec,
