@@ -67,6 +67,18 @@ def test_gait_spec_accepts_its_domain_and_names_the_field_outside_it(values):
     assert any(f"GaitSpec.{k}" in str(err.value) for k in bad), (bad, str(err.value))
 
 
+@settings(max_examples=400, deadline=None)
+@given(st.sampled_from(sorted(SPEC_FIELDS)), ANY_FLOAT)
+def test_gait_spec_field_alone(name, value):
+    """One field at a time, the others at their defaults: every float outside the
+    field's domain (NaN and +-inf among them) is refused naming that field."""
+    if SPEC_FIELDS[name][0](value):
+        assert getattr(GaitSpec(**{name: value}), name) == value
+        return
+    with pytest.raises(ValueError, match=f"GaitSpec.{name}"):
+        GaitSpec(**{name: value})
+
+
 def _is_number(v):
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
