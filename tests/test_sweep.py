@@ -165,12 +165,17 @@ def test_killed_sweep_resumes_without_losing_points(tmp_path):
     env = _env()
     whole = tmp_path / "whole"
     _run_worker(whole, env)
+    # kill at a random moment between one point and the next, as this machine
+    # runs them: a fixed span of seconds would often outlast the whole sweep
+    # on a fast machine (one kill) and never reach a write on a slow one
+    written = sorted(f.stat().st_mtime_ns for f in (whole / "points").glob("*.npz"))
+    gap = float(np.median(np.diff(written))) * 1e-9
     out = tmp_path / "killed"
     rng = np.random.default_rng(7)
     stamps: dict = {}
     kills = 0
     for _ in range(8):
-        killed = _run_worker(out, env, kill_after=float(rng.uniform(0.0, 1.5)))
+        killed = _run_worker(out, env, kill_after=float(rng.uniform(0.0, gap)))
         for f in (out / "points").glob("*.npz"):
             stamp = f.stat().st_mtime_ns
             assert stamps.setdefault(f.name, stamp) == stamp, f"{f.name} was computed twice"
