@@ -7,16 +7,21 @@ resume, failed solves kept in the tables, figures and the report file.
 """
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import median_gap, run_until_killed
 
 from jaxbiped.model.params import PAPER_MASS_SETS
 from jaxbiped.studies import claims as cl
 from jaxbiped.studies import repro_stages, reproduce
 from jaxbiped.studies.repro_config import SETS, ReproConfig, expected_seconds
 from jaxbiped.studies.repro_store import StageStore
+
+REPRODUCE_WORKER = Path(__file__).parent / "scripts" / "reproduce_worker.py"
+KILLS = 12  # at most: kills 0-4 stages apart reach the figures after the 18 stages
 
 TINY = ReproConfig(
     knots=12,
@@ -331,15 +336,18 @@ class FakeStages:
 PAPER_LIKE_BY_COT = {v: k for k, v in PAPER_LIKE.items()}
 
 
+STAGE_FUNCTIONS = (
+    "solve_set",
+    "closed_loop",
+    "multistart_set",
+    "energy_traces",
+    "lqr_walk",
+    "mass_sweep",
+)
+
+
 def _install(monkeypatch, fake):
-    for name in (
-        "solve_set",
-        "closed_loop",
-        "multistart_set",
-        "energy_traces",
-        "lqr_walk",
-        "mass_sweep",
-    ):
+    for name in STAGE_FUNCTIONS:
         monkeypatch.setattr(repro_stages, name, getattr(fake, name))
 
 
@@ -393,6 +401,56 @@ def test_reproduce_report_and_resume(tmp_path, monkeypatch):
     assert fake3.calls == []  # everything loaded
     saved = json.loads((tmp_path / "stages" / "gait_set4.json").read_text())
     assert saved["result"]["converged"] is False
+
+
+def _report_lines(out):
+    # the compute-time line says which stages this invocation loaded and how long each took
+    text = (out / "report.md").read_text()
+    return [ln for ln in text.splitlines() if not ln.startswith("Compute time:")]
+
+
+def test_killed_reproduce_resumes_without_losing_stages(tmp_path):
+    """`reproduce` in a subprocess, killed (SIGKILL) at seeded random moments
+    several times and resumed each time: every finished stage survives as
+    written, none is computed twice, and the final stages, report and figures
+    equal an uninterrupted run's. The stage computations are the synthetic
+    ones above (the real ones take minutes each): what is killed is the stage
+    store, the report and the figures around them."""
+    cmd = [sys.executable, str(REPRODUCE_WORKER)]
+    whole = tmp_path / "whole"
+    run_until_killed(cmd + [str(whole)], None, whole, "**/*")
+    gap = median_gap((whole / "stages").glob("*.json"))
+    out = tmp_path / "killed"
+    rng = np.random.default_rng(11)
+    stamps: dict = {}
+
+    def run(kill_after=None):
+        # timed from the first new file of any kind: a stage, a figure, the report
+        killed = run_until_killed(cmd + [str(out)], None, out, "**/*", kill_after)
+        for f in (out / "stages").glob("*.json"):
+            stamp = f.stat().st_mtime_ns
+            assert stamps.setdefault(f.name, stamp) == stamp, f"{f.name} was computed twice"
+        return killed
+
+    kills = 0
+    for _ in range(KILLS):
+        killed = run(float(rng.uniform(0.0, 4 * gap)))
+        kills += killed
+        if not killed:
+            break
+    else:
+        run()
+    assert kills >= 2, kills
+    names = sorted(p.name for p in (whole / "stages").glob("*.json"))
+    assert sorted(p.name for p in (out / "stages").glob("*.json")) == names
+    for name in names:
+        a = json.loads((out / "stages" / name).read_text())
+        b = json.loads((whole / "stages" / name).read_text())
+        assert a["key"] == b["key"] and a["result"] == b["result"], name
+        assert (out / "stages" / name).stat().st_mtime_ns == stamps[name]
+    assert _report_lines(out) == _report_lines(whole)
+    figures = sorted(p.name for p in (whole / "figures").glob("*.png"))
+    assert figures and sorted(p.name for p in (out / "figures").glob("*.png")) == figures
 
 
 # ---------------------------------------------------------------- one real stage

@@ -9,16 +9,15 @@ different local optimum (docs/results.md), which would test luck, not batching.
 
 import json
 import os
-import signal
 import subprocess
 import sys
-import time
 import types
 from pathlib import Path
 
 import jax
 import numpy as np
 import pytest
+from helpers import median_gap, run_until_killed
 
 from jaxbiped.studies.sweep import sweep_gaits
 
@@ -122,37 +121,10 @@ def test_fallback_parks_converged_points_at_their_optimum(batched):
 
 
 def _run_worker(out, env, kill_after=None):
-    """Run the resumable sweep in a subprocess; with `kill_after` (s), SIGKILL it
-    that long after its first new point file appears. Returns whether it was killed."""
-    before = set((out / "points").glob("*.npz")) if (out / "points").exists() else set()
-    proc = subprocess.Popen(
-        [sys.executable, str(WORKER), "resumable", str(out)],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    try:
-        if kill_after is None:
-            assert proc.wait(timeout=1200) == 0
-            return False
-        t0 = time.time()
-        while not (
-            set((out / "points").glob("*.npz")) - before if (out / "points").exists() else ()
-        ):
-            if proc.poll() is not None:
-                assert proc.returncode == 0
-                return False
-            assert time.time() - t0 < 1200, "no point written"
-            time.sleep(0.05)
-        time.sleep(kill_after)
-        if proc.poll() is not None:
-            return False
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait()
-        return True
-    finally:
-        proc.kill()
-        proc.wait()
+    """The resumable sweep in a subprocess; with `kill_after` (s), SIGKILLed
+    that long after its first new point file. Returns whether it was killed."""
+    cmd = [sys.executable, str(WORKER), "resumable", str(out)]
+    return run_until_killed(cmd, env, out / "points", "*.npz", kill_after)
 
 
 def test_killed_sweep_resumes_without_losing_points(tmp_path):
@@ -168,8 +140,7 @@ def test_killed_sweep_resumes_without_losing_points(tmp_path):
     # kill at a random moment between one point and the next, as this machine
     # runs them: a fixed span of seconds would often outlast the whole sweep
     # on a fast machine (one kill) and never reach a write on a slow one
-    written = sorted(f.stat().st_mtime_ns for f in (whole / "points").glob("*.npz"))
-    gap = float(np.median(np.diff(written))) * 1e-9
+    gap = median_gap((whole / "points").glob("*.npz"))
     out = tmp_path / "killed"
     rng = np.random.default_rng(7)
     stamps: dict = {}
