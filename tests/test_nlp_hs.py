@@ -62,11 +62,11 @@ FAILS = {
     ),
     109: (
         "max_iterations",
-        "the constraint rows are scaled from the Jacobian at the pushed start (x5-x7 moved "
-        "from 0 to 196.6, where the bilinear rows' derivatives are about 200: factors 1e-3 to "
-        "1e-2), IPOPT's from the start as given (derivatives 0, factor 1); scaled so, the "
-        "inequality rows quadratic in x1, x8 dominate theta and the filter accepts only steps "
-        "near 1e-4",
+        "scaled as IPOPT scales (at the start as given), the iterates follow IPOPT's for 11 "
+        "iterations; then the condensed KKT matrix (Jacobian entries near 200, delta_c near "
+        "1e-9: condition number near 1e17) defeats the refinement, the steps are wrong in "
+        "many digits and the iterates crawl along the constraints; DenseLUKKTSolver solves it "
+        "(test_nlp_hs_high.py)",
     ),
 }
 
@@ -91,7 +91,7 @@ def hs_params(low=0, high=SPLIT):
 def _solve(prob, **options):
     fun, eq, ineq = prob.jax_fns()
     lo, up = prob.bounds()
-    opt = SolverOptions(**options) if options else SolverOptions()
+    opt = SolverOptions(**options)
     return minimize(fun, jnp.asarray(prob.x0), eq=eq, ineq=ineq, lower=lo, upper=up, options=opt)
 
 

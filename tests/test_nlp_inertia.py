@@ -4,7 +4,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxbiped.nlp import DenseKKTSolver, SolverOptions
+from jaxbiped.nlp import DenseKKTSolver, DenseLUKKTSolver, SolverOptions
 from jaxbiped.nlp.ipm.direction import inertia_correction
 
 OPT = SolverOptions()
@@ -105,3 +105,59 @@ def test_idle_factors_once():
         jnp.asarray(True),
     )
     assert float(dw) == 0.0 and not bool(ok)
+
+
+def _solve_residual(solver, H, J, dc, rhs_x, rhs_c, dw=0.0):
+    n, m = H.shape[0], J.shape[0]
+    fac, ok = solver.factor(jnp.asarray(H), jnp.asarray(J), jnp.zeros(n), dw, dc)
+    dx, dy = solver.solve(fac, jnp.asarray(rhs_x), jnp.asarray(rhs_c))
+    K = np.block([[H + dw * np.eye(n), J.T], [J, -dc * np.eye(m)]])
+    d = np.concatenate([np.asarray(dx), np.asarray(dy)])
+    exact = np.linalg.solve(K, np.concatenate([rhs_x, rhs_c]))
+    return bool(ok), np.max(np.abs(d - exact)) / np.max(np.abs(exact))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_unreduced_lu_solves_where_the_condensed_refinement_stalls(seed):
+    """With Jacobian entries of a few hundred and delta_c = 1e-9 the
+    condensed matrix has a condition number near 1e17: the refined condensed
+    solve keeps an error of order one, the LU of the unreduced matrix (whose
+    condition number here is near 1e5) solves it to round-off. Both report
+    the inertia (n, m, 0) of a positive definite H."""
+    rng = np.random.default_rng(seed)
+    n, m = 9, 6
+    A = rng.normal(size=(n, n))
+    H = A @ A.T / n + 1e-3 * np.eye(n)
+    J = 300.0 * rng.normal(size=(m, n))
+    rx, rc = rng.normal(size=n), rng.normal(size=m)
+    ok_c, err_c = _solve_residual(DenseKKTSolver(), H, J, 1e-9, rx, rc)
+    ok_lu, err_lu = _solve_residual(DenseLUKKTSolver(), H, J, 1e-9, rx, rc)
+    assert ok_c and ok_lu
+    assert err_lu < 1e-9 and err_c > 1e3 * err_lu, (err_lu, err_c)
+
+
+def test_unreduced_lu_counts_a_singular_matrix_as_wrong_inertia():
+    """W = 0 with fewer independent constraints than variables is singular
+    (the multiplier estimate's matrix before delta_w): the condensed
+    Cholesky can pass it with a round-off pivot, the LU's pivot test does
+    not, and the inertia correction then finds a delta_w with the right
+    inertia."""
+    rng = np.random.default_rng(1)  # one the condensed Cholesky passes
+    n, m = 4, 2
+    H, J = np.zeros((n, n)), rng.normal(size=(m, n))
+    _, ok = DenseKKTSolver().factor(jnp.asarray(H), jnp.asarray(J), jnp.zeros(n), 0.0, 1e-8)
+    assert bool(ok)
+    fac, ok = DenseLUKKTSolver().factor(jnp.asarray(H), jnp.asarray(J), jnp.zeros(n), 0.0, 1e-8)
+    assert not bool(ok)
+    dw, _, ok = inertia_correction(
+        DenseLUKKTSolver(),
+        OPT,
+        jnp.asarray(H),
+        jnp.asarray(J),
+        jnp.zeros(n),
+        1e-8,
+        jnp.asarray(0.0),
+        jnp.asarray(0.0),
+        jnp.asarray(False),
+    )
+    assert bool(ok) and _inertia(H, J, np.zeros(n), float(dw), 1e-8) == (n, m, 0)

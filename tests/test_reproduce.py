@@ -21,7 +21,7 @@ from jaxbiped.studies.repro_config import SETS, ReproConfig, expected_seconds
 from jaxbiped.studies.repro_store import StageStore
 
 REPRODUCE_WORKER = Path(__file__).parent / "scripts" / "reproduce_worker.py"
-KILLS = 12  # at most: kills 0-4 stages apart reach the figures after the 18 stages
+KILLS = 8  # at most: kills 0-6 stages apart reach the figures after the 18 stages
 
 TINY = ReproConfig(
     knots=12,
@@ -434,7 +434,7 @@ def test_killed_reproduce_resumes_without_losing_stages(tmp_path):
 
     kills = 0
     for _ in range(KILLS):
-        killed = run(float(rng.uniform(0.0, 4 * gap)))
+        killed = run(float(rng.uniform(0.0, 6 * gap)))
         kills += killed
         if not killed:
             break

@@ -29,7 +29,13 @@ from ._results import (
     Status,
     status_name,
 )
-from .linalg import AbstractDerivatives, AbstractKKTSolver, DenseDerivatives, DenseKKTSolver
+from .linalg import (
+    AbstractDerivatives,
+    AbstractKKTSolver,
+    DenseDerivatives,
+    DenseKKTSolver,
+    DenseLUKKTSolver,
+)
 
 __all__ = [
     "minimize",
@@ -42,6 +48,7 @@ __all__ = [
     "AbstractKKTSolver",
     "AbstractDerivatives",
     "DenseKKTSolver",
+    "DenseLUKKTSolver",
     "DenseDerivatives",
     "CONVERGED",
     "MAX_ITERATIONS",

@@ -20,7 +20,8 @@ factorisation succeeds (JAX returns NaNs on failure, which we test).  This
 holds for rank-deficient ``J`` (duplicated constraints) because ``delta_c > 0``
 always.  The condensed solve is ill-conditioned when ``delta_c`` is tiny, so
 ``solve`` applies iterative refinement on the *unreduced* system, which
-converges while ``eps * cond(condensed)`` << 1.
+converges while ``eps * cond(condensed)`` << 1; `DenseLUKKTSolver` factors
+the unreduced matrix itself, for problems where it does not.
 """
 
 from __future__ import annotations
@@ -34,6 +35,9 @@ import jax.numpy as jnp
 from jax import lax
 
 from ._scope import part
+
+EPS = float(jnp.finfo(jnp.float64).eps)
+TINY = float(jnp.finfo(jnp.float64).tiny)
 
 
 class _Strategy(eqx.Module):
@@ -205,6 +209,61 @@ class DenseKKTSolver(AbstractKKTSolver):
 
         d = self._condensed_solve(fac, r_x, r_c)
         return jax.lax.fori_loop(0, self.refinement_steps, refine, d)
+
+
+class DenseLUKKTSolver(AbstractKKTSolver):
+    """Dense LU (partial pivoting) of the equilibrated unreduced KKT matrix,
+    with the condensed Cholesky kept as the inertia test.
+
+    The condensed matrix ``W + J^T J / delta_c`` has a condition number of
+    order ``|J|^2 / delta_c``: with ``delta_c`` near ``1e-9`` and Jacobian
+    entries of a few hundred, `DenseKKTSolver`'s refinement stalls and the
+    step is wrong in many digits (on HS109 the iterates then crawl along
+    the constraints). The unreduced LU is backward stable whatever
+    ``delta_c``. A numerically singular ``K`` can pass the Cholesky with a
+    pivot at round-off level; the equilibrated LU then has one too, and the
+    factor counts as wrong inertia (``delta_w`` grows). Cost per
+    factorisation ``O((n + m)^3)``.
+    """
+
+    refinement_steps: int = eqx.field(default=2, static=True)
+
+    @part("kkt_factor")
+    def factor(self, H, J, sigma, delta_w, delta_c):
+        n, m = sigma.shape[0], J.shape[0]
+        W = jnp.diag(sigma + delta_w)
+        if H is not None:
+            W = W + H
+        dc = jnp.asarray(delta_c, W.dtype)
+        L = jnp.linalg.cholesky(W + (J.T @ J) / dc)
+        K = jnp.block([[W, J.T], [J, -dc * jnp.eye(m, dtype=W.dtype)]])
+        # symmetric equilibration (each row's largest entry near 1), so that
+        # the pivot test does not depend on the scale of W or delta_w
+        D = 1.0 / jnp.sqrt(jnp.maximum(jnp.max(jnp.abs(K), axis=1), TINY))
+        lu, piv = jax.scipy.linalg.lu_factor(D[:, None] * K * D[None, :])
+        u = jnp.abs(jnp.diagonal(lu))
+        ok = jnp.all(jnp.isfinite(L)) & jnp.all(jnp.isfinite(lu)) & (jnp.min(u) > EPS * jnp.max(u))
+        # a failed factor never poisons selects
+        lu = jnp.where(ok, lu, jnp.eye(n + m, dtype=W.dtype))
+        return ((lu, piv), D, W, J, dc), ok
+
+    @part("kkt_solve")
+    def solve(self, fac, r_x, r_c):
+        lu, D, W, J, dc = fac
+        n = W.shape[0]
+
+        def unreduced(e_x, e_c):
+            d = D * jax.scipy.linalg.lu_solve(lu, D * jnp.concatenate([e_x, e_c]))
+            return d[:n], d[n:]
+
+        def refine(_, d):
+            dx, dy = d
+            e_x = r_x - (W @ dx + J.T @ dy)
+            e_c = r_c - (J @ dx - dc * dy)
+            cx, cy = unreduced(e_x, e_c)
+            return dx + cx, dy + cy
+
+        return jax.lax.fori_loop(0, self.refinement_steps, refine, unreduced(r_x, r_c))
 
 
 @part("gmres")

@@ -48,6 +48,8 @@ class Start(eqx.Module):
       moved: the push moved ``x0``.
       given_obj_scale: objective factor from the gradient at ``x0`` as
         given (``nan`` where it was not evaluated).
+      given_con_scale: constraint row factors from the Jacobian at ``x0``
+        as given, shape ``(m,)`` (``nan`` where it was not evaluated).
       mu0: initial barrier parameter.
       warm: multipliers were given (static).
     """
@@ -56,6 +58,7 @@ class Start(eqx.Module):
     push_upper: jax.Array
     moved: jax.Array
     given_obj_scale: jax.Array
+    given_con_scale: jax.Array
     mu0: jax.Array
     warm: bool = eqx.field(static=True)
 
@@ -72,17 +75,27 @@ def objective_scale(g_raw):
     return jnp.minimum(1.0, 100.0 / jnp.maximum(amax(g_raw), 1e-300))
 
 
+def constraint_scale(opt, J_raw):
+    """IPOPT's gradient-based row factors ``min(1, 100 / max_j |J_ij|)``."""
+    return jnp.minimum(1.0, 100.0 / jnp.maximum(opt.derivatives.jac_row_max_abs(J_raw), 1e-300))
+
+
 def scaling_factors(start, opt, g_raw, J_raw):
-    """``(obj_scale, con_scale)`` from the first iteration's unscaled
-    gradient and Jacobian (1 where scaling is off or the factor is not
-    finite)."""
+    """``(obj_scale, con_scale)``: from the derivatives at ``x0`` as given
+    where the push moved it (as IPOPT scales: before its push), else from
+    the first iteration's unscaled gradient and Jacobian; 1 where scaling is
+    off or a factor is not finite."""
     df = jnp.where(
         start.moved & jnp.isfinite(start.given_obj_scale),
         start.given_obj_scale,
         objective_scale(g_raw),
     )
     df = jnp.where(jnp.isfinite(df) & opt.obj_scaling, df, 1.0)
-    Dc = jnp.minimum(1.0, 100.0 / jnp.maximum(opt.derivatives.jac_row_max_abs(J_raw), 1e-300))
+    Dc = jnp.where(
+        start.moved & jnp.isfinite(start.given_con_scale),
+        start.given_con_scale,
+        constraint_scale(opt, J_raw),
+    )
     Dc = jnp.where(jnp.isfinite(Dc) & opt.obj_scaling, Dc, 1.0)
     return df, Dc
 
@@ -113,19 +126,29 @@ def initial_state(problem, opt, x0, init, mu_init, bound_push):
             jnp.zeros(mi, DTYPE),
         ]
     )
-    # Where the push moved x0, the gradient at x0 as given is one more
-    # evaluation, made here once; elsewhere the first iteration's is used.
+    # Where the push moved x0, the gradient and Jacobian at x0 as given are
+    # one more evaluation, made here once; elsewhere the first iteration's
+    # are used. (The slacks' -1 entries in the inequality rows never set a
+    # factor below 1.)
     moved = jnp.any(z0[:n] != x0)
-    df_given = lax.cond(
+    given = jnp.concatenate([x0, jnp.zeros(mi, DTYPE)])
+    df_given, Dc_given = lax.cond(
         moved & opt.obj_scaling,
-        lambda: objective_scale(
-            opt.derivatives.gradient(problem.objective, jnp.concatenate([x0, jnp.zeros(mi, DTYPE)]))
+        lambda: (
+            objective_scale(opt.derivatives.gradient(problem.objective, given)),
+            constraint_scale(opt, opt.derivatives.jacobian(problem.constraints, given)),
         ),
-        lambda: jnp.asarray(jnp.nan, DTYPE),
+        lambda: (jnp.asarray(jnp.nan, DTYPE), jnp.full(m, jnp.nan, DTYPE)),
     )
     mu0 = jnp.asarray(opt.mu_init if mu_init is None else mu_init, DTYPE)
     start = Start(
-        push_lower=pL, push_upper=pU, moved=moved, given_obj_scale=df_given, mu0=mu0, warm=warm
+        push_lower=pL,
+        push_upper=pU,
+        moved=moved,
+        given_obj_scale=df_given,
+        given_con_scale=Dc_given,
+        mu0=mu0,
+        warm=warm,
     )
 
     if warm:
