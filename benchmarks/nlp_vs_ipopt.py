@@ -28,14 +28,15 @@ import jax
 import jax.numpy as jnp
 
 import jaxbiped  # noqa: F401  (float64)
-from jaxbiped.nlp import minimize
+from jaxbiped.nlp import DenseLUKKTSolver, SolverOptions, minimize
 from support.hock_schittkowski import ALL, casadi_namespace
 
 from .tables import fmt, md_table
 
 NAME = "nlp_vs_ipopt"
 COMPARES = (
-    "`jaxbiped.nlp.minimize` (dense KKT, one `jax.jit` per problem) against IPOPT through "
+    "`jaxbiped.nlp.minimize` (dense KKT, one `jax.jit` per problem; the default condensed "
+    "Cholesky and the unreduced LU, `DenseLUKKTSolver`) against IPOPT through "
     "`casadi.nlpsol` (MUMPS, default options) on the Hock-Schittkowski problems of "
     "`support/hock_schittkowski.py`, every problem from its published start: the published "
     "optimum reached (to 1e-6), another local minimum, or a failure; iterations, wall time "
@@ -129,10 +130,15 @@ def run_ipopt(p, repeats):
     )
 
 
-def run_jax(p, repeats):
+#: jaxbiped's columns: the result key and the solver options of each
+VARIANTS = {"jax": SolverOptions(), "jax_lu": SolverOptions(kkt_solver=DenseLUKKTSolver())}
+
+
+def run_jax(p, repeats, options=None):
     fun, eq, ineq = p.jax_fns()
     lo, up = p.bounds()
-    solve = jax.jit(lambda x0: minimize(fun, x0, eq=eq, ineq=ineq, lower=lo, upper=up))
+    opt = SolverOptions() if options is None else options
+    solve = jax.jit(lambda x0: minimize(fun, x0, eq=eq, ineq=ineq, lower=lo, upper=up, options=opt))
     x0 = jnp.asarray(p.x0)
     t = time.perf_counter()
     compiled = solve.lower(x0).compile()
@@ -164,7 +170,8 @@ def run(repeats, only):
     for p in ALL:
         if only and p.number not in only:
             continue
-        ip, jx = run_ipopt(p, repeats), run_jax(p, repeats)
+        ip = run_ipopt(p, repeats)
+        ours = {k: run_jax(p, repeats, opt) for k, opt in VARIANTS.items()}
         rows.append(
             dict(
                 problem=p.number,
@@ -172,17 +179,18 @@ def run(repeats, only):
                 f_star=p.f_star,
                 f_local=list(p.f_local),
                 ipopt=ip,
-                jax=jx,
+                **ours,
             )
         )
-        print(
-            f"HS{p.number:<3}: IPOPT {ip['outcome']} {ip['iterations']} it "
-            f"{1e3 * ip['wall_s']:.2f} ms | jax {jx['outcome']} {jx['iterations']} it "
-            f"{1e3 * jx['wall_s']:.2f} ms, compile {jx['compile_s']:.1f} s ({jx['status']})",
-            flush=True,
-        )
+        line = f"HS{p.number:<3}: IPOPT {ip['outcome']} {ip['iterations']} it"
+        for k, jx in ours.items():
+            line += (
+                f" | {k} {jx['outcome']} {jx['iterations']} it {1e3 * jx['wall_s']:.2f} ms, "
+                f"compile {jx['compile_s']:.1f} s ({jx['status']})"
+            )
+        print(line, flush=True)
     summary = {}
-    for solver in ("ipopt", "jax"):
+    for solver in ("ipopt", *VARIANTS):
         rr = [r[solver] for r in rows]
         summary[solver] = dict(
             solved=sum(r["success"] for r in rr),
@@ -193,9 +201,10 @@ def run(repeats, only):
             median_iterations=statistics.median([r["iterations"] for r in rr]) if rr else None,
             median_wall_ms=1e3 * statistics.median([r["wall_s"] for r in rr]) if rr else None,
         )
-    summary["jax"]["median_compile_s"] = (
-        statistics.median([r["jax"]["compile_s"] for r in rows]) if rows else None
-    )
+    for k in VARIANTS:
+        summary[k]["median_compile_s"] = (
+            statistics.median([r[k]["compile_s"] for r in rows]) if rows else None
+        )
     summary["median_wall_ratio_ipopt_over_jax"] = (
         statistics.median([r["ipopt"]["wall_s"] / r["jax"]["wall_s"] for r in rows])
         if rows
@@ -248,15 +257,23 @@ def table(res):
                 fmt(s["ipopt"]["median_wall_ms"]),
                 "-",
             ),
-            (
-                "`jaxbiped.nlp.minimize` (dense)",
-                _counts(s["jax"]),
-                fmt(s["jax"]["median_iterations"]),
-                fmt(s["jax"]["median_wall_ms"]),
-                fmt(s["jax"]["median_compile_s"]),
+            *(
+                (
+                    label,
+                    _counts(s[k]),
+                    fmt(s[k]["median_iterations"]),
+                    fmt(s[k]["median_wall_ms"]),
+                    fmt(s[k]["median_compile_s"]),
+                )
+                for k, label in (
+                    ("jax", "`jaxbiped.nlp.minimize` (dense, default)"),
+                    ("jax_lu", "`jaxbiped.nlp.minimize` (`DenseLUKKTSolver`)"),
+                )
+                if k in s
             ),
         ],
     )
+    lu = "jax_lu" in s
     per = md_table(
         [
             "HS",
@@ -269,6 +286,7 @@ def table(res):
             "jax it",
             "jax ms",
             "jax compile (s)",
+            *(("LU ok", "LU status", "LU it", "LU ms") if lu else ()),
         ],
         [
             (
@@ -282,6 +300,16 @@ def table(res):
                 r["jax"]["iterations"],
                 fmt(1e3 * r["jax"]["wall_s"]),
                 fmt(r["jax"]["compile_s"], 2),
+                *(
+                    (
+                        _ok(r["jax_lu"]),
+                        r["jax_lu"]["status"],
+                        r["jax_lu"]["iterations"],
+                        fmt(1e3 * r["jax_lu"]["wall_s"]),
+                    )
+                    if lu
+                    else ()
+                ),
             )
             for r in rows
         ],
@@ -304,6 +332,11 @@ def headline(res):
             f"failed {s['jax']['failed']} of {s['jax']['total']} (IPOPT {s['ipopt']['solved']}, "
             f"{s['ipopt']['other_local']}, {s['ipopt']['failed']})"
         )
+        if "jax_lu" in s:
+            counts += (
+                f"; with DenseLUKKTSolver {s['jax_lu']['solved']}, {s['jax_lu']['other_local']}, "
+                f"{s['jax_lu']['failed']}"
+            )
     else:
         counts = f"solved {s['jax']['solved']}/{s['jax']['total']} (IPOPT {s['ipopt']['solved']})"
     return f"{counts}; IPOPT / jaxbiped wall time after compile, median {fmt(ratio)}"
