@@ -38,6 +38,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -421,6 +422,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     res = run_engines(**settings)
     meta = metadata.collect(a.quick, settings)
+    meta["command"] = " ".join(["python", "-m", "benchmarks.sweep_throughput", *sys.argv[1:]])
     meta["wall_seconds"] = time.perf_counter() - t0
     metadata.write_results(out, meta, res)
     print(engines_table(res))
