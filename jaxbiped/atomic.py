@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["atomic_savez", "atomic_write_bytes", "atomic_write_json"]
+__all__ = ["atomic_savez", "atomic_write_bytes", "atomic_write_json", "json_text"]
 
 
 def atomic_write_bytes(path, data: bytes) -> Path:
@@ -36,10 +36,14 @@ def atomic_write_bytes(path, data: bytes) -> Path:
     return path
 
 
+def json_text(obj, indent: int | None = 2) -> str:
+    """`obj` as JSON text, numpy scalars and arrays as numbers and lists."""
+    return json.dumps(obj, indent=indent, default=_jsonable)
+
+
 def atomic_write_json(path, obj, indent: int = 2) -> Path:
     """Write `obj` as indented JSON (numpy scalars and arrays as numbers and lists)."""
-    text = json.dumps(obj, indent=indent, default=_jsonable) + "\n"
-    return atomic_write_bytes(path, text.encode())
+    return atomic_write_bytes(path, (json_text(obj, indent) + "\n").encode())
 
 
 def _jsonable(x):

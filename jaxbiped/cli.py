@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import sys
 from pathlib import Path
@@ -244,7 +243,7 @@ def _optimize_starts(args, params, label, spec, progress):
     import numpy as np
 
     from . import plots
-    from .distributed import dask_executor, local_pool
+    from .distributed import executor as make_executor
     from .gait import multistart
     from .io import atomic_savez, atomic_write_json, write_or_rescue
     from .reproducible import mode as reproducible_mode
@@ -260,12 +259,7 @@ def _optimize_starts(args, params, label, spec, progress):
             raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
-    with contextlib.ExitStack() as stack:
-        executor = None
-        if args.workers is not None:
-            executor = stack.enter_context(local_pool(args.workers))
-        elif args.scheduler is not None:
-            executor = stack.enter_context(dask_executor(args.scheduler))
+    with make_executor(args.workers, args.scheduler) as executor:
         result = multistart(
             params,
             spec,

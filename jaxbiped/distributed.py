@@ -48,7 +48,7 @@ import numpy as np
 from .atomic import atomic_savez
 from .cache import local_cache_dir
 
-__all__ = ["TaskRun", "dask_executor", "local_pool", "run_tasks", "task_key"]
+__all__ = ["TaskRun", "dask_executor", "executor", "local_pool", "run_tasks", "task_key"]
 
 # the XLA:CPU settings of one intra-op thread (a worker per core, not two
 # thread pools fighting over the same cores)
@@ -364,3 +364,24 @@ def dask_executor(
         else:
             client = stack.enter_context(distributed.Client(scheduler))
         yield client.get_executor()
+
+
+@contextlib.contextmanager
+def executor(workers: int | None = None, scheduler: str | None = None):
+    """The executor a command line's ``--workers N`` / ``--scheduler ADDRESS``
+    ask for, closed on exit: `local_pool(workers)`, `dask_executor(scheduler)`,
+    or None (in this process) when both are None.
+
+    Raises:
+        ValueError: both given, or `workers` below 1.
+    """
+    if workers is not None and scheduler is not None:
+        raise ValueError("give workers or scheduler, not both")
+    if workers is not None:
+        with local_pool(_check_workers(workers)) as pool:
+            yield pool
+    elif scheduler is not None:
+        with dask_executor(scheduler) as ex:
+            yield ex
+    else:
+        yield None

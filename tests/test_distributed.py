@@ -311,3 +311,18 @@ def test_sweep_command_reads_masses(tmp_path):
         _masses(parse(["sweep", "--sets", "7", *out]))
     with pytest.raises(SystemExit):  # argparse: one engine at a time
         parse(["sweep", "--workers", "2", "--scheduler", "tcp://x:1", *out])
+
+
+def test_executor_of_the_command_line_options():
+    """`dist.executor`: None without options, a local pool for `workers`,
+    and a ValueError for both options or workers below 1."""
+    with dist.executor() as ex:
+        assert ex is None
+    with dist.executor(workers=1) as ex:
+        assert isinstance(ex, cf.ProcessPoolExecutor)
+    with pytest.raises(ValueError, match="not both"):
+        with dist.executor(workers=2, scheduler="tcp://127.0.0.1:1"):
+            pass
+    with pytest.raises(ValueError, match="workers must be an int >= 1"):
+        with dist.executor(workers=0):
+            pass

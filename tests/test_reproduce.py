@@ -6,6 +6,7 @@ tested is everything around them: the claim checks, the stage store's
 resume, failed solves kept in the tables, figures and the report file.
 """
 
+import concurrent.futures as cf
 import json
 import sys
 from pathlib import Path
@@ -401,6 +402,71 @@ def test_reproduce_report_and_resume(tmp_path, monkeypatch):
     assert fake3.calls == []  # everything loaded
     saved = json.loads((tmp_path / "stages" / "gait_set4.json").read_text())
     assert saved["result"]["converged"] is False
+
+
+class ClosedLoopFails(FakeStages):
+    """`FakeStages` whose closed loop of set 3 raises."""
+
+    def closed_loop(self, cfg, rec):
+        if PAPER_LIKE_BY_COT[rec["cot"]] == 3:
+            raise RuntimeError("set 3 broke")
+        return super().closed_loop(cfg, rec)
+
+
+def test_reproduce_on_an_executor_equals_the_in_process_run(tmp_path, monkeypatch):
+    """The independent stages on an executor (threads here, so that the
+    synthetic stages are seen by the workers): a stage that raises is named,
+    the others are saved, a rerun runs only it, and the stages and report
+    equal the in-process run's."""
+    _install(monkeypatch, FakeStages(failed_set=4))
+    reproduce(tmp_path / "here", config=TINY, progress=False)
+
+    _install(monkeypatch, ClosedLoopFails(failed_set=4))
+    with cf.ThreadPoolExecutor(2) as ex:
+        with pytest.raises(RuntimeError, match="closed_loop_set3: RuntimeError: set 3 broke"):
+            reproduce(tmp_path / "pool", config=TINY, progress=False, executor=ex)
+    saved = {p.name for p in (tmp_path / "pool" / "stages").glob("*.json")}
+    assert "closed_loop_set3.json" not in saved
+    assert {"closed_loop_set5.json", "multistart_set3.json", "gait_set4.json"} <= saved
+
+    fake = FakeStages(failed_set=4)
+    _install(monkeypatch, fake)
+    with cf.ThreadPoolExecutor(2) as ex:
+        reproduce(tmp_path / "pool", config=TINY, progress=False, executor=ex)
+    # the failed stage, then the stages after the batches; the anchor's gait
+    # is re-solved in memory for the sweeps' warm start, as after a resume
+    assert fake.calls == [("closed", 3), ("energy",), ("lqr",), ("gait", 5), ("sweep",), ("sweep",)]
+    names = sorted(p.name for p in (tmp_path / "here" / "stages").glob("*.json"))
+    assert sorted(p.name for p in (tmp_path / "pool" / "stages").glob("*.json")) == names
+    for name in names:
+        a = json.loads((tmp_path / "pool" / "stages" / name).read_text())
+        b = json.loads((tmp_path / "here" / "stages" / name).read_text())
+        assert a["key"] == b["key"] and a["result"] == b["result"], name
+    assert _report_lines(tmp_path / "pool") == _report_lines(tmp_path / "here")
+    assert not (tmp_path / "pool" / "stages" / "tasks").exists() or not any(
+        (tmp_path / "pool" / "stages" / "tasks").rglob("*.npz")
+    )
+
+
+def test_stage_tasks_run_in_worker_processes(tmp_path, capsys):
+    """`run_stages` on a real process pool: the tasks and `run_stage` pickle
+    (by reference), the results come back as the stage files; `--workers`
+    below 1 is refused with a one-line error."""
+    from jaxbiped.cli import main
+    from jaxbiped.distributed import local_pool
+    from jaxbiped.studies.repro_stages import steps_before_fall
+    from jaxbiped.studies.repro_tasks import run_stages
+
+    store = StageStore(tmp_path, progress=False)
+    walks = {"a": [False, False, True], "b": [False]}
+    items = [(n, "k", "steps_before_fall", (fell,)) for n, fell in walks.items()]
+    with local_pool(1) as pool:
+        out = run_stages(store, "t", items, pool, progress=False)
+    assert out == {n: steps_before_fall(fell) for n, fell in walks.items()}
+    assert out["a"] == 2 and out["b"] is None
+    assert json.loads(store.path("a").read_text())["result"] == 2
+    assert main(["reproduce", "--workers", "0", "--out", str(tmp_path / "r")]) == 2
+    assert "--workers must be >= 1" in capsys.readouterr().err
 
 
 def _report_lines(out):

@@ -46,18 +46,28 @@ class StageStore:
         return d
 
     def run(self, name: str, key: str, fn):
-        saved = self.load(name, key)
+        saved = self.saved(name, key)
         if saved is not None:
-            self.loaded.append(name)
-            self.log(f"{name}: loaded from {self.path(name)}")
-            return saved["result"]
+            return saved
         self.log(f"{name}: running ...")
         t0 = time.perf_counter()
         result = fn()
-        dt = time.perf_counter() - t0
-        io.atomic_write_json(self.path(name), {"key": key, "seconds": dt, "result": result})
-        self.seconds[name] = dt
-        self.log(f"{name}: done in {dt:.0f} s")
+        return self.put(name, key, result, time.perf_counter() - t0)
+
+    def saved(self, name: str, key: str):
+        """The saved result of `name` under `key` (noted as loaded), or None."""
+        saved = self.load(name, key)
+        if saved is None:
+            return None
+        self.loaded.append(name)
+        self.log(f"{name}: loaded from {self.path(name)}")
+        return saved["result"]
+
+    def put(self, name: str, key: str, result, seconds: float):
+        """Save `result` of `name` under `key` (atomically); returns `result`."""
+        io.atomic_write_json(self.path(name), {"key": key, "seconds": seconds, "result": result})
+        self.seconds[name] = seconds
+        self.log(f"{name}: done in {seconds:.0f} s")
         return result
 
     def log(self, msg: str):

@@ -36,8 +36,19 @@ from . import report_md, report_plots
 from . import repro_stages as stages
 from .repro_config import SETS, ReproConfig, expected_seconds
 from .repro_store import StageStore
+from .repro_tasks import run_stages
 
 __all__ = ["reproduce", "ReproConfig"]
+
+
+def _stage_order() -> list:
+    """The stage names in the order the in-process run computes them."""
+    return (
+        [f"gait_set{k}" for k in SETS]
+        + [f"closed_loop_set{k}" for k in SETS]
+        + [f"multistart_set{k}" for k in SETS]
+        + ["energy", "lqr", "sweep_femur", "sweep_tibia"]
+    )
 
 
 def _anchor(cfg, gaits):
@@ -49,13 +60,21 @@ def _anchor(cfg, gaits):
 
 
 def reproduce(
-    out_dir, quick: bool = False, progress: bool = True, config: ReproConfig | None = None
+    out_dir,
+    quick: bool = False,
+    progress: bool = True,
+    config: ReproConfig | None = None,
+    executor=None,
 ):
     """Run the section-IV studies and write ``out_dir/report.md`` (figures in ``out_dir/figures``).
 
     `quick` selects `ReproConfig.quick()` (N = 20, three gains, three mass
     points); `config` overrides both. Finished stages found in `out_dir`
-    with the same grid are loaded, not recomputed. Returns a dict with the
+    with the same grid are loaded, not recomputed. `executor`: any
+    `concurrent.futures.Executor` (`jaxbiped.distributed.local_pool`, a Dask
+    client's ``get_executor()``) for the independent stages, the five gaits,
+    then the closed loops and multi-start searches of the sets (`repro_tasks`);
+    None runs every stage here, one after another. Returns a dict with the
     report path, the claims and the per-stage results.
     """
     cfg = config if config is not None else (ReproConfig.quick() if quick else ReproConfig.full())
@@ -80,24 +99,45 @@ def reproduce(
         solutions[k] = sol
         return rec
 
-    gaits = {k: store.run(f"gait_set{k}", gait_key, lambda k=k: solve(k)) for k in SETS}
-
     cl_key = cfg.key("knots", "exempt", "gains", "warmup_steps", "push_steps")
+    ms_key = cl_key + cfg.key("starts")
+    if executor is None:
+        gaits = {k: store.run(f"gait_set{k}", gait_key, lambda k=k: solve(k)) for k in SETS}
+    else:
+        done = run_stages(
+            store,
+            "gaits",
+            [(f"gait_set{k}", gait_key, "solve_set", (cfg, k)) for k in SETS],
+            executor,
+            progress,
+        )
+        gaits = {k: done[f"gait_set{k}"] for k in SETS}
+
     closed = {}
     for k in SETS:
-        if gaits[k]["converged"]:
-            closed[k] = store.run(
-                f"closed_loop_set{k}", cl_key, lambda k=k: stages.closed_loop(cfg, gaits[k])
-            )
-        else:
+        if not gaits[k]["converged"]:
             store.log(f"closed_loop_set{k}: skipped, the gait solve failed ({gaits[k]['status']})")
             closed[k] = []
-
-    ms_key = cl_key + cfg.key("starts")
-    multi = {
-        k: store.run(f"multistart_set{k}", ms_key, lambda k=k: stages.multistart_set(cfg, k))
-        for k in SETS
-    }
+    if executor is None:
+        for k in SETS:
+            if k not in closed:
+                closed[k] = store.run(
+                    f"closed_loop_set{k}", cl_key, lambda k=k: stages.closed_loop(cfg, gaits[k])
+                )
+        multi = {
+            k: store.run(f"multistart_set{k}", ms_key, lambda k=k: stages.multistart_set(cfg, k))
+            for k in SETS
+        }
+    else:
+        items = [
+            (f"closed_loop_set{k}", cl_key, "closed_loop", (cfg, gaits[k]))
+            for k in SETS
+            if k not in closed
+        ]
+        items += [(f"multistart_set{k}", ms_key, "multistart_set", (cfg, k)) for k in SETS]
+        done = run_stages(store, "sets", items, executor, progress)
+        closed |= {k: done[f"closed_loop_set{k}"] for k in SETS if k not in closed}
+        multi = {k: done[f"multistart_set{k}"] for k in SETS}
 
     anchor = _anchor(cfg, gaits)
     energy, lqr = [], {}
@@ -151,7 +191,8 @@ def reproduce(
         total=time.perf_counter() - t0,
         expected=expected,
         loaded=", ".join(store.loaded),
-        stages=dict(store.seconds),
+        # in the pipeline's order, whatever order an executor finished them in
+        stages={n: store.seconds[n] for n in _stage_order() if n in store.seconds},
         quick=quick and config is None,
         cpus=os.cpu_count(),
     )
@@ -248,15 +289,34 @@ def add_parser(sub):
         default=Path("reproduce_out"),
         help="directory for the report, figures and saved stages (default reproduce_out)",
     )
+    e = p.add_mutually_exclusive_group()
+    e.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="run the independent stages (gaits, closed loops, multi-starts) on N local "
+        "worker processes",
+    )
+    e.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run the independent stages on the workers of a running Dask scheduler "
+        "(needs pip install 'jaxbiped[distributed]')",
+    )
     p.set_defaults(func=_cmd_reproduce)
     return p
 
 
 def _cmd_reproduce(args):
     from ..cache import enable_compilation_cache
+    from ..distributed import executor as make_executor
 
-    enable_compilation_cache()
-    res = reproduce(args.out, quick=args.quick)
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    enable_compilation_cache()  # before the pool starts: its workers use the same folder
+    with make_executor(args.workers, args.scheduler) as executor:
+        res = reproduce(args.out, quick=args.quick, executor=executor)
     print(f"report: {res['report']}")
     for c in res["claims"]:
         print(f"  [{c.verdict:>14}] {c.text}: {c.evidence}")

@@ -5,7 +5,6 @@ scheduler (``--scheduler ADDRESS``). I/O only."""
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import sys
 from pathlib import Path
@@ -79,7 +78,7 @@ def run(args) -> int:
     import numpy as np
 
     from ..cache import enable_compilation_cache
-    from ..distributed import dask_executor, local_pool
+    from ..distributed import executor as make_executor
     from ..gait import GaitSpec
     from ..io import atomic_write_json
     from .sweep import sweep_gaits
@@ -94,15 +93,9 @@ def run(args) -> int:
         knots=args.knots, exempt=5 if args.knots >= 60 else max(1, round(args.knots / 12))
     )
     enable_compilation_cache()  # before the pool starts: its workers use the same folder
-    with contextlib.ExitStack() as stack:
-        if args.workers is not None:
-            ex = stack.enter_context(local_pool(args.workers))
-            kw = dict(executor=ex)
-        elif args.scheduler is not None:
-            ex = stack.enter_context(dask_executor(args.scheduler))
-            kw = dict(executor=ex)
-        else:
-            kw = dict(chunk=1)  # in this process, one point at a time (the fast form on a CPU)
+    with make_executor(args.workers, args.scheduler) as ex:
+        # without an executor: in this process, one point at a time (the fast form on a CPU)
+        kw = dict(chunk=1) if ex is None else dict(executor=ex)
         res = sweep_gaits(masses, spec, out_dir=args.out, progress=not args.no_progress, **kw)
     rows = res.rows()
     for i, msg in res.errors.items():
