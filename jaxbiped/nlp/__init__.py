@@ -6,7 +6,8 @@ Public API: `minimize`, `SolverOptions`, `Result`,
 `Multipliers`, the `Status` enumeration (its codes also as
 ``CONVERGED``, ...; `status_name`, `STATUS_NAMES`), and the
 strategy classes: the bases `AbstractKKTSolver` /
-`AbstractDerivatives` and the dense `DenseKKTSolver` /
+`AbstractDerivatives`, the dense `DenseKKTSolver` (condensed
+Cholesky, the default), `DenseLUKKTSolver` (LU of the unreduced matrix) and
 `DenseDerivatives` (structured ones in `structured`).  The
 algorithm's parts live in `ipm`.
 """
