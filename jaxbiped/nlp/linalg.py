@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import functools
 
 import equinox as eqx
 import jax
@@ -166,6 +167,27 @@ class DenseDerivatives(AbstractDerivatives):
         return jnp.max(jnp.abs(J), axis=1, initial=0.0)
 
 
+def _dense_w(H, sigma, delta_w):
+    """``W = H + diag(sigma) + delta_w I`` (``H`` None: no Hessian term)."""
+    W = jnp.diag(sigma + delta_w)
+    return W if H is None else W + H
+
+
+def _refined(inner, steps, W, J, dc, r_x, r_c):
+    """``inner(r_x, r_c)``, then `steps` rounds of iterative refinement with
+    the residual of the unreduced quasi-definite system
+    ``[[W, J^T], [J, -dc I]] (dx, dy) = (r_x, r_c)``."""
+
+    def refine(_, d):
+        dx, dy = d
+        e_x = r_x - (W @ dx + J.T @ dy)
+        e_c = r_c - (J @ dx - dc * dy)
+        cx, cy = inner(e_x, e_c)
+        return dx + cx, dy + cy
+
+    return jax.lax.fori_loop(0, steps, refine, inner(r_x, r_c))
+
+
 class DenseKKTSolver(AbstractKKTSolver):
     """Dense Cholesky of the condensed matrix plus iterative refinement.
 
@@ -177,9 +199,7 @@ class DenseKKTSolver(AbstractKKTSolver):
     @part("kkt_factor")
     def factor(self, H, J, sigma, delta_w, delta_c):
         n = sigma.shape[0]
-        W = jnp.diag(sigma + delta_w)
-        if H is not None:
-            W = W + H
+        W = _dense_w(H, sigma, delta_w)
         Kc = W + (J.T @ J) / delta_c
         L = jnp.linalg.cholesky(Kc)
         ok = jnp.all(jnp.isfinite(L)) & (n >= 0)
@@ -198,17 +218,8 @@ class DenseKKTSolver(AbstractKKTSolver):
     @part("kkt_solve")
     def solve(self, fac, r_x, r_c):
         _, W, J, dc = fac
-
-        def refine(_, d):
-            dx, dy = d
-            # Residual of the unreduced quasi-definite system.
-            e_x = r_x - (W @ dx + J.T @ dy)
-            e_c = r_c - (J @ dx - dc * dy)
-            cx, cy = self._condensed_solve(fac, e_x, e_c)
-            return dx + cx, dy + cy
-
-        d = self._condensed_solve(fac, r_x, r_c)
-        return jax.lax.fori_loop(0, self.refinement_steps, refine, d)
+        inner = functools.partial(self._condensed_solve, fac)
+        return _refined(inner, self.refinement_steps, W, J, dc, r_x, r_c)
 
 
 class DenseLUKKTSolver(AbstractKKTSolver):
@@ -231,9 +242,7 @@ class DenseLUKKTSolver(AbstractKKTSolver):
     @part("kkt_factor")
     def factor(self, H, J, sigma, delta_w, delta_c):
         n, m = sigma.shape[0], J.shape[0]
-        W = jnp.diag(sigma + delta_w)
-        if H is not None:
-            W = W + H
+        W = _dense_w(H, sigma, delta_w)
         dc = jnp.asarray(delta_c, W.dtype)
         L = jnp.linalg.cholesky(W + (J.T @ J) / dc)
         K = jnp.block([[W, J.T], [J, -dc * jnp.eye(m, dtype=W.dtype)]])
@@ -256,14 +265,7 @@ class DenseLUKKTSolver(AbstractKKTSolver):
             d = D * jax.scipy.linalg.lu_solve(lu, D * jnp.concatenate([e_x, e_c]))
             return d[:n], d[n:]
 
-        def refine(_, d):
-            dx, dy = d
-            e_x = r_x - (W @ dx + J.T @ dy)
-            e_c = r_c - (J @ dx - dc * dy)
-            cx, cy = unreduced(e_x, e_c)
-            return dx + cx, dy + cy
-
-        return jax.lax.fori_loop(0, self.refinement_steps, refine, unreduced(r_x, r_c))
+        return _refined(unreduced, self.refinement_steps, W, J, dc, r_x, r_c)
 
 
 @part("gmres")
