@@ -7,7 +7,7 @@ import pytest
 
 from jaxbiped.nlp import SolverOptions
 from jaxbiped.nlp._minimize import _Spec
-from jaxbiped.nlp.ipm.initialisation import initial_state
+from jaxbiped.nlp.ipm.initialisation import constraint_scale, initial_state, scaling_factors
 from jaxbiped.nlp.ipm.line_search import fraction_to_boundary, fraction_to_boundary_dual
 from jaxbiped.nlp.ipm.problem import make_problem
 
@@ -90,3 +90,20 @@ def test_start_point_is_pushed_into_the_interior(x0):
     inside = (x0[:2] >= np.array([push, -1.0 + push])) & (x0[:2] <= np.array([1 - push, np.inf]))
     np.testing.assert_array_equal(z[:2][inside], x0[:2][inside])  # already inside: kept
     assert bool(start.moved) == (not np.array_equal(z, x0))
+
+
+def test_rows_are_scaled_at_the_start_as_given():
+    """As IPOPT scales: the constraint rows' gradient-based factors come from
+    the Jacobian at x0 as given, not at x0 pushed into the bounds. The row
+    c(x) = 100 x^2 - 1 has derivative 0 at x0 = 0 (factor 1) and about 200 at
+    the start pushed above the bound x >= 1 (factor about 0.5)."""
+    spec = _Spec(lambda x: jnp.sum(x), lambda x: 100.0 * x**2 - 1.0, None, 1, 1, 0)
+    p = make_problem(spec, (), jnp.asarray([1.0]), jnp.asarray([np.inf]), 1e-9)
+    opt = SolverOptions()
+    start, st = initial_state(p, opt, jnp.asarray([0.0]), None, None, None)
+    assert bool(start.moved)
+    J_pushed = opt.derivatives.jacobian(p.constraints, st.z)
+    g_pushed = opt.derivatives.gradient(p.objective, st.z)
+    assert float(constraint_scale(opt, J_pushed)[0]) < 0.6  # what the pushed start would give
+    _, Dc = scaling_factors(start, opt, g_pushed, J_pushed)
+    np.testing.assert_array_equal(np.asarray(Dc), [1.0])
