@@ -94,50 +94,37 @@ def reproduce(
 
     solutions = {}
 
-    def solve(k):
-        rec, sol = stages.solve_set(cfg, k)
-        solutions[k] = sol
+    def here(function, args):
+        out = getattr(stages, function)(*args)
+        if function != "solve_set":
+            return out
+        rec, solutions[args[1]] = out  # kept for the sweeps' warm start
         return rec
+
+    def batch(name, items):
+        """``{stage: result}`` of independent stages ``(stage, key, function, args)``:
+        on the executor, or here one after another in the order given."""
+        if executor is not None:
+            return run_stages(store, name, items, executor, progress)
+        return {n: store.run(n, key, lambda f=f, a=a: here(f, a)) for n, key, f, a in items}
 
     cl_key = cfg.key("knots", "exempt", "gains", "warmup_steps", "push_steps")
     ms_key = cl_key + cfg.key("starts")
-    if executor is None:
-        gaits = {k: store.run(f"gait_set{k}", gait_key, lambda k=k: solve(k)) for k in SETS}
-    else:
-        done = run_stages(
-            store,
-            "gaits",
-            [(f"gait_set{k}", gait_key, "solve_set", (cfg, k)) for k in SETS],
-            executor,
-            progress,
-        )
-        gaits = {k: done[f"gait_set{k}"] for k in SETS}
+    done = batch("gaits", [(f"gait_set{k}", gait_key, "solve_set", (cfg, k)) for k in SETS])
+    gaits = {k: done[f"gait_set{k}"] for k in SETS}
 
-    closed = {}
     for k in SETS:
         if not gaits[k]["converged"]:
             store.log(f"closed_loop_set{k}: skipped, the gait solve failed ({gaits[k]['status']})")
-            closed[k] = []
-    if executor is None:
-        for k in SETS:
-            if k not in closed:
-                closed[k] = store.run(
-                    f"closed_loop_set{k}", cl_key, lambda k=k: stages.closed_loop(cfg, gaits[k])
-                )
-        multi = {
-            k: store.run(f"multistart_set{k}", ms_key, lambda k=k: stages.multistart_set(cfg, k))
-            for k in SETS
-        }
-    else:
-        items = [
-            (f"closed_loop_set{k}", cl_key, "closed_loop", (cfg, gaits[k]))
-            for k in SETS
-            if k not in closed
-        ]
-        items += [(f"multistart_set{k}", ms_key, "multistart_set", (cfg, k)) for k in SETS]
-        done = run_stages(store, "sets", items, executor, progress)
-        closed |= {k: done[f"closed_loop_set{k}"] for k in SETS if k not in closed}
-        multi = {k: done[f"multistart_set{k}"] for k in SETS}
+    items = [
+        (f"closed_loop_set{k}", cl_key, "closed_loop", (cfg, gaits[k]))
+        for k in SETS
+        if gaits[k]["converged"]
+    ]
+    items += [(f"multistart_set{k}", ms_key, "multistart_set", (cfg, k)) for k in SETS]
+    done = batch("sets", items)
+    closed = {k: done.get(f"closed_loop_set{k}", []) for k in SETS}
+    multi = {k: done[f"multistart_set{k}"] for k in SETS}
 
     anchor = _anchor(cfg, gaits)
     energy, lqr = [], {}
