@@ -33,6 +33,7 @@ kinks of |u dq| under steps sized by the state error alone).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import equinox as eqx
@@ -132,19 +133,6 @@ def _step(params, t, theta, x, zeta, hold, interpolation, options):
     return simulate_step(params, PFL(ref, wn, zeta), x, t, options=options)
 
 
-def _with(options: SimOptions, **kw) -> SimOptions:
-    f = dict(
-        rtol=options.rtol,
-        atol=options.atol,
-        max_duration_factor=options.max_duration_factor,
-        arm_fraction=options.arm_fraction,
-        min_hip_height=options.min_hip_height,
-        max_steps=options.max_steps,
-        adjoint=options.adjoint,
-    )
-    return SimOptions(**(f | kw))
-
-
 _STATIC = ("hold", "interpolation", "warmup_steps", "tol", "max_steps", "options")
 
 
@@ -154,7 +142,7 @@ def _fixed_point(
 ):
     """x*, J = dP/dx (10, 10) and cot_x (10,) at x* (forward mode), the COT,
     the residual |P(x*) - x*|_inf and whether x* is a walking fixed point."""
-    fwd = _with(options, adjoint="forward")
+    fwd = dataclasses.replace(options, adjoint="forward")
 
     def step(x):
         s = _step(params, t, theta, x, zeta, hold, interpolation, fwd)
@@ -228,8 +216,8 @@ def _passes(
     # a real eigenvalue has real eigenvectors (after `_real_phase`): one tangent
     tangents = jnp.stack([jnp.real(r), jnp.imag(r)]) if pair else jnp.real(r)[None]
     weights = jnp.stack([jnp.real(alpha), -jnp.imag(alpha)]) if pair else jnp.real(alpha)[None]
-    direct = _with(options, adjoint="direct", max_steps=direct_max_steps)
-    reverse = _with(options, adjoint="reverse")
+    direct = dataclasses.replace(options, adjoint="direct", max_steps=direct_max_steps)
+    reverse = dataclasses.replace(options, adjoint="reverse")
 
     def s_fn(x, th):
         def P(y):
