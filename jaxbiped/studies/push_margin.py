@@ -127,19 +127,11 @@ _FLAGS = {
 
 
 def check_options(
-    t,
-    gains,
-    points=POINTS,
-    *,
-    max_impulse=40.0,
-    tol=0.25,
-    steps=20,
-    push_time=0.1,
-    recover_tol=1e-3,
-    flag=False,
+    t, gains, points=POINTS, *, max_impulse, tol, steps, push_time, recover_tol, flag=False
 ):
     """Validate `push_margins`' options (ValueError naming the field, or with `flag`
-    the command-line option); returns the gains (G,) and the points as a tuple."""
+    the command-line option); returns the gains (G,) and the points as a tuple.
+    The options have no defaults here: those are `push_margins`'."""
 
     def name(field):
         return _FLAGS[field] if flag else field
@@ -213,9 +205,11 @@ def push_margins(
         push_time=push_time,
         recover_tol=recover_tol,
     )
-    if isinstance(warmup_steps, bool) or not isinstance(warmup_steps, (int, np.integer)):
-        raise ValueError(f"warmup_steps must be an integer >= 0, got {warmup_steps!r}")
-    if warmup_steps < 0:
+    if (
+        isinstance(warmup_steps, bool)
+        or not isinstance(warmup_steps, (int, np.integer))
+        or warmup_steps < 0
+    ):
         raise ValueError(f"warmup_steps must be an integer >= 0, got {warmup_steps!r}")
     ref = Reference(
         t=jnp.asarray(t, float), q=q, dq=dq, u=u, hold=hold, interpolation=interpolation
