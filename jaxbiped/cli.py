@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from .cache import enable_compilation_cache
+from .distributed import add_executor_options, check_executor_options
 
 #: Exit status when the work finished but `--out` could not take it: the results
 #: went to a new temporary folder, which the error line names.
@@ -257,8 +258,7 @@ def _optimize_starts(args, params, label, spec, progress):
     for name in ("walk_steps", "push_steps"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    check_executor_options(args)
     with make_executor(args.workers, args.scheduler) as executor:
         result = multistart(
             params,
@@ -269,13 +269,17 @@ def _optimize_starts(args, params, label, spec, progress):
             executor=executor,
             progress=progress,
         )
-    progress(
-        f"closed loop of the {len(result.optima)} distinct optima at wn "
-        + ", ".join(f"{g:g}" for g in gains)
-    )
-    assessments = assess_optima(
-        result, gains, walk_steps=args.walk_steps, push_steps=args.push_steps
-    )
+        progress(
+            f"closed loop of the {len(result.optima)} distinct optima at wn "
+            + ", ".join(f"{g:g}" for g in gains)
+        )
+        assessments = assess_optima(
+            result,
+            gains,
+            walk_steps=args.walk_steps,
+            push_steps=args.push_steps,
+            executor=executor,
+        )
     chosen, rule = choose(result, assessments)
     summary = {
         "params": label,
@@ -708,20 +712,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --starts: solve one after another, as a vmapped batch, or pick by "
         "backend (default: loop on CPU, batch elsewhere)",
     )
-    e = p.add_mutually_exclusive_group()
-    e.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        help="with --starts: solve the starts on N local worker processes",
-    )
-    e.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help="with --starts: solve the starts on the workers of a running Dask scheduler "
-        "(needs pip install 'jaxbiped[distributed]')",
-    )
+    add_executor_options(p, "the starts (with --starts) and the closed loop of their optima")
     p.add_argument(
         "--out", type=Path, default=None, help="directory for trajectory, metadata, figures"
     )

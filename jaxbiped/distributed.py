@@ -46,9 +46,20 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_savez
-from .cache import local_cache_dir
+from .cache import join_cache, local_cache_dir
 
-__all__ = ["TaskRun", "dask_executor", "executor", "local_pool", "run_tasks", "task_key"]
+__all__ = [
+    "TaskRun",
+    "add_executor_options",
+    "check_executor_options",
+    "dask_executor",
+    "executor",
+    "local_pool",
+    "map_calls",
+    "on_host",
+    "run_tasks",
+    "task_key",
+]
 
 # the XLA:CPU settings of one intra-op thread (a worker per core, not two
 # thread pools fighting over the same cores)
@@ -263,6 +274,63 @@ def run_tasks(
     )
 
 
+def on_host(tree):
+    """`tree` with its device arrays as NumPy arrays, every other leaf as it is:
+    what a task or a result sent to another process should carry."""
+    import jax
+
+    return jax.tree_util.tree_map(lambda x: np.asarray(x) if isinstance(x, jax.Array) else x, tree)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Call:
+    """``fn(*args, **kwargs)`` as a worker receives it; `cache_dir`: the
+    client's persistent compilation cache folder, for a worker with none."""
+
+    fn: Callable
+    args: tuple
+    kwargs: dict
+    cache_dir: str | None
+
+
+def _run_call(call: _Call) -> dict:
+    join_cache(call.cache_dir)
+    blob = pickle.dumps(call.fn(*call.args, **call.kwargs), protocol=pickle.HIGHEST_PROTOCOL)
+    return {"result": np.frombuffer(blob, np.uint8)}
+
+
+def map_calls(
+    fn: Callable,
+    args: Sequence[tuple],
+    kwargs: dict | None = None,
+    *,
+    executor: cf.Executor | None = None,
+    store=None,
+    progress: bool = True,
+    unit: str = "task",
+) -> list:
+    """``[fn(*a, **kwargs) for a in args]``, each call a task of `run_tasks` on `executor`.
+
+    For the studies whose parts are independent calls of one public function
+    (a gain study per gait, push margins per gain, a co-design chain per block
+    of weights). `fn` must be module-level (pickled by reference) and its
+    arguments and result picklable; pass NumPy arrays, not device arrays.
+    Each result crosses back pickled (in `store`, if given, one file per call).
+
+    Raises:
+        RuntimeError: naming every call that raised, after the others finished
+            (their results are in `store`, so a rerun runs only the failed ones).
+    """
+    kwargs = {} if kwargs is None else dict(kwargs)
+    cache = local_cache_dir()
+    calls = [_Call(fn, tuple(a), kwargs, cache) for a in args]
+    run = run_tasks(_run_call, calls, executor=executor, store=store, progress=progress, unit=unit)
+    if run.errors:
+        failed = "; ".join(f"{unit} {i}: {e}" for i, e in sorted(run.errors.items()))
+        raise RuntimeError(f"{getattr(fn, '__name__', fn)} failed on the executor: {failed}")
+    return [pickle.loads(np.asarray(r["result"], np.uint8).tobytes()) for r in run.results]
+
+
 def _init_worker(flags: str | None, cache_dir: str | None) -> None:
     if flags:
         os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + flags).strip()
@@ -385,3 +453,30 @@ def executor(workers: int | None = None, scheduler: str | None = None):
             yield ex
     else:
         yield None
+
+
+def add_executor_options(parser, runs: str) -> None:
+    """Add a command's ``--workers N`` and ``--scheduler ADDRESS`` (one or the
+    other) to an argparse parser; `runs`: what they run, for the help text."""
+    e = parser.add_mutually_exclusive_group()
+    e.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help=f"run {runs} on N local worker processes",
+    )
+    e.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help=f"run {runs} on the workers of a running Dask scheduler (e.g. tcp://host:8786; "
+        "needs pip install 'jaxbiped[distributed]')",
+    )
+
+
+def check_executor_options(args) -> None:
+    """ValueError naming ``--workers`` when it is below 1: for a command to
+    call before its expensive work (`executor` would say it only later)."""
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")

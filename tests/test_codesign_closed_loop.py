@@ -19,6 +19,7 @@ from jaxbiped.codesign import (
     codesign,
     design_metrics,
     dominant_eigen,
+    pareto_front,
 )
 from jaxbiped.model import PAPER_MASS_SETS
 
@@ -104,6 +105,65 @@ def test_outer_optimizer_descends_monotonically(base):
     assert abs(r.objective[0] - f0) < 1e-9 * abs(f0)
 
 
+def test_pareto_chains_on_an_executor_equal_the_chains_here(base):
+    """Weights in contiguous chains, each warm-started within and from the
+    start design at its head; as tasks (results pickled back) the same runs."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    sol, d, _ = base
+    weights = [0.6, 0.5, 0.4]  # chains [0.6, 0.5] and [0.4]
+    kw = dict(spec=SPEC, warm=sol, options=CodesignOptions(iterations=1, step=0.01))
+    here = pareto_front(weights, d, chains=2, verbose=False, **kw)
+    with ThreadPoolExecutor(2) as ex:
+        there = pareto_front(weights, d, chains=2, executor=ex, **kw)
+    assert len(here) == len(there) == 3
+    for a, b in zip(here, there, strict=True):
+        assert isinstance(b.status, str) and a.status == b.status and a.trials == b.trials
+        np.testing.assert_array_equal(a.designs, b.designs)
+        np.testing.assert_array_equal(a.objective, b.objective)
+    np.testing.assert_array_equal(here[0].designs[0], d)
+    np.testing.assert_array_equal(here[1].designs[0], here[0].design)  # warm within a chain
+    np.testing.assert_array_equal(here[2].designs[0], d)  # the second chain's head
+    for chains in (0, 4, 1.5):
+        with pytest.raises(ValueError, match="chains"):
+            pareto_front(weights, d, chains=chains, **kw)
+
+
+def test_cli_pareto_runs_its_chains_on_the_executor(base, tmp_path, monkeypatch, capsys):
+    """``codesign --pareto 2 --workers 2``: two chains (each from --init) on the
+    executor the options ask for (a thread pool stands in for the process
+    pool); the chain store is gone once the front is written."""
+    import contextlib
+    import json
+    from concurrent.futures import ThreadPoolExecutor
+
+    from jaxbiped import distributed
+    from jaxbiped.cli import main
+
+    asked, sent = [], []
+
+    class Pool(ThreadPoolExecutor):
+        def submit(self, fn, /, *args, **kwargs):
+            sent.append(args[0])  # the task run_tasks sends
+            return super().submit(fn, *args, **kwargs)
+
+    @contextlib.contextmanager
+    def pool(workers=None, scheduler=None):
+        asked.append((workers, scheduler))
+        with Pool(workers) as ex:
+            yield ex
+
+    monkeypatch.setattr(distributed, "executor", pool)
+    argv = ["codesign", "--pareto", "2", "--workers", "2", "--knots", "12", "--iterations", "1"]
+    assert main([*argv, "--paper-gains", "", "--out", str(tmp_path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert asked == [(2, None)] and len(sent) == 2
+    assert out["chains"] == 2 and [p["weight"] for p in out["front"]] == [1.0, 0.0]
+    for path in out["paths"]:  # both chains start at --init's default
+        assert [path[0][k] for k in ("femur_mass", "tibia_mass", "wn")] == [7.0, 3.0, 100.0]
+    assert (tmp_path / "codesign.json").is_file() and not (tmp_path / "pareto_chains").exists()
+
+
 def test_dominant_eigen_conjugate_pair_and_gap():
     # rotation-scaling block (pair 0.9 e^{+-i}) and a real 0.5
     c, s = 0.9 * np.cos(1.0), 0.9 * np.sin(1.0)
@@ -138,6 +198,9 @@ def test_bad_inputs_name_the_field():
         (["--init", "0.5", "3", "100"], "femur_mass"),
         (["--init", "7", "3", "200"], "wn"),
         (["--pareto", "1"], "pareto"),
+        (["--workers", "2"], "--pareto"),
+        (["--pareto", "3", "--chains", "4"], "--chains"),
+        (["--pareto", "3", "--workers", "0"], "--workers"),
     ],
 )
 def test_cli_rejects_bad_input_naming_the_field(argv, field, capsys):

@@ -132,6 +132,43 @@ def test_local_pool_runs_tasks_in_worker_processes():
     assert os.getpid() not in pids
 
 
+def test_map_calls_keeps_order_stores_and_names_failures(tmp_path):
+    assert dist.map_calls(tasks.power, [(2,), (3,)], {"p": 3}, progress=False) == [
+        (8, os.getpid()),
+        (27, os.getpid()),
+    ]
+    with pytest.raises(RuntimeError, match=r"power failed on the executor: call 1: ValueError"):
+        dist.map_calls(
+            tasks.power,
+            [(1,), (2,), (3,)],
+            {"fail": 2},
+            store=tmp_path,
+            progress=False,
+            unit="call",
+        )
+    # the calls that finished are stored, and the same calls again load them
+    # (their files are not written again) and run only the one that failed
+    done = {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.npz")}
+    assert sorted(done) == ["00000.npz", "00002.npz"]
+    with pytest.raises(RuntimeError, match="call 1"):
+        dist.map_calls(
+            tasks.power,
+            [(1,), (2,), (3,)],
+            {"fail": 2},
+            store=tmp_path,
+            progress=False,
+            unit="call",
+        )
+    assert {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.npz")} == done
+
+
+def test_map_calls_on_a_local_pool_run_in_workers():
+    with dist.local_pool(2) as pool:
+        out = dist.map_calls(tasks.power, [(x,) for x in range(4)], executor=pool, progress=False)
+    assert [y for y, _ in out] == [0, 1, 4, 9]
+    assert os.getpid() not in {pid for _, pid in out}
+
+
 def test_sweep_rejects_in_process_options_with_an_executor():
     with dist.local_pool(1) as pool, pytest.raises(ValueError, match="with an executor"):
         sweep_gaits(NEAR, SPEC, executor=pool, chunk=1)
@@ -216,6 +253,14 @@ def test_dask_task_that_raises_is_reported_and_others_finish(dask_client, tmp_pa
     assert run.failed == [1] and run.errors[1] == "ValueError: task 1 fails on purpose"
     assert [run.results[i]["y"] for i in (0, 2, 3)] == [0, 4, 9]
     assert sorted(p.name for p in tmp_path.glob("*.npz")) == ["00000.npz", "00002.npz", "00003.npz"]
+
+
+def test_map_calls_on_dask_run_in_the_workers(dask_client):
+    out = dist.map_calls(
+        tasks.power, [(x,) for x in range(4)], {"p": 3}, executor=dask_client.get_executor()
+    )
+    assert [y for y, _ in out] == [0, 1, 8, 27]
+    assert os.getpid() not in {pid for _, pid in out}
 
 
 def test_worker_killed_mid_sweep_loses_no_point(dask_client, tmp_path):

@@ -200,7 +200,8 @@ def test_assessment_and_choice(two_starts):
 
 def test_vectorized_closed_loop_matches_the_loop(two_starts):
     """`gain_study_many` vmapped over the gaits (the accelerator path, G padded to a
-    power of two) gives each gait's own `gain_study` to round-off."""
+    power of two) gives each gait's own `gain_study` to round-off, and on an
+    executor exactly."""
     from jaxbiped.studies.closed_loop import gain_study_many
 
     sols = list(two_starts.solutions) + [two_starts.solutions[0]]  # G = 3, padded to 4
@@ -217,6 +218,14 @@ def test_vectorized_closed_loop_matches_the_loop(two_starts):
             if b["fixed_point_found"]:
                 assert a["lambda"] == pytest.approx(b["lambda"], rel=1e-6)
                 assert a["cot_sim"] == pytest.approx(b["cot_sim"], rel=1e-6)
+    # each gait a task on an executor (pickled back): the loop's rows exactly
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(2) as ex:
+        tasks = gain_study_many(*args, executor=ex, **kw)
+        with pytest.raises(ValueError, match="vectorize or executor"):
+            gain_study_many(*args, executor=ex, vectorize=True, **kw)
+    assert json.dumps(tasks) == json.dumps(loop)
 
 
 def test_cli_starts(tmp_path, capsys):

@@ -62,6 +62,28 @@ def test_bracket_holds_against_plain_walks():
     assert not recovered(hi)
 
 
+@pytest.mark.slow  # the bracket test's programs (one gain at a time), in the same worker
+def test_margins_on_an_executor_equal_each_gain_alone():
+    """One task per gain, joined in the order given: each gain's margins as
+    its own run here gives them."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    # a coarser bracket than above: fewer walks, the same compiled programs
+    kw = dict(max_impulse=40.0, tol=5.0, steps=STEPS, recover_tol=RECOVER_TOL, warmup_steps=0)
+    gains = [WN, 100.0]
+    alone = [push_margins(PARAMS, T, Q, DQ, U, [g], ("hip",), **kw) for g in gains]
+    with ThreadPoolExecutor(2) as ex:
+        r = push_margins(PARAMS, T, Q, DQ, U, gains, ("hip",), executor=ex, **kw)
+    np.testing.assert_array_equal(r.gains, gains)
+    for field in ("margins", "lower", "upper", "saturated", "fixed_point_found"):
+        np.testing.assert_array_equal(
+            getattr(r, field), np.concatenate([getattr(a, field) for a in alone]), err_msg=field
+        )
+    np.testing.assert_array_equal(r.fixed_points, np.concatenate([a.fixed_points for a in alone]))
+    assert r.evaluations == max(a.evaluations for a in alone)
+    assert r.rows() == [a.rows()[0] for a in alone]
+
+
 @pytest.mark.parametrize(
     "change, field",
     [

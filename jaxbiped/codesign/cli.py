@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from ..distributed import add_executor_options, check_executor_options
+
 
 def add_parser(sub) -> argparse.ArgumentParser:
     """Register the ``codesign`` sub-command on an argparse sub-parsers object."""
@@ -53,6 +55,15 @@ def add_parser(sub) -> argparse.ArgumentParser:
         default="40:150:10",
         help="wn grid for the paper's five sets (start:stop:step), '' to skip",
     )
+    p.add_argument(
+        "--chains",
+        type=int,
+        default=None,
+        metavar="C",
+        help="with --pareto: C chains of contiguous weights, each from --init (default 1; "
+        "with --workers N: N; with --scheduler: one per weight)",
+    )
+    add_executor_options(p, "the chains of weights (with --pareto)")
     p.add_argument("--out", type=Path, default=None, help="directory for JSON and the Pareto plot")
     p.add_argument("--json", action="store_true", help="print one JSON object at the end")
     p.set_defaults(func=run)
@@ -73,6 +84,7 @@ def _gains(text):
 
 
 def run(args) -> int:
+    import shutil
     import sys
 
     import numpy as np
@@ -87,6 +99,22 @@ def run(args) -> int:
         raise ValueError(f"--knots must be >= 10, got {args.knots}")
     if args.pareto is not None and args.pareto < 2:
         raise ValueError(f"--pareto needs at least 2 points, got {args.pareto}")
+    if args.pareto is None and (
+        args.chains is not None or args.workers is not None or args.scheduler is not None
+    ):
+        raise ValueError("--chains, --workers and --scheduler need --pareto (they run its chains)")
+    check_executor_options(args)
+    chains = args.chains
+    if chains is None:
+        chains = (
+            1
+            if args.workers is None and args.scheduler is None
+            else args.pareto
+            if args.scheduler is not None
+            else min(args.workers, args.pareto or 1)
+        )
+    if args.pareto is not None and not 1 <= chains <= args.pareto:
+        raise ValueError(f"--chains must be in [1, {args.pareto}] (--pareto), got {chains}")
     bounds = DesignBounds()
     init = bounds.check(args.init)
     gains = _gains(args.paper_gains)
@@ -105,8 +133,22 @@ def run(args) -> int:
     )
 
     if args.pareto is not None:
+        from ..distributed import executor as make_executor
+
         weights = list(np.linspace(1.0, 0.0, args.pareto))
-        runs = pareto_front(weights, init, bounds, spec=spec, options=opts, print_fn=log)
+        store = None if args.out is None else args.out / "pareto_chains"
+        with make_executor(args.workers, args.scheduler) as ex:
+            runs = pareto_front(
+                weights,
+                init,
+                bounds,
+                spec=spec,
+                options=opts,
+                chains=chains,
+                executor=ex,
+                store=store,
+                print_fn=log,
+            )
     else:
         obj = (
             Objective(weight=0.5 if args.weight is None else args.weight)
@@ -141,6 +183,7 @@ def run(args) -> int:
     out = {
         "knots": args.knots,
         "init": list(map(float, init)),
+        "chains": chains if args.pareto is not None else None,
         "front": front,
         "paths": [r.rows() for r in runs],
         "paper": paper_rows,
@@ -155,6 +198,7 @@ def run(args) -> int:
         if paper_rows or front:
             plot_pareto(front, paper_rows, best, args.out / "codesign_pareto.png")
             out["figure"] = str(args.out / "codesign_pareto.png")
+        shutil.rmtree(args.out / "pareto_chains", ignore_errors=True)  # kept until now for a rerun
     if args.json:
         print(json.dumps(out, default=float))
         return 0

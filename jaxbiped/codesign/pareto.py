@@ -2,7 +2,8 @@
 five designs on the same axes.
 
 `pareto_front` runs `codesign` for each weight, each run warm-started
-(design, gait, fixed point) from the previous run's result. `paper_designs`
+(design, gait, fixed point) from the previous run's result: one chain, or
+several chains of contiguous weights side by side on an executor. `paper_designs`
 evaluates the paper's mass sets over a grid of gains with the same metrics
 (same spec, same fixed-point branch rule), and `best_gain` picks each set's
 best wn. `dominance` says whether a co-designed point beats every set's best
@@ -15,6 +16,7 @@ import jax
 import numpy as np
 
 from ..gait.optimize import optimize
+from ..gait.solution import GaitSolution
 from ..gait.spec import GaitSpec
 from ..model import PAPER_MASS_SETS, from_masses
 from .design import DesignBounds, design_metrics
@@ -29,17 +31,69 @@ def pareto_front(
     spec: GaitSpec,
     warm=None,
     options: CodesignOptions = CodesignOptions(),
+    chains: int = 1,
+    executor=None,
+    store=None,
     verbose=True,
     print_fn=print,
 ) -> list[CodesignResult]:
     """`codesign` of ``w * COT_sim + (1 - w) * lambda`` for each w in `weights`
-    (in the order given), each run starting from the previous run's design."""
+    (in the order given), each run starting from the previous run's result
+    (design, gait, fixed point).
+
+    `chains`: split the weights into this many contiguous blocks, each its own
+    warm-started chain from `init` (and `warm`); independent, so they can run
+    side by side on `executor` (a `concurrent.futures.Executor`; see
+    `jaxbiped.distributed`). The first run of each block starts from `init`,
+    not from its neighbour's result, so the front depends on `chains` (not on
+    the executor: a block on a worker gives what it gives here). `store`: with
+    an executor, a folder where each finished chain is kept at once, so a
+    rerun after a crash runs only the chains not finished.
+
+    Raises:
+        ValueError: no weights, or `chains` not an integer in [1, len(weights)].
+        RuntimeError: a chain raised on the executor.
+    """
+    weights = [float(w) for w in np.atleast_1d(np.asarray(weights, float))]
+    if not weights:
+        raise ValueError("weights must hold at least one weight")
+    if (
+        isinstance(chains, bool)
+        or not isinstance(chains, (int, np.integer))
+        or not 1 <= chains <= len(weights)
+    ):
+        raise ValueError(
+            f"chains must be an integer in [1, {len(weights)}] (one per weight at most), "
+            f"got {chains!r}"
+        )
+    blocks = [[float(w) for w in b] for b in np.array_split(np.asarray(weights), int(chains))]
+    if chains == 1 and executor is None:
+        return _chain(weights, init, bounds, spec, warm, options, verbose, print_fn)
+    if executor is None:
+        out = []
+        for k, b in enumerate(blocks):
+            if verbose:
+                print_fn(f"== chain {k + 1}/{chains}: weights {b[0]:.3f} to {b[-1]:.3f} ==")
+            out += _chain(b, init, bounds, spec, warm, options, verbose, print_fn)
+        return out
+    from ..distributed import map_calls, on_host
+
+    # a task carries NumPy values, not device arrays
+    host = warm.on_host() if isinstance(warm, GaitSolution) else on_host(warm)
+    if verbose:
+        print_fn(f"== {len(weights)} Pareto points in {chains} chains on the executor ==")
+    args = [(b, np.asarray(init, float), bounds, spec, host, options) for b in blocks]
+    runs = map_calls(_chain_on_host, args, executor=executor, store=store, unit="chain")
+    return [r for block in runs for r in block]
+
+
+def _chain(weights, init, bounds, spec, warm, options, verbose, print_fn):
     out, design, x_guess = [], np.asarray(init, float), None
     for i, w in enumerate(weights):
         if verbose:
-            print_fn(f"== Pareto point {i + 1}/{len(weights)}: weight {float(w):.3f} ==")
+            print_fn(f"== Pareto point {i + 1}/{len(weights)}: weight {w:.3f} ==")
         r = codesign(
-            Objective(weight=float(w)),
+            Objective(weight=w),
             design,
             bounds,
             warm=warm,
@@ -53,6 +107,15 @@ def pareto_front(
         if r.status != "start_failed":
             design, warm, x_guess = r.design, r.final.gait, r.final.closed_loop.fixed_point
     return out
+
+
+def _chain_on_host(weights, init, bounds, spec, warm, options) -> list[CodesignResult]:
+    """One warm-started chain of `pareto_front` (quiet), its results with
+    NumPy leaves: the task a worker runs for ``pareto_front(executor=...)``."""
+    runs = _chain(weights, init, bounds, spec, warm, options, False, print)
+    from ..distributed import on_host
+
+    return [on_host(r) for r in runs]
 
 
 def paper_designs(

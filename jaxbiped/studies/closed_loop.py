@@ -147,6 +147,7 @@ def gain_study_many(
     recover_tol=1e-3,
     early_fraction=0.1,
     vectorize=None,
+    executor=None,
 ):
     """`gain_study` of G gaits of one knot grid.
 
@@ -158,7 +159,15 @@ def gain_study_many(
     integrator steps, and an optimum far from walking runs all 30 Newton steps;
     on a CPU a batch adds no width to pay for that).
 
+    `executor`: a `concurrent.futures.Executor` (`jaxbiped.distributed`): each
+    gait's `gain_study` is a task on it (`distributed.map_calls`), the rows
+    the same as one after another here.
+
     `t` (N+1,) s; `qs`, `dqs` (G, N+1, 5), `us` (G, N, 4). Returns G lists of rows.
+
+    Raises:
+        ValueError: `vectorize=True` with an executor.
+        RuntimeError: a gait's study raised on the executor.
     """
     kw = dict(
         hold=hold,
@@ -170,6 +179,18 @@ def gain_study_many(
         recover_tol=recover_tol,
         early_fraction=early_fraction,
     )
+    if executor is not None:
+        if vectorize:
+            raise ValueError("vectorize=True runs here: give vectorize or executor, not both")
+        from ..distributed import map_calls, on_host
+
+        host = on_host(params)
+        t, gains = np.asarray(t, float), np.asarray(gains, float)
+        calls = [
+            (host, t, np.asarray(q), np.asarray(dq), np.asarray(u), gains)
+            for q, dq, u in zip(qs, dqs, us, strict=True)
+        ]
+        return map_calls(gain_study, calls, kw, executor=executor, unit="gait")
     if vectorize is None:
         vectorize = jax.default_backend() != "cpu"
     if not vectorize:

@@ -105,11 +105,13 @@ def assess_optima(
     push_steps: int = 12,
     hold: str = "still",
     vectorize: bool | None = None,
+    executor=None,
 ) -> list[Assessment]:
     """The `Assessment` of every optimum of `result`, in rank order.
 
     `vectorize`: `vmap` over the optima (default: on an accelerator only; see
-    `gain_study_many`).
+    `gain_study_many`); `executor`: each optimum's study a task on this
+    `concurrent.futures.Executor` instead.
     """
     if not isinstance(result, MultiStartResult):
         raise ValueError(f"result must be a MultiStartResult, got {type(result).__name__}")
@@ -122,6 +124,7 @@ def assess_optima(
         push_steps=push_steps,
         hold=hold,
         vectorize=vectorize,
+        executor=executor,
     )
 
 
@@ -135,6 +138,7 @@ def assess(
     push_steps: int = 12,
     hold: str = "still",
     vectorize: bool | None = None,
+    executor=None,
 ) -> list[Assessment]:
     """`assess_optima` of any optima of one knot grid: each with `.rank` and a
     `.solution` holding `t`, `q`, `dq`, `u` (another solver's optima too)."""
@@ -155,6 +159,7 @@ def assess(
         push_impulse=push_impulse,
         push_steps=push_steps,
         vectorize=vectorize,
+        executor=executor,
     )
     out = []
     for opt, rr in zip(optima, rows, strict=True):

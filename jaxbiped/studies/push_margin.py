@@ -177,6 +177,7 @@ def push_margins(
     hold="still",
     interpolation="linear",
     warmup_steps=12,
+    executor=None,
 ) -> PushMargins:
     """Largest forward impulse (N s) recovered, per gain and push point, by bisection.
 
@@ -194,6 +195,11 @@ def push_margins(
     smallest impulse that fails. The error test is the least monotone part
     (the error left after `steps` steps can rise and fall with the impulse);
     `recover_tol=inf` judges falls only.
+
+    `executor`: a `concurrent.futures.Executor` (`jaxbiped.distributed`):
+    each gain's bisection is a task on it (`distributed.map_calls`), the
+    margins the same as all gains at once here (`evaluations` is then the
+    most any gain's task ran).
     """
     g, points = check_options(
         t,
@@ -211,6 +217,23 @@ def push_margins(
         or warmup_steps < 0
     ):
         raise ValueError(f"warmup_steps must be an integer >= 0, got {warmup_steps!r}")
+    if executor is not None:
+        from ..distributed import map_calls, on_host
+
+        host = on_host(params)
+        gait = tuple(np.asarray(a, float) for a in (t, q, dq, u))
+        kw = dict(
+            max_impulse=max_impulse,
+            tol=tol,
+            steps=steps,
+            push_time=push_time,
+            recover_tol=recover_tol,
+            hold=hold,
+            interpolation=interpolation,
+            warmup_steps=warmup_steps,
+        )
+        calls = [(host, *gait, g[i : i + 1], points) for i in range(g.size)]
+        return _joined(map_calls(push_margins, calls, kw, executor=executor, unit="gain"))
     ref = Reference(
         t=jnp.asarray(t, float), q=q, dq=dq, u=u, hold=hold, interpolation=interpolation
     )
@@ -265,4 +288,16 @@ def push_margins(
         recover_tol=float(recover_tol),
         push_time=float(push_time),
         evaluations=evaluations,
+    )
+
+
+def _joined(parts: list[PushMargins]) -> PushMargins:
+    """One `PushMargins` of the gains of `parts` (each of the same gait and options)."""
+    stacked = ("gains", "margins", "lower", "upper", "saturated", "fixed_point_found")
+    stacked += ("fixed_points", "spectral_radius")
+    first = parts[0]
+    return dataclasses.replace(
+        first,
+        **{f: np.concatenate([getattr(m, f) for m in parts]) for f in stacked},
+        evaluations=max(m.evaluations for m in parts),
     )

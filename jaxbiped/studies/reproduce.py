@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import io, plots
+from ..distributed import add_executor_options, check_executor_options
 from ..model import from_masses
 from . import claims as claims_mod
 from . import report_md, report_plots
@@ -276,21 +277,7 @@ def add_parser(sub):
         default=Path("reproduce_out"),
         help="directory for the report, figures and saved stages (default reproduce_out)",
     )
-    e = p.add_mutually_exclusive_group()
-    e.add_argument(
-        "--workers",
-        type=int,
-        default=None,
-        help="run the independent stages (gaits, closed loops, multi-starts) on N local "
-        "worker processes",
-    )
-    e.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help="run the independent stages on the workers of a running Dask scheduler "
-        "(needs pip install 'jaxbiped[distributed]')",
-    )
+    add_executor_options(p, "the independent stages (gaits, closed loops, multi-starts)")
     p.set_defaults(func=_cmd_reproduce)
     return p
 
@@ -299,8 +286,7 @@ def _cmd_reproduce(args):
     from ..cache import enable_compilation_cache
     from ..distributed import executor as make_executor
 
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    check_executor_options(args)
     enable_compilation_cache()  # before the pool starts: its workers use the same folder
     with make_executor(args.workers, args.scheduler) as executor:
         res = reproduce(args.out, quick=args.quick, executor=executor)

@@ -9,6 +9,8 @@ import json
 import sys
 from pathlib import Path
 
+from ..distributed import add_executor_options, check_executor_options
+
 
 def add_parser(sub) -> argparse.ArgumentParser:
     """Register ``jaxbiped sweep`` on an argparse sub-parsers object."""
@@ -39,15 +41,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         help="directory of the sweep: points/NNNNN.npz, sweep.json, summary.json; "
         "a rerun loads the finished points",
     )
-    e = p.add_mutually_exclusive_group()
-    e.add_argument("--workers", type=int, default=None, help="solve on N local worker processes")
-    e.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help="solve on the workers of a running Dask scheduler (e.g. tcp://host:8786; "
-        "needs pip install 'jaxbiped[distributed]')",
-    )
+    add_executor_options(p, "the solves")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON object at the end")
     p.set_defaults(func=run)
@@ -85,8 +79,7 @@ def run(args) -> int:
 
     if args.knots < 2:
         raise ValueError(f"--knots must be >= 2, got {args.knots}")
-    if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    check_executor_options(args)
     masses = _masses(args)
     # the exempt knots of `jaxbiped optimize` for the same N
     spec = GaitSpec(

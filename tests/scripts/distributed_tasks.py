@@ -13,3 +13,11 @@ def square(task):
 
 def no_dict(task):
     return [task]
+
+
+def power(x, p=2, fail=None):
+    """``(x**p, pid)``: a plain function of positional and keyword arguments,
+    for `distributed.map_calls`; raises ValueError where ``x == fail``."""
+    if x == fail:
+        raise ValueError(f"call with x = {x} fails on purpose")
+    return x**p, os.getpid()
