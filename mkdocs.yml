@@ -15,6 +15,7 @@ nav:
   - Reproducing the paper: reproduce.md
   - Multi-start search: multistart.md
   - Reproducible results: reproducibility.md
+  - Stable gaits: stable_gaits.md
   - Co-design: codesign.md
   - Distributed sweeps: distributed.md
   - Reports:

@@ -26,11 +26,14 @@ from .codesign import CodesignResult as CodesignResult  # noqa: E402
 from .codesign import DesignBounds as DesignBounds  # noqa: E402
 from .codesign import DesignMetrics as DesignMetrics  # noqa: E402
 from .codesign import Objective as Objective  # noqa: E402
+from .codesign import Stability as Stability  # noqa: E402
+from .codesign import StableGait as StableGait  # noqa: E402
 from .codesign import closed_loop_metrics as closed_loop_metrics  # noqa: E402
 from .codesign import design_metrics as design_metrics  # noqa: E402
 from .codesign import lambda_and_gradient as lambda_and_gradient  # noqa: E402
 from .codesign import optimal_cot as optimal_cot  # noqa: E402
 from .codesign import optimal_cot_gradient as optimal_cot_gradient  # noqa: E402
+from .codesign import optimize_stable as optimize_stable  # noqa: E402
 from .codesign import pareto_front as pareto_front  # noqa: E402
 from .control import PFL as PFL  # noqa: E402
 from .control import TVLQR as TVLQR  # noqa: E402
@@ -77,6 +80,8 @@ __all__ = [
     "ReproConfig",
     "SimOptions",
     "SolverOptions",
+    "Stability",
+    "StableGait",
     "StepResult",
     "TVLQR",
     "Trajectory",
@@ -100,6 +105,7 @@ __all__ = [
     "optimal_cot",
     "optimal_cot_gradient",
     "optimize",
+    "optimize_stable",
     "paper_params",
     "pareto_front",
     "reproduce",

@@ -169,6 +169,10 @@ def _cmd_optimize(args):
 
     if args.starts is None and (args.workers is not None or args.scheduler is not None):
         raise ValueError("--workers and --scheduler need --starts (they run the starts)")
+    if args.lambda_max is not None:
+        if args.starts is not None:
+            raise ValueError("--lambda-max and --starts exclude each other")
+        return _optimize_stable(args, params, label, spec, init, progress)
     if args.starts is not None:
         if init is not None:
             raise ValueError("--init and --starts exclude each other (the starts are the family's)")
@@ -200,6 +204,95 @@ def _cmd_optimize(args):
         print(f"jaxbiped optimize: error: {failure}", file=sys.stderr)
         return EXIT_RESCUED
     return 0 if sol.converged else 1
+
+
+def _gain_interval(text: str, lo: float, hi: float):
+    """'80' -> 80.0; '60:100' -> (60.0, 100.0); each within [lo, hi] rad/s."""
+    try:
+        vals = [float(v) for v in text.split(":")]
+    except ValueError:
+        raise ValueError(f"--wn must be a gain or lo:hi, got {text!r}") from None
+    if len(vals) not in (1, 2) or (len(vals) == 2 and vals[0] > vals[1]):
+        raise ValueError(
+            f"--wn with --lambda-max must be a gain or lo:hi with lo <= hi, got {text!r}"
+        )
+    if any(not lo <= v <= hi for v in vals):
+        raise ValueError(f"--wn must lie in [{lo:g}, {hi:g}] rad/s, got {text!r}")
+    return vals[0] if len(vals) == 1 else tuple(vals)
+
+
+def _optimize_stable(args, params, label, spec, init, progress):
+    """`optimize --lambda-max L`: the stability-constrained gait, its walk,
+    its 10 N s pushes and its push margins at the gain it ends on."""
+    import math
+
+    from .codesign.design import DesignBounds
+    from .codesign.stable_gait import Stability, optimize_stable
+    from .gait import optimize
+    from .io import atomic_write_json, write_or_rescue
+    from .studies.closed_loop import gain_study
+    from .studies.push_margin import push_margins
+
+    if not (math.isfinite(args.lambda_max) and args.lambda_max > 0):
+        raise ValueError(f"--lambda-max must be a finite number > 0, got {args.lambda_max}")
+    b = DesignBounds()
+    wn = _gain_interval(args.wn or "60:100", b.wn_min, b.wn_max)
+    stability = Stability(lambda_max=args.lambda_max, wn=wn)
+    progress("the COT-optimal gait to start from")
+    start = optimize(params, spec, init, progress=progress)
+    progress(f"start: {start.message()}")
+    r = optimize_stable(params, spec, stability, start, progress=progress)
+    sol = r.solution
+    summary = {"params": label, **r.summary(), "solver": _summary(sol)}
+    if math.isfinite(r.lam):
+        n = spec.knots
+        gait = (sol.t, sol.q, sol.dq, sol.u[:n])
+        progress(f"closed loop at wn {r.wn:g}: a 20-step walk and 10 N s pushes")
+        (row,) = gain_study(params, *gait, [r.wn], warmup_steps=20, push_steps=12)
+        summary["walks_20_steps"] = not row["walk_from_nominal_fell"]
+        summary["push_10Ns_recovered"] = {
+            p: row[f"push_{p}_recovered"] for p in ("hip", "knee", "torso")
+        }
+        progress("push margins (bisection)")
+        m = push_margins(params, *gait, [r.wn])
+        summary["push_margins_Ns"] = {p: float(m.margins[0, j]) for j, p in enumerate(m.points)}
+        summary["push_margin_rows"] = m.rows()
+    failure = None
+    if args.out is not None:
+
+        def write(out):
+            files = _write_gait_outputs(sol, out, not args.no_figures, False)
+            files["stability"] = str(atomic_write_json(out / "stable.json", summary))
+            return files
+
+        summary["files"], failure = write_or_rescue(write, args.out, "optimize")
+    if args.json:
+        print(json.dumps(summary, default=float))
+    else:
+        print(
+            f"stability-constrained gait, lambda <= {r.lambda_max:g}: {r.status} after "
+            f"{len(r.history)} outer iterations ({r.seconds:.1f} s)"
+        )
+        print(
+            f"  COT_opt {sol.cot:.5f} (start {start.cot:.5f}), COT_sim {r.cot_sim:.5f}, "
+            f"lambda {r.lam:.4f} at wn {r.wn:.1f}; max violation {sol.report.max_violation:.2e}"
+        )
+        if "walks_20_steps" in summary:
+            rec = summary["push_10Ns_recovered"]
+            print(
+                f"  walks 20 steps: {'yes' if summary['walks_20_steps'] else 'no'}; 10 N s pushes "
+                "recovered: " + ", ".join(f"{p} {'yes' if v else 'no'}" for p, v in rec.items())
+            )
+            print(
+                "  push margins (N s): "
+                + ", ".join(f"{p} {v:.2f}" for p, v in summary["push_margins_Ns"].items())
+            )
+        for name, path in summary.get("files", {}).items():
+            print(f"  wrote {name}: {path}")
+    if failure is not None:
+        print(f"jaxbiped optimize: error: {failure}", file=sys.stderr)
+        return EXIT_RESCUED
+    return 0 if r.converged else 1
 
 
 def _optimum_record(opt, assessment) -> dict:
@@ -250,7 +343,7 @@ def _optimize_starts(args, params, label, spec, progress):
     from .reproducible import mode as reproducible_mode
     from .studies.optima import assess_optima, choose
 
-    gains = _parse_range(args.wn)
+    gains = _parse_range(args.wn or "60:100:10")
     if args.starts < 1:
         raise ValueError(f"--starts must be >= 1, got {args.starts}")
     if args.seed < 0:
@@ -689,9 +782,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the start family (default 0)")
     p.add_argument(
+        "--lambda-max",
+        type=float,
+        default=None,
+        help="minimise COT subject to the closed loop's lambda <= this at --wn "
+        "(stability-constrained gait; see docs/stable_gaits.md)",
+    )
+    p.add_argument(
         "--wn",
-        default="60:100:10",
-        help="with --starts: PFL gains of the closed-loop check (default 60:100:10)",
+        default=None,
+        help="with --starts: PFL gains of the closed-loop check, start:stop:step "
+        "(default 60:100:10); with --lambda-max: a gain, or lo:hi for a free gain "
+        "(default 60:100)",
     )
     p.add_argument(
         "--walk-steps",

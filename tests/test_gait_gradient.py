@@ -1,6 +1,6 @@
 """lambda as a differentiable function of the gait: the reverse-mode gradient in
 every knot value (q, dq, u) and in wn against central finite differences of
-re-solved fixed points; input checks.
+re-solved fixed points; the stability-constrained gait built on it; input checks.
 
 One N = 12 gait (paper set 5, conftest's `set5_n12`) at wn = 100 rad/s, where
 the nominal-orbit fixed point exists and the dominant eigenvalue is real and
@@ -124,3 +124,53 @@ def test_bad_inputs_name_the_field():
         f(None, **good)
     with pytest.raises(ValueError, match="direct_max_steps"):
         f(p, **good, direct_max_steps=0)
+
+
+def test_stability_constrained_gait_has_the_lambda_it_claims(case, set5_n12):
+    """COT subject to lambda <= 0.8 lambda(COT optimum): the result is a
+    converged NLP solution (every constraint, by its report) whose closed loop,
+    re-measured by `jaxbiped.fixed_point` (stability.py's own Newton solve,
+    not the one the constraint was linearised with), has lambda <= the bound."""
+    import jax.numpy as jnp
+
+    p, _, g = case
+    lam_max = 0.8 * float(g.lam)
+    r = jb.optimize_stable(
+        p, set5_n12.spec, jb.Stability(lambda_max=lam_max, wn=WN), set5_n12, sim_options=OPTIONS
+    )
+    assert r.converged, (r.status, r.history)
+    sol = r.solution
+    assert sol.converged and sol.report.max_violation <= 1e-8
+    assert lam_max * (1 - 0.05) <= r.lam <= lam_max  # within the band below the bound
+    assert len(r.history) >= 2 and r.history[0]["lambda"] == pytest.approx(float(g.lam))
+    assert r.cot > set5_n12.cot  # stability paid for in COT, from this optimum
+    n = sol.spec.knots
+    ref = jb.Reference(t=jnp.asarray(sol.t), q=sol.q, dq=sol.dq, u=sol.u[:n])
+    x0 = jnp.concatenate([jnp.asarray(sol.q[0]), jnp.asarray(sol.dq[0])])
+    fp = jb.fixed_point(p, jb.PFL(ref, WN), x0, ref.t, options=OPTIONS)
+    assert bool(fp.converged)
+    assert float(fp.spectral_radius) <= lam_max * (1 + 1e-6)
+    assert float(fp.spectral_radius) == pytest.approx(r.lam, rel=1e-5)
+
+
+def test_stability_bad_input_names_the_field(capsys):
+    for kw, field in [
+        ({"lambda_max": 0.0}, "lambda_max"),
+        ({"lambda_max": float("nan")}, "lambda_max"),
+        ({"lambda_max": 0.5, "wn": (100.0, 60.0)}, "wn"),
+        ({"lambda_max": 0.5, "wn": -5.0}, "wn"),
+        ({"lambda_max": 0.5, "iterations": 0}, "iterations"),
+    ]:
+        with pytest.raises(ValueError, match=field):
+            jb.Stability(**kw)
+    from jaxbiped.cli import main
+
+    base = ["optimize", "--set", "5", "--knots", "12"]
+    for argv, field in [
+        (["--lambda-max", "0"], "--lambda-max"),
+        (["--lambda-max", "0.5", "--wn", "200"], "--wn"),
+        (["--lambda-max", "0.5", "--wn", "60:100:10"], "--wn"),
+        (["--lambda-max", "0.5", "--starts", "2"], "--starts"),
+    ]:
+        assert main(base + argv) == 2
+        assert field in capsys.readouterr().err

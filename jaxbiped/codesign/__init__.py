@@ -6,7 +6,9 @@ masses and the PFL gain, and a gradient-based outer optimizer.
 - `lambda_and_gradient`: lambda and the simulated COT with their gradients in every knot
   value of the gait (q, dq, u) and in wn, by reverse mode; `gait_lambda` the values alone;
 - `design_metrics`: both for a design (femur kg, tibia kg, wn) with gradients, gait sensitivity included;
-- `codesign`, `pareto_front`: the outer optimization and the weight sweep.
+- `codesign`, `pareto_front`: the outer optimization and the weight sweep;
+- `optimize_stable` (`Stability`, `StableGait`): the gait minimising COT subject to
+  lambda <= lambda_max, by sequential linearisation of lambda.
 """
 
 from .closed_loop import ClosedLoopMetrics as ClosedLoopMetrics
@@ -30,3 +32,6 @@ from .pareto import dominance as dominance
 from .pareto import paper_designs as paper_designs
 from .pareto import pareto_front as pareto_front
 from .pareto import plot_pareto as plot_pareto
+from .stable_gait import Stability as Stability
+from .stable_gait import StableGait as StableGait
+from .stable_gait import optimize_stable as optimize_stable

@@ -266,6 +266,7 @@ def optimize(
     options: nlp.SolverOptions | None = None,
     verbose: bool = False,
     progress: bool | Callable[[str], None] = False,
+    stability=None,
 ) -> GaitSolution:
     """Optimize one periodic walking step.
 
@@ -286,9 +287,13 @@ def optimize(
             duration, and one after each stage with its status, iterations,
             objective and time. True prints the lines on stderr; a callable is
             called with each line (a `str`, no newline); False (default): silent.
+        stability: a `jaxbiped.Stability` (lambda_max, wn): minimise COT subject
+            to the closed loop's lambda <= lambda_max as well, starting from this
+            call's COT optimum (`jaxbiped.optimize_stable`).
 
     Returns:
-        a `GaitSolution` (check `.converged` / `.status`).
+        a `GaitSolution` (check `.converged` / `.status`); with `stability`, a
+        `jaxbiped.StableGait` (its `.solution` the gait).
 
     Raises:
         ValueError: for a malformed `init` or `params`.
@@ -299,6 +304,21 @@ def optimize(
         raise ValueError(f"params must be a BipedParams, got {type(params).__name__}")
     if not isinstance(spec, GaitSpec):
         raise ValueError(f"spec must be a GaitSpec, got {type(spec).__name__}")
+    if stability is not None:
+        from ..codesign.stable_gait import Stability, optimize_stable
+
+        if not isinstance(stability, Stability):
+            raise ValueError(f"stability must be a Stability, got {type(stability).__name__}")
+        start = optimize(
+            params,
+            spec,
+            init,
+            continuation=continuation,
+            options=options,
+            verbose=verbose,
+            progress=progress,
+        )
+        return optimize_stable(params, spec, stability, start, progress=progress)
     multipliers = None
     if isinstance(init, GaitSolution):
         multipliers = init.result.multipliers
