@@ -26,6 +26,7 @@ STUDIES = {
     "gait_features": "benchmarks.studies.gait_features",
     "gain_table": "benchmarks.studies.gain_table",
     "stall_diagnosis": "benchmarks.studies.stall_diagnosis",
+    "stable_gaits": "benchmarks.studies.stable_gaits",
 }
 ALL = {**BENCHMARKS, **STUDIES}
 

@@ -38,8 +38,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import time
 from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -194,6 +196,46 @@ class StableGait:
         }
 
 
+class _Trial(NamedTuple):
+    """One subproblem solve at weight `nu`: its gait, whether it ended on the
+    trust region, wn's move, and the linearised lambda it predicts."""
+
+    nu: float
+    solution: GaitSolution
+    active: bool
+    dwn: float
+    predicted: float
+
+
+def _weight_search(trial, nu0, *, cap, target, tol, solves) -> _Trial:
+    """The trial of the smallest nu whose prediction meets `target`, by
+    expansion (x10, up to `cap`) from `nu0` and then bisection in log nu
+    between the last weight that missed it and the first that met it,
+    stopping within `tol` of `target` or after `solves` trials. When no
+    weight up to `cap` meets it (the trust region is too small for the
+    bound), the trial at the largest weight tried whose solve converged."""
+    best, n, lo = trial(min(nu0, cap)), 1, 0.0
+    while best.predicted > target and n < solves and best.nu < cap:
+        t = trial(min(10.0 * best.nu, cap))
+        n += 1
+        if not t.solution.converged:
+            break
+        lo, best = best.nu, t
+    if best.predicted > target:
+        return best
+    hi = best.nu
+    while n < solves and hi > 1.05 * max(lo, 1e-300):
+        nu = math.sqrt(lo * hi) if lo > 0 else 0.1 * hi
+        t, n = trial(nu), n + 1
+        if t.predicted <= target and t.solution.converged:
+            hi, best = nu, t
+        else:
+            lo = nu
+        if abs(best.predicted - target) <= tol:
+            break
+    return best
+
+
 def _subproblem(params, spec, z0, weights, c, lower, upper, options, multipliers, mu, push):
     """One solve of COT(z) + c^T z over the NLP with the bounds [lower, upper]."""
     key = static_key(spec)
@@ -286,7 +328,7 @@ def optimize_stable(
     if init is not None and (not isinstance(init, GaitSolution) or init.spec != spec):
         raise ValueError("init must be a GaitSolution of the same spec")
     say = (
-        (lambda line: print(line, flush=True, file=__import__("sys").stderr))
+        (lambda line: print(line, flush=True, file=sys.stderr))
         if progress is True
         else (progress or (lambda line: None))
     )
@@ -404,38 +446,31 @@ def optimize_stable(
         def trial(nu, sol=sol, gz=gz, gw=gw, lam=lam, delta=delta, wn_step=wn_step):
             cand, dz, act = solve(sol, nu * gz, delta)
             dwn = wn_step if nu > 0 else 0.0
-            return cand, dz, act, dwn, lam + float(gz @ dz) + gw * dwn
+            return _Trial(nu, cand, act, dwn, lam + float(gz @ dz) + gw * dwn)
 
-        # nu: the smallest weight whose predicted lambda meets lambda_max
-        target = lam_max * (1 - 0.5 * stability.band)
-        nu_lo, nu_hi = 0.0, max(nu_ref, 1e-3 * sol.cot / max(lam, 1e-12))
-        best = trial(nu_hi)
-        solves = 1
-        while best[4] > target and solves < stability.bisections:
-            nu_lo, nu_hi = nu_hi, 10.0 * nu_hi
-            best = trial(nu_hi)
-            solves += 1
-        while solves < stability.bisections and nu_hi > 1.05 * max(nu_lo, 1e-300):
-            nu = math.sqrt(nu_lo * nu_hi) if nu_lo > 0 else 0.1 * nu_hi
-            cand = trial(nu)
-            solves += 1
-            if cand[4] <= target and cand[0].converged:
-                nu_hi, best = nu, cand
-            else:
-                nu_lo = nu
-            if abs(best[4] - target) <= 0.25 * stability.band * lam_max:
-                break
-        cand, dz, act, dwn, pred = best
+        # the weight at which a relative change of lambda costs as much as the COT
+        unit = sol.cot / max(lam, 1e-12)
+        best = _weight_search(
+            trial,
+            max(nu_ref, 1e-3 * unit),
+            # beyond this the COT no longer counts: the subproblem is minimising lambda
+            # alone, and its scaling degrades
+            cap=1e4 * unit,
+            target=lam_max * (1 - 0.5 * stability.band),
+            tol=0.25 * stability.band * lam_max,
+            solves=stability.bisections,
+        )
+        cand, act, dwn, pred = best.solution, best.active, best.dwn, best.predicted
         g_new = measure(cand, wn + dwn, g.fixed_point) if cand.converged else None
         lam_new = float(g_new.lam) if g_new is not None else math.inf
         if lam > lam_max:
             good = lam_new <= lam - 0.1 * (lam - pred)
         else:  # below the bound: take back COT without crossing it
             good = lam_new <= lam_max and cand.cot < sol.cot
-        row |= {"nu": nu_hi, "predicted": pred, "measured": lam_new, "accepted": bool(good)}
+        row |= {"nu": best.nu, "predicted": pred, "measured": lam_new, "accepted": bool(good)}
         if good:
             ratio = (lam - lam_new) / (lam - pred) if lam != pred else 1.0
-            sol, g, wn, nu_ref, nu_acc, active = cand, g_new, wn + dwn, nu_hi, nu_hi, act
+            sol, g, wn, nu_ref, nu_acc, active = cand, g_new, wn + dwn, best.nu, best.nu, act
             if act and 0.75 <= ratio <= 1.25:
                 delta *= 2.0
         else:

@@ -1,0 +1,179 @@
+"""Stability-constrained gaits of the five paper sets beside their COT optima.
+
+For each set: jaxbiped's COT optimum from the default guess, then
+`jaxbiped.optimize_stable` from it with lambda <= `lambda_max` and wn free in
+`wn_range`. Both gaits are then checked in closed loop at the gain the
+constrained solve ended on: lambda on the gait's own orbit (Newton from its
+first state), a walk of `walk_steps` steps from that state, 10 N s pushes at
+the hip, the stance knee and the torso (`gain_study`), and the push margins by
+bisection (`push_margins`, its defaults: recovered = no fall in 20 steps and
+back within 1e-3 of x*). Where the COT optimum's closed loop has no fixed
+point in the range (lambda has no value), the constrained solve starts from
+the lowest-COT optimum of a multi-start search (`starts`) that has one. Each
+set's results are kept as they finish (an interrupted run resumes).
+
+    python -m benchmarks stable_gaits
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+import jaxbiped as jb
+from jaxbiped.codesign import gait_lambda
+from jaxbiped.io import atomic_write_json
+from jaxbiped.studies.closed_loop import gain_study
+from jaxbiped.studies.push_margin import push_margins
+
+from ..tables import fmt, md_table
+
+NAME = "stable_gaits"
+COMPARES = (
+    "each paper set's COT-optimal gait beside the gait of least COT with lambda <= 0.5 at a "
+    "gain in 60..100 (jaxbiped.optimize_stable): COT, simulated COT, lambda, a 20-step walk, "
+    "10 N s pushes and push margins at that gain."
+)
+FULL = {
+    "sets": [1, 2, 3, 4, 5],
+    "knots": 60,
+    "lambda_max": 0.5,
+    "wn_range": [60.0, 100.0],
+    "starts": 8,
+}
+QUICK = {"sets": [5], "knots": 20, "lambda_max": 0.9, "wn_range": [60.0, 100.0], "starts": 2}
+WALK_STEPS = 20
+
+
+def _spec(knots):
+    return (
+        jb.GaitSpec()
+        if knots == 60
+        else jb.GaitSpec(knots=knots, exempt=max(1, round(5 * knots / 60)))
+    )
+
+
+def _closed_loop(params, sol, wn) -> dict:
+    n = sol.spec.knots
+    gait = (sol.t, sol.q, sol.dq, sol.u[:n])
+    lam, cot_sim, ok, _ = gait_lambda(params, *gait, wn=wn)
+    (row,) = gain_study(params, *gait, [wn], warmup_steps=WALK_STEPS, push_steps=12)
+    m = push_margins(params, *gait, [wn])
+    return {
+        "cot_opt": float(sol.cot),
+        "max_violation": float(sol.report.max_violation),
+        "lambda": float(lam) if bool(ok) else None,
+        "cot_sim": float(cot_sim) if bool(ok) else None,
+        "walks": not row["walk_from_nominal_fell"],
+        "push_10Ns_recovered": {p: row[f"push_{p}_recovered"] for p in ("hip", "knee", "torso")},
+        "push_margins_Ns": {
+            p: float(m.margins[0, j]) if m.fixed_point_found[0] else None
+            for j, p in enumerate(m.points)
+        },
+    }
+
+
+def _one_set(k, knots, lambda_max, wn_range, starts) -> dict:
+    params = jb.paper_params(k)
+    spec = _spec(knots)
+    sol = jb.optimize(params, spec)
+    if not sol.converged:
+        return {"set": k, "start": sol.message()}
+    stability = jb.Stability(lambda_max=lambda_max, wn=tuple(wn_range))
+
+    def stable(init):
+        return jb.optimize_stable(
+            params,
+            spec,
+            stability,
+            init,
+            progress=lambda line: print(f"  set {k}: {line}", file=sys.stderr, flush=True),
+        )
+
+    r, start = stable(sol), "the COT optimum"
+    if r.status == "no_fixed_point":
+        # lambda has no value there: start from the lowest-COT optimum of a
+        # multi-start search whose closed loop has a fixed point
+        search = jb.multistart(params, spec, starts=starts, seed=0)
+        for opt in search.optima:
+            if opt.solution is not sol:
+                r = stable(opt.solution)
+                if r.status != "no_fixed_point":
+                    start = f"optimum {opt.rank} of {starts} starts (COT {opt.cot:.4f})"
+                    break
+    out = {"set": k, "start": start, "wn": r.wn, "status": r.status, "converged": r.converged}
+    out |= {"outer_iterations": len(r.history), "seconds": r.seconds, "history": list(r.history)}
+    out["cot_optimal"] = _closed_loop(params, sol, r.wn)
+    out["constrained"] = _closed_loop(params, r.solution, r.wn)
+    return out
+
+
+def run(sets, knots, lambda_max, wn_range, starts):
+    settings = dict(sets=sets, knots=knots, lambda_max=lambda_max, wn_range=wn_range)
+    settings["starts"] = starts
+    key = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:12]
+    folder = Path(__file__).resolve().parents[1] / "results" / "checkpoints" / f"stable-{key}"
+    rows = []
+    for k in sets:
+        path = folder / f"set{k}.json"
+        if path.exists():
+            print(f"  set {k}: loaded from {path}", file=sys.stderr, flush=True)
+            rows.append(json.loads(path.read_text()))
+            continue
+        row = _one_set(k, knots, lambda_max, wn_range, starts)
+        atomic_write_json(path, row)
+        rows.append(row)
+    return {
+        "knots": knots,
+        "lambda_max": lambda_max,
+        "wn_range": wn_range,
+        "starts": starts,
+        "sets": rows,
+    }
+
+
+def _yn(v):
+    return "-" if v is None else ("yes" if v else "no")
+
+
+def table(res):
+    head = ["set", "gait", "wn", "COT", "COT_sim", "lambda", f"walks {WALK_STEPS}", "10 N s pushes"]
+    head += ["margins hip/knee/torso (N s)"]
+    rows = []
+    for s in res["sets"]:
+        if "constrained" not in s:
+            rows.append((s["set"], f"start failed: {s['start']}", *["-"] * 7))
+            continue
+        for label, g in (
+            ("COT optimum", s["cot_optimal"]),
+            (f"lambda <= {res['lambda_max']:g}: {s['status']}", s["constrained"]),
+        ):
+            pushes = g["push_10Ns_recovered"]
+            margins = g["push_margins_Ns"]
+            rows.append(
+                (
+                    s["set"],
+                    label,
+                    f"{s['wn']:.0f}",
+                    fmt(g["cot_opt"], 4),
+                    fmt(g["cot_sim"], 4),
+                    fmt(g["lambda"], 3),
+                    _yn(g["walks"]),
+                    f"{sum(map(bool, pushes.values()))}/3",
+                    "/".join("-" if margins[p] is None else f"{margins[p]:.1f}" for p in margins),
+                )
+            )
+    return (
+        f"N = {res['knots']}; wn free in {res['wn_range'][0]:g}..{res['wn_range'][1]:g}; "
+        "both gaits of a set at the gain the constrained solve ended on.\n\n" + md_table(head, rows)
+    )
+
+
+def headline(res):
+    done = [s for s in res["sets"] if "constrained" in s]
+    ok = [s for s in done if s["converged"]]
+    extra = [100 * (s["constrained"]["cot_opt"] / s["cot_optimal"]["cot_opt"] - 1) for s in ok]
+    span = f", {min(extra):.1f}-{max(extra):.1f} % more COT" if extra else ""
+    return f"lambda <= {res['lambda_max']:g} reached on {len(ok)} of {len(done)} sets{span}"
