@@ -135,9 +135,11 @@ def test_stability_constrained_gait_has_the_lambda_it_claims(case, set5_n12):
 
     p, _, g = case
     lam_max = 0.8 * float(g.lam)
-    r = jb.optimize_stable(
-        p, set5_n12.spec, jb.Stability(lambda_max=lam_max, wn=WN), set5_n12, sim_options=OPTIONS
-    )
+    # on a 12-interval grid the simulated step departs further from the
+    # collocated one than at N = 60 (its fixed point's angles by up to 0.05 rad
+    # from the gait's first posture, against 0.004): a wider own-orbit test
+    stability = jb.Stability(lambda_max=lam_max, wn=WN, orbit_tol=0.1)
+    r = jb.optimize_stable(p, set5_n12.spec, stability, set5_n12, sim_options=OPTIONS)
     assert r.converged, (r.status, r.history)
     sol = r.solution
     assert sol.converged and sol.report.max_violation <= 1e-8

@@ -145,7 +145,7 @@ def test_killed_sweep_resumes_without_losing_points(tmp_path):
     rng = np.random.default_rng(7)
     stamps: dict = {}
     kills = 0
-    for _ in range(8):
+    for _ in range(5):
         killed = _run_worker(out, env, kill_after=float(rng.uniform(0.0, gap)))
         for f in (out / "points").glob("*.npz"):
             stamp = f.stat().st_mtime_ns

@@ -1,16 +1,17 @@
 """Stability-constrained gaits of the five paper sets beside their COT optima.
 
-For each set: jaxbiped's COT optimum from the default guess, then
-`jaxbiped.optimize_stable` from it with lambda <= `lambda_max` and wn free in
-`wn_range`. Both gaits are then checked in closed loop at the gain the
-constrained solve ended on: lambda on the gait's own orbit (Newton from its
+For each set: a multi-start search (`starts` starts of the seeded family),
+then `jaxbiped.optimize_stable` with lambda <= `lambda_max` and wn free in
+`wn_range` from two of its optima: the lowest-COT one whose closed loop has a
+fixed point in the range, and the lowest-COT one already stable there
+(lambda < 1); the converged result of lower COT is kept. The best optimum of
+the search is the "COT optimum" it is compared with. Both gaits are then
+checked in closed loop at the gain the constrained solve ended on: lambda on the gait's own orbit (Newton from its
 first state), a walk of `walk_steps` steps from that state, 10 N s pushes at
 the hip, the stance knee and the torso (`gain_study`), and the push margins by
 bisection (`push_margins`, its defaults: recovered = no fall in 20 steps and
-back within 1e-3 of x*). Where the COT optimum's closed loop has no fixed
-point in the range (lambda has no value), the constrained solve starts from
-the lowest-COT optimum of a multi-start search (`starts`) that has one. Each
-set's results are kept as they finish (an interrupted run resumes).
+back within 1e-3 of x*). Each set's results are kept as they finish (an
+interrupted run resumes).
 
     python -m benchmarks stable_gaits
 """
@@ -19,11 +20,15 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import sys
 from pathlib import Path
 
+import numpy as np
+
 import jaxbiped as jb
 from jaxbiped.codesign import gait_lambda
+from jaxbiped.codesign.stable_gait import orbit_lambda
 from jaxbiped.io import atomic_write_json
 from jaxbiped.studies.closed_loop import gain_study
 from jaxbiped.studies.push_margin import push_margins
@@ -58,14 +63,16 @@ def _spec(knots):
 def _closed_loop(params, sol, wn) -> dict:
     n = sol.spec.knots
     gait = (sol.t, sol.q, sol.dq, sol.u[:n])
-    lam, cot_sim, ok, _ = gait_lambda(params, *gait, wn=wn)
+    lam = orbit_lambda(params, sol, wn)  # on the gait's own orbit, as constrained
+    _, cot_sim, _, _ = gait_lambda(params, *gait, wn=wn)
+    ok = math.isfinite(lam)
     (row,) = gain_study(params, *gait, [wn], warmup_steps=WALK_STEPS, push_steps=12)
     m = push_margins(params, *gait, [wn])
     return {
         "cot_opt": float(sol.cot),
         "max_violation": float(sol.report.max_violation),
-        "lambda": float(lam) if bool(ok) else None,
-        "cot_sim": float(cot_sim) if bool(ok) else None,
+        "lambda": lam if ok else None,
+        "cot_sim": float(cot_sim) if ok else None,
         "walks": not row["walk_from_nominal_fell"],
         "push_10Ns_recovered": {p: row[f"push_{p}_recovered"] for p in ("hip", "knee", "torso")},
         "push_margins_Ns": {
@@ -75,37 +82,63 @@ def _closed_loop(params, sol, wn) -> dict:
     }
 
 
+def _least_lambda(params, sol, wn_range) -> float:
+    """The least lambda on the gait's own orbit over five gains of the range
+    (inf: no fixed point on it at any)."""
+    return min(orbit_lambda(params, sol, float(wn)) for wn in np.linspace(*wn_range, 5))
+
+
 def _one_set(k, knots, lambda_max, wn_range, starts) -> dict:
     params = jb.paper_params(k)
     spec = _spec(knots)
-    sol = jb.optimize(params, spec)
-    if not sol.converged:
-        return {"set": k, "start": sol.message()}
+    search = jb.multistart(params, spec, starts=starts, seed=0)
+    if search.best is None:
+        return {"set": k, "start": "no start converged"}
     stability = jb.Stability(lambda_max=lambda_max, wn=tuple(wn_range))
-
-    def stable(init):
-        return jb.optimize_stable(
+    # the starts: the lowest-COT optimum whose closed loop has a fixed point
+    # (lambda has a value), and the lowest-COT one already stable (lambda < 1)
+    lams = [_least_lambda(params, o.solution, wn_range) for o in search.optima]
+    have = [i for i, lam in enumerate(lams) if math.isfinite(lam)]
+    picks = have[:1] + [i for i in have if lams[i] < 1][:1]
+    tried = []
+    for i in dict.fromkeys(picks):
+        o = search.optima[i]
+        r = jb.optimize_stable(
             params,
             spec,
             stability,
-            init,
-            progress=lambda line: print(f"  set {k}: {line}", file=sys.stderr, flush=True),
+            o.solution,
+            progress=lambda line, i=i: print(
+                f"  set {k}, optimum {i}: {line}", file=sys.stderr, flush=True
+            ),
         )
-
-    r, start = stable(sol), "the COT optimum"
-    if r.status == "no_fixed_point":
-        # lambda has no value there: start from the lowest-COT optimum of a
-        # multi-start search whose closed loop has a fixed point
-        search = jb.multistart(params, spec, starts=starts, seed=0)
-        for opt in search.optima:
-            if opt.solution is not sol:
-                r = stable(opt.solution)
-                if r.status != "no_fixed_point":
-                    start = f"optimum {opt.rank} of {starts} starts (COT {opt.cot:.4f})"
-                    break
-    out = {"set": k, "start": start, "wn": r.wn, "status": r.status, "converged": r.converged}
-    out |= {"outer_iterations": len(r.history), "seconds": r.seconds, "history": list(r.history)}
-    out["cot_optimal"] = _closed_loop(params, sol, r.wn)
+        tried.append((o, lams[i], r))
+    out = {
+        "set": k,
+        "optima": len(search.optima),
+        "least_lambda_of_optima": [None if math.isinf(v) else v for v in lams],
+        "tried": [
+            {
+                "optimum": o.rank,
+                "start_cot": o.cot,
+                "start_least_lambda": lam,
+                "status": r.status,
+                "lambda": r.lam,
+                "cot_opt": r.cot,
+                "outer_iterations": len(r.history),
+                "seconds": r.seconds,
+                "history": list(r.history),
+            }
+            for o, lam, r in tried
+        ],
+    }
+    if not tried:
+        return out | {"start": "no optimum has a fixed point in the range"}
+    done = [t for t in tried if t[2].converged]
+    o, _, r = min(done, key=lambda t: t[2].cot) if done else min(tried, key=lambda t: t[2].lam)
+    out |= {"start": f"optimum {o.rank} (COT {o.cot:.4f})", "wn": r.wn, "status": r.status}
+    out["converged"] = r.converged
+    out["cot_optimal"] = _closed_loop(params, search.best.solution, r.wn)
     out["constrained"] = _closed_loop(params, r.solution, r.wn)
     return out
 

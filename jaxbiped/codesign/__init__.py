@@ -35,3 +35,4 @@ from .pareto import plot_pareto as plot_pareto
 from .stable_gait import Stability as Stability
 from .stable_gait import StableGait as StableGait
 from .stable_gait import optimize_stable as optimize_stable
+from .stable_gait import orbit_lambda as orbit_lambda

@@ -17,7 +17,10 @@ constraint is handled by sequential linearisation with a trust region:
    plays the multiplier of the linearised constraint: it is found by
    bisection (in log nu, each trial one warm-started NLP solve) such that the
    prediction lambda_k + g_k^T (z(nu) - z_k) meets lambda_max;
-3. lambda at z(nu), re-measured by Newton on the simulated step: accepted
+3. lambda at z(nu), re-measured by Newton on the simulated step from the
+   gait's own first state (the orbit it is the reference of; a fixed point
+   far from the gait's first posture is another orbit and counts as none):
+   accepted
    when it falls by at least a tenth of the predicted decrease (or, once
    below lambda_max, when it stays below and the COT falls), with Delta
    doubled after a good prediction at the trust region's edge and quartered
@@ -64,7 +67,7 @@ from ..model import BipedParams
 from ..simulate import SimOptions
 from .gait_gradient import gait_lambda, lambda_and_gradient
 
-__all__ = ["Stability", "StableGait", "optimize_stable"]
+__all__ = ["Stability", "StableGait", "optimize_stable", "orbit_lambda"]
 
 #: trust-region units of z: rad, rad/s, N m
 _SCALE = {"q": 1.0, "dq": 1.0, "u": 10.0}
@@ -84,6 +87,10 @@ class Stability:
             (rad, rad/s, 10 N m); wn moves by at most `trust` * 100 rad/s.
         band: stop once lambda_max * (1 - band) <= lambda <= lambda_max.
         bisections: NLP solves spent finding nu per outer iteration, at most.
+        orbit_tol: rad; lambda counts only on the gait's own orbit: the fixed
+            point's angles within this of the gait's first posture (on set 5 at
+            N = 60 they are within 0.004 rad; the velocities differ more, by
+            the impact and the tracking).
     """
 
     lambda_max: float
@@ -93,6 +100,7 @@ class Stability:
     trust: float = 0.05
     band: float = 0.05
     bisections: int = 10
+    orbit_tol: float = 0.02
 
     def __post_init__(self):
         lm = self.lambda_max
@@ -115,6 +123,8 @@ class Stability:
             raise ValueError(f"band must be in (0, 1), got {self.band!r}")
         if not (math.isfinite(self.zeta) and self.zeta > 0):
             raise ValueError(f"zeta must be > 0, got {self.zeta!r}")
+        if not self.orbit_tol > 0:
+            raise ValueError(f"orbit_tol must be > 0, got {self.orbit_tol!r}")
 
     @property
     def wn_bounds(self) -> tuple[float, float]:
@@ -296,6 +306,25 @@ def _gait(sol: GaitSolution):
     return dict(t=np.asarray(sol.t), q=np.asarray(sol.q), dq=np.asarray(sol.dq), u=sol.u[:n])
 
 
+def orbit_lambda(
+    params: BipedParams,
+    sol: GaitSolution,
+    wn: float,
+    *,
+    zeta: float = 1.0,
+    orbit_tol: float = 0.02,
+    options: SimOptions = SimOptions(),
+) -> float:
+    """lambda of the PFL closed loop on `sol`'s own orbit at gain `wn` (rad/s):
+    the fixed point Newton finds from the gait's first state, counted only when
+    its angles are within `orbit_tol` rad of the gait's first posture; inf
+    where there is none."""
+    gait = _gait(sol)
+    lam, _, ok, xs = gait_lambda(params, **gait, wn=float(wn), zeta=zeta, options=options)
+    off = np.max(np.abs(np.asarray(xs)[:5] - gait["q"][0]))
+    return float(lam) if bool(ok) and off <= orbit_tol else math.inf
+
+
 def optimize_stable(
     params: BipedParams,
     spec: GaitSpec,
@@ -357,28 +386,35 @@ def optimize_stable(
     if not start.converged:
         return result(start, nan, nan, lo, 0.0, "start_failed", False, [], np.full(10, nan))
 
-    def measure(sol, wn, x_guess):
-        g = lambda_and_gradient(
-            params,
-            **_gait(sol),
-            wn=wn,
-            zeta=stability.zeta,
-            x_guess=x_guess,
-            options=sim_options,
-        )
-        return g if bool(g.converged) else None
+    def measure(sol, wn):
+        # Newton from the gait's own first state: the orbit the gait is the
+        # reference of (a feasible gait's first state is nearly a fixed point).
+        # Started from the previous gait's fixed point instead, Newton can
+        # follow another orbit as the gait changes, whose lambda says nothing
+        # about this gait.
+        gait = _gait(sol)
+        g = lambda_and_gradient(params, **gait, wn=wn, zeta=stability.zeta, options=sim_options)
+        # Newton can still land on another orbit (a late touchdown): its x* is
+        # then far from the gait's first posture
+        off = np.max(np.abs(np.asarray(g.fixed_point)[:5] - gait["q"][0]))
+        return g if bool(g.converged) and off <= stability.orbit_tol else None
 
     # the gain to start from: the interval's gain with the least lambda
     wn = lo
     if hi > lo:
         best = math.inf
         for w in np.linspace(lo, hi, 5):
-            lam, _, ok, _ = gait_lambda(
-                params, **_gait(start), wn=float(w), zeta=stability.zeta, options=sim_options
+            lam = orbit_lambda(
+                params,
+                start,
+                float(w),
+                zeta=stability.zeta,
+                orbit_tol=stability.orbit_tol,
+                options=sim_options,
             )
-            if bool(ok) and float(lam) < best:
-                best, wn = float(lam), float(w)
-    g = measure(start, wn, None)
+            if lam < best:
+                best, wn = lam, float(w)
+    g = measure(start, wn)
     if g is None:
         return result(start, nan, nan, wn, 0.0, "no_fixed_point", False, [], np.full(10, nan))
 
@@ -461,7 +497,7 @@ def optimize_stable(
             solves=stability.bisections,
         )
         cand, act, dwn, pred = best.solution, best.active, best.dwn, best.predicted
-        g_new = measure(cand, wn + dwn, g.fixed_point) if cand.converged else None
+        g_new = measure(cand, wn + dwn) if cand.converged else None
         lam_new = float(g_new.lam) if g_new is not None else math.inf
         if lam > lam_max:
             good = lam_new <= lam - 0.1 * (lam - pred)
