@@ -84,26 +84,3 @@ def set5_n20():
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261213)
-
-
-# Files whose compilations take minutes, longest first. pytest-xdist
-# (``--dist loadfile``) hands whole files to the workers in collection order;
-# starting with these keeps one worker from running a long file alone at the
-# end while the other idles. The rest keep their alphabetical order.
-LONG_FILES = (
-    "test_multistart.py",
-    "test_gait_gradient.py",
-    "test_sweep.py",
-    "test_notebooks_more.py",
-    "test_codesign_closed_loop.py",
-    "test_push_margin.py",
-    "test_notebooks.py",
-    "test_distributed.py",
-    "test_reproduce.py",
-    "test_stability.py",
-)
-
-
-def pytest_collection_modifyitems(config, items):
-    rank = {name: i for i, name in enumerate(LONG_FILES)}
-    items.sort(key=lambda item: rank.get(item.path.name, len(LONG_FILES)))

@@ -83,8 +83,8 @@ class Stability:
             in that interval).
         zeta: the PFL damping (fixed).
         iterations: outer iterations (linearisations) at most.
-        trust: the first trust-region radius Delta, in the units of `_SCALE`
-            (rad, rad/s, 10 N m); wn moves by at most `trust` * 100 rad/s.
+        trust: the first trust-region radius Delta, in units of 1 rad, 1 rad/s
+            and 10 N m; wn moves by at most Delta * 100 rad/s.
         band: stop once lambda_max * (1 - band) <= lambda <= lambda_max.
         bisections: NLP solves spent finding nu per outer iteration, at most.
         orbit_tol: rad; lambda counts only on the gait's own orbit: the fixed
@@ -158,6 +158,7 @@ class StableGait:
         history: one dict per outer iteration.
         fixed_point: x* (10,) of `solution` at `wn`.
         seconds: wall time, s.
+        lambda_max: the bound it was solved for.
     """
 
     solution: GaitSolution
