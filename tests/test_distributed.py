@@ -137,29 +137,23 @@ def test_map_calls_keeps_order_stores_and_names_failures(tmp_path):
         (8, os.getpid()),
         (27, os.getpid()),
     ]
-    with pytest.raises(RuntimeError, match=r"power failed on the executor: call 1: ValueError"):
-        dist.map_calls(
-            tasks.power,
-            [(1,), (2,), (3,)],
-            {"fail": 2},
-            store=tmp_path,
-            progress=False,
-            unit="call",
-        )
-    # the calls that finished are stored, and the same calls again load them
-    # (their files are not written again) and run only the one that failed
-    done = {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.npz")}
-    assert sorted(done) == ["00000.npz", "00002.npz"]
-    with pytest.raises(RuntimeError, match="call 1"):
-        dist.map_calls(
-            tasks.power,
-            [(1,), (2,), (3,)],
-            {"fail": 2},
-            store=tmp_path,
-            progress=False,
-            unit="call",
-        )
-    assert {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.npz")} == done
+    # the calls that finished are stored; the same calls again load them (their
+    # files are not written again) and run only the one that failed
+    done = None
+    for _ in range(2):
+        with pytest.raises(RuntimeError, match=r"power failed on the executor: call 1: ValueError"):
+            dist.map_calls(
+                tasks.power,
+                [(1,), (2,), (3,)],
+                {"fail": 2},
+                store=tmp_path,
+                progress=False,
+                unit="call",
+            )
+        stored = {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("*.npz")}
+        assert sorted(stored) == ["00000.npz", "00002.npz"]
+        assert done is None or stored == done
+        done = stored
 
 
 def test_map_calls_on_a_local_pool_run_in_workers():

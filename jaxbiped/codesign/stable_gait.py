@@ -322,8 +322,13 @@ def orbit_lambda(
     where there is none."""
     gait = _gait(sol)
     lam, _, ok, xs = gait_lambda(params, **gait, wn=float(wn), zeta=zeta, options=options)
-    off = np.max(np.abs(np.asarray(xs)[:5] - gait["q"][0]))
-    return float(lam) if bool(ok) and off <= orbit_tol else math.inf
+    return float(lam) if bool(ok) and _on_own_orbit(xs, gait, orbit_tol) else math.inf
+
+
+def _on_own_orbit(x_star, gait, orbit_tol) -> bool:
+    # Newton can land on another orbit (a late touchdown): its x* is then far
+    # from the gait's first posture
+    return bool(np.max(np.abs(np.asarray(x_star)[:5] - gait["q"][0])) <= orbit_tol)
 
 
 def optimize_stable(
@@ -395,10 +400,8 @@ def optimize_stable(
         # about this gait.
         gait = _gait(sol)
         g = lambda_and_gradient(params, **gait, wn=wn, zeta=stability.zeta, options=sim_options)
-        # Newton can still land on another orbit (a late touchdown): its x* is
-        # then far from the gait's first posture
-        off = np.max(np.abs(np.asarray(g.fixed_point)[:5] - gait["q"][0]))
-        return g if bool(g.converged) and off <= stability.orbit_tol else None
+        own = _on_own_orbit(g.fixed_point, gait, stability.orbit_tol)
+        return g if bool(g.converged) and own else None
 
     # the gain to start from: the interval's gain with the least lambda
     wn = lo
