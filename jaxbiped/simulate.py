@@ -69,38 +69,47 @@ class SimOptions(eqx.Module):
 class Push(eqx.Module):
     """An impulse `impulse` (2,) N s (F dt, world frame) at `point` (hip, knee = stance
     knee, torso COM), applied at `time` s after the start of the step (0 <= time < T;
-    any other time, e.g. -1, means no push)."""
+    any other time, e.g. -1, means no push).
+
+    `point` is a name from `PUSH_POINTS` or its index there. It is stored as the
+    index, an array: pushes at different points then share one compiled walk and
+    batch under `vmap`.
+    """
 
     impulse: jax.Array
     time: jax.Array
-    point: str = eqx.field(default="hip", static=True)
+    point: jax.Array
 
-    def __check_init__(self):
-        if self.point not in PUSH_POINTS:
-            raise ValueError(f"Push.point must be one of {PUSH_POINTS}, got {self.point!r}")
+    def __init__(self, impulse, time, point="hip"):
+        if isinstance(point, str):
+            if point not in PUSH_POINTS:
+                raise ValueError(f"Push.point must be one of {PUSH_POINTS}, got {point!r}")
+            point = PUSH_POINTS.index(point)
+        self.impulse = jnp.asarray(impulse, dtype=float)
+        self.time = jnp.asarray(time, dtype=float)
+        self.point = jnp.asarray(point, dtype=int)
 
 
 def make_push(point="hip", magnitude=10.0, direction=(1.0, 0.0), time=0.1) -> Push:
-    """A push of `magnitude` N s along `direction` (normalised) at `point`, `time` s
-    into the step."""
+    """A push of `magnitude` N s along `direction` (normalised) at `point` (a name from
+    `PUSH_POINTS` or its index), `time` s into the step."""
     d = jnp.asarray(direction, dtype=float)
     if d.shape != (2,):
         raise ValueError(f"push direction must have shape (2,), got {d.shape}")
     if not isinstance(time, jax.core.Tracer) and not float(time) >= 0.0:
         raise ValueError(f"push time must be >= 0 s, got {time}")
-    return Push(
-        impulse=magnitude * d / jnp.linalg.norm(d), time=jnp.asarray(time, dtype=float), point=point
-    )
+    return Push(impulse=magnitude * d / jnp.linalg.norm(d), time=time, point=point)
 
 
 def push_velocity_change(q, push: Push, params: BipedParams):
     """dq+ - dq- = D^-1 J_p^T (F dt) for the push."""
-    if push.point == "hip":
-        J = model.kinematics.jacobian(q, model.kinematics.joint_coefficients(params)[2])
-    elif push.point == "knee":
-        J = model.kinematics.jacobian(q, model.kinematics.joint_coefficients(params)[1])
-    else:
-        J = model.point_jacobian(q, params, 4, params.com[4])
+    joints = model.kinematics.joint_coefficients(params)
+    # every point's position is linear in its coefficient vector, so selecting
+    # the vector selects the Jacobian: one code path for all points
+    coeffs = jnp.stack(
+        [joints[2], joints[1], model.kinematics.point_coefficients(params, 4, params.com[4])]
+    )[push.point]
+    J = model.kinematics.jacobian(q, coeffs)
     return jnp.linalg.solve(model.mass_matrix(q, params), J.T @ push.impulse)
 
 

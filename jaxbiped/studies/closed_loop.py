@@ -68,12 +68,15 @@ def _study_one(
         start = jnp.where(jnp.any(w0.fell), x0, w0.x_plus[-1])
         fp = stability.fixed_point(params, ctrl, start, ref.t)
         early = fp.step.work_samples[k_early] / fp.step.work
-        pushes = {}
-        for point in push_points:
+
+        # the point is data: the pushes at all points are one vmapped walk
+        def pushed(point):
             push = sim.make_push(point, magnitude=push_impulse, time=push_time)
             w = sim.walk(params, ctrl, fp.fixed_point, ref.t, push_steps, push=push, push_step=0)
-            err = jnp.max(jnp.abs(w.x_plus - fp.fixed_point), axis=1)
-            pushes[point] = (w.fell, err)
+            return w.fell, jnp.max(jnp.abs(w.x_plus - fp.fixed_point), axis=1)
+
+        fell, err = jax.vmap(pushed)(jnp.asarray([sim.PUSH_POINTS.index(p) for p in push_points]))
+        pushes = {p: (fell[j], err[j]) for j, p in enumerate(push_points)}
         return w0, fp, early, pushes
 
     return jax.vmap(one)(gains)

@@ -100,17 +100,20 @@ def _fixed_points(params, ref, x0, gains, *, warmup_steps):
 def _recovered(params, ref, gains, x_star, impulses, push_time, recover_tol, *, steps, points):
     """(G, P) bool: the push of impulses[g, p] N s at points[p] is recovered at gain g."""
 
-    # The points are static (each is its own Jacobian), so they are a Python loop
-    # inside the one vmapped program; the gains, states and impulses are traced.
+    # The point is data (an index), so every (gain, point) pair is one walk of
+    # a single compiled program, vmapped over both.
+    index = jnp.asarray([sim.PUSH_POINTS.index(p) for p in points])
+
     def one(wn, xs, imp):
         ctrl = PFL(ref, wn)
-        ok = []
-        for j, point in enumerate(points):
-            push = sim.make_push(point, magnitude=imp[j], time=push_time)
+
+        def at(point, magnitude):
+            push = sim.make_push(point, magnitude=magnitude, time=push_time)
             w = sim.walk(params, ctrl, xs, ref.t, steps, push=push, push_step=0)
             err = jnp.max(jnp.abs(w.x_plus[-1] - xs))
-            ok.append(~jnp.any(w.fell) & jnp.isfinite(err) & (err < recover_tol))
-        return jnp.stack(ok)
+            return ~jnp.any(w.fell) & jnp.isfinite(err) & (err < recover_tol)
+
+        return jax.vmap(at)(index, imp)
 
     return jax.vmap(one)(gains, x_star, impulses)
 
