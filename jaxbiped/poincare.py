@@ -5,40 +5,99 @@ point x* = P(x*) is a periodic gait; the eigenvalues of the Jacobian dP/dx at
 x* say whether (and how fast) the gait attracts nearby states. Here: the
 Newton solve of the fixed point, the Jacobian by forward-mode autodiff (the
 simulator's adjoint), and the eigenvalue summaries.
+
+`newton_fixed_point` linearises the step map once per iterate and returns the
+linearisation at the last one: the Jacobian at x* comes with the solve, and
+the compiled program holds one forward-mode copy of the simulated step instead
+of one for Newton, one for the Jacobian and a plain one for the step itself
+(optimistix's Newton keeps its linearisations to itself, so it would need the
+other two). That halves the compile time of a fixed point, and its run time.
 """
 
 from __future__ import annotations
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
-import optimistix as optx
 
-__all__ = ["dominant_eigen", "fixed_point_newton", "map_jacobian", "spectral_radius"]
+__all__ = [
+    "NewtonFixedPoint",
+    "dominant_eigen",
+    "newton_fixed_point",
+    "spectral_radius",
+]
 
 
-def fixed_point_newton(step_map, x0, args=None, *, tol: float, max_steps: int):
-    """Newton's method (optimistix) on `step_map(x, args) - x = 0` from `x0`.
+class NewtonFixedPoint(eqx.Module):
+    """The result of `newton_fixed_point`.
 
-    Non-finite entries of the residual (a failed simulation) are replaced by
-    1e3, so that they never reach the linear solver (which raises on them)
-    and Newton reports a failure instead. Returns `(x, successful)`:
-    the last iterate and whether optimistix reports success (check the
-    residual too).
+    Attributes:
+        x: (n,) the last iterate.
+        outputs: the step map's outputs at `x` (the first is P(x)).
+        jacobian: their Jacobians with respect to x, the same structure (each
+            output's shape followed by (n,)).
+        aux: the step map's auxiliary (undifferentiated) output at `x`.
+        converged: the residual or the last step met the tolerance, with
+            everything finite (`newton_fixed_point`).
+        steps: the number of linearisations made.
     """
 
-    def residual(x, args):
-        r = step_map(x, args) - x
-        return jnp.where(jnp.isfinite(r), r, 1e3)
+    x: jax.Array
+    outputs: object
+    jacobian: object
+    aux: object
+    converged: jax.Array
+    steps: jax.Array
 
-    sol = optx.root_find(
-        residual, optx.Newton(rtol=tol, atol=tol), x0, args=args, max_steps=max_steps, throw=False
+
+def newton_fixed_point(step_map, x0, args=None, *, tol: float, max_steps: int):
+    """Newton's method on P(x) = x, with P and its Jacobian at the solution.
+
+    `step_map(x, args)` returns `(outputs, aux)`: `outputs` a tuple of arrays
+    whose first is P(x) (n,), all differentiated by forward mode; `aux`
+    anything else. Converged: max|P(x) - x| <= tol at an iterate (so a start at
+    the fixed point costs one linearisation), or the previous step dx had
+    max|dx| <= tol (1 + max|x|) (a residual that round-off keeps above tol).
+    It fails on a non-finite value or step, or after `max_steps` steps. The
+    result's outputs, Jacobian and aux are those at its `x`. Pure JAX
+    (`lax.while_loop`; under `vmap` a finished lane holds its values).
+    """
+    x0 = jnp.asarray(x0, dtype=float)
+
+    def evaluate(x):
+        def f(y):
+            outputs, aux = step_map(y, args)
+            return outputs, (outputs, aux)
+
+        jac, (outputs, aux) = jax.jacfwd(f, has_aux=True)(x)
+        return outputs, jac, aux
+
+    shapes = jax.eval_shape(evaluate, x0)
+    empty = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), shapes)
+    false = jnp.array(False)
+
+    def cond(carry):
+        _, _, k, _, done, bad = carry
+        return ~done & ~bad & (k <= max_steps)
+
+    def body(carry):
+        x, _, k, last_small, _, _ = carry
+        outputs, jac, aux = evaluate(x)
+        r = outputs[0] - x
+        dx = jnp.linalg.solve(jnp.eye(x.shape[0]) - jac[0], r)
+        finite = (
+            jnp.all(jnp.isfinite(r)) & jnp.all(jnp.isfinite(jac[0])) & jnp.all(jnp.isfinite(dx))
+        )
+        done = finite & ((jnp.max(jnp.abs(r)) <= tol) | last_small)
+        small = jnp.max(jnp.abs(dx)) <= tol * (1.0 + jnp.max(jnp.abs(x)))
+        # no step after the last linearisation: x stays where outputs were taken
+        x_next = jnp.where(done | ~finite | (k >= max_steps), x, x + dx)
+        return x_next, (outputs, jac, aux), k + 1, finite & small, done, ~finite
+
+    x, (outputs, jac, aux), k, _, done, _ = jax.lax.while_loop(
+        cond, body, (x0, empty, jnp.array(0), false, false, false)
     )
-    return sol.value, sol.result == optx.RESULTS.successful
-
-
-def map_jacobian(step_map, x):
-    """Jacobian of `step_map` at `x` by forward mode (a pytree of outputs gives a pytree)."""
-    return jax.jacfwd(step_map)(x)
+    return NewtonFixedPoint(x=x, outputs=outputs, jacobian=jac, aux=aux, converged=done, steps=k)
 
 
 def spectral_radius(J):

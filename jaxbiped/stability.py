@@ -2,9 +2,9 @@
 
 The section is the instant just after an impact (legs relabelled): the map
 P takes the post-impact state x_k (10,) to the next one, x_{k+1} = P(x_k).
-The fixed point x* = P(x*) is found by Newton's method (optimistix) with the
-Jacobian from forward-mode autodiff through the diffrax solve, the touchdown
-event and the impact map; it is differentiable with respect to the
+The fixed point x* = P(x*) is found by Newton's method
+(`poincare.newton_fixed_point`) with the Jacobian from forward-mode autodiff
+through the diffrax solve, the touchdown event and the impact map; it is differentiable with respect to the
 controller and the parameters by the implicit function theorem.
 
 The rate of convergence lambda is the largest modulus among the eigenvalues
@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 
 from .model import BipedParams
-from .poincare import fixed_point_newton, map_jacobian
+from .poincare import newton_fixed_point
 from .poincare import spectral_radius as _eigen_radius
 from .simulate import SimOptions, simulate_step
 
@@ -78,13 +78,14 @@ def fixed_point(
 
     def step_map(x, args):
         params, controller = args
-        return poincare_map(params, controller, x, t_knots, options)
+        step = simulate_step(params, controller, x, t_knots, options=options)
+        return (step.x_plus,), step
 
-    x_star, successful = fixed_point_newton(
+    newton = newton_fixed_point(
         step_map, jnp.asarray(x0, dtype=float), (params, controller), tol=tol, max_steps=max_steps
     )
-    J = map_jacobian(lambda x: poincare_map(params, controller, x, t_knots, options), x_star)
-    step = simulate_step(params, controller, x_star, t_knots, options=options)
+    x_star, step, (J,) = newton.x, newton.aux, newton.jacobian
+    successful = newton.converged
     res = jnp.max(jnp.abs(step.x_plus - x_star))
     ev, radius = _eigen_radius(J)
     ok = successful & (res < 1e3 * tol) & ~step.fell

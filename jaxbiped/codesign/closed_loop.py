@@ -42,7 +42,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from ..poincare import dominant_eigen, fixed_point_newton, map_jacobian
+from ..poincare import dominant_eigen, newton_fixed_point
 from ..simulate import SimOptions, simulate_step, walk
 
 __all__ = ["ClosedLoopMetrics", "closed_loop_metrics", "dominant_eigen"]
@@ -118,12 +118,12 @@ def closed_loop_metrics(
 
     if warmup_steps > 0:
         x0 = walk(p0, c0, x0, t_knots, warmup_steps, options=options).x_plus[-1]
-    x_new, successful = fixed_point_newton(
-        lambda x, _: step_at(p0, c0, x)[0], x0, tol=tol, max_steps=max_steps
+    # J = dP/dx and cot_x at x* come with the solve: constants of the surrogates
+    newton = newton_fixed_point(
+        lambda x, _: (step_at(p0, c0, x), None), x0, tol=tol, max_steps=max_steps
     )
-    xs = _sg(jnp.where(jnp.all(jnp.isfinite(x_new)), x_new, x0))
-    # J = dP/dx and cot_x at x*, constants of the surrogates
-    J, cot_x = map_jacobian(lambda x: step_at(p0, c0, x), xs)
+    xs, successful = _sg(newton.x), newton.converged
+    J, cot_x = (_sg(j) for j in newton.jacobian)
     lam1, u, v, gap, eigenvalues = dominant_eigen(J)
 
     step = simulate_step(params, controller, xs, t_knots, options=options)

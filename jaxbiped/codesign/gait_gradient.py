@@ -44,7 +44,7 @@ import numpy as np
 from ..control import PFL, Reference
 from ..control.reference import HOLDS, INTERPOLATIONS
 from ..model import BipedParams
-from ..poincare import dominant_eigen
+from ..poincare import dominant_eigen, newton_fixed_point
 from ..simulate import SimOptions, simulate_step, walk
 
 __all__ = ["GaitGradient", "gait_lambda", "lambda_and_gradient"]
@@ -144,13 +144,9 @@ def _fixed_point(
     the residual |P(x*) - x*|_inf and whether x* is a walking fixed point."""
     fwd = dataclasses.replace(options, adjoint="forward")
 
-    def step(x):
+    def step(x, _):
         s = _step(params, t, theta, x, zeta, hold, interpolation, fwd)
         return (s.x_plus, s.cot), s
-
-    def jac(x):
-        (J, cot_x), s = jax.jacfwd(step, has_aux=True)(x)
-        return x, J, cot_x, s, jnp.max(jnp.abs(s.x_plus - x)), jnp.asarray(0)
 
     if warmup_steps > 0:
         ref = Reference(
@@ -158,19 +154,11 @@ def _fixed_point(
         )
         x0 = walk(params, PFL(ref, theta[3], zeta), x0, t, warmup_steps, options=fwd).x_plus[-1]
 
-    # Newton on P(x) - x with the Jacobian of each iterate's own forward pass:
-    # the last iterate's J is the one the gradient needs, so a warm start at
-    # a fixed point costs one pass (P and its 10 tangents).
-    def more(c):
-        _, _, _, s, res, k = c
-        return (res > tol) & (k < max_steps) & jnp.all(jnp.isfinite(s.x_plus))
-
-    def newton(c):
-        x, J, _, s, _, k = c
-        x = x + jnp.linalg.solve(jnp.eye(10) - J, s.x_plus - x)
-        return jac(x)[:5] + (k + 1,)
-
-    xs, J, cot_x, s, residual, _ = jax.lax.while_loop(more, newton, jac(x0))
+    # the last iterate's J is the one the gradient needs, and comes with the
+    # solve: a warm start at a fixed point costs one pass (P and its 10 tangents)
+    newton = newton_fixed_point(step, x0, tol=tol, max_steps=max_steps)
+    xs, s, (J, cot_x) = newton.x, newton.aux, newton.jacobian
+    residual = jnp.max(jnp.abs(s.x_plus - xs))
     ok = (residual <= tol) & ~s.fell & (s.step_length > 0)
     return xs, J, cot_x, s.cot, residual, ok
 
