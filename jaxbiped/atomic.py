@@ -17,6 +17,12 @@ import numpy as np
 
 __all__ = ["atomic_savez", "atomic_write_bytes", "atomic_write_json", "json_text"]
 
+# mkstemp creates its file 0600; a written file should get the mode a plain
+# open() would give it. The umask is read once, here: reading it means setting
+# it, which another thread's file creation could see.
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
 
 def atomic_write_bytes(path, data: bytes) -> Path:
     """Write `data` to `path` via a temporary file and `os.replace` (atomic on POSIX)."""
@@ -24,6 +30,7 @@ def atomic_write_bytes(path, data: bytes) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o666 & ~_UMASK)
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()

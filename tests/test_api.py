@@ -296,3 +296,16 @@ def test_sparsity_cache_lives_beside_jax_cache_or_nowhere(monkeypatch):
     cache.cached_sparsity("problem A", detect, n=7)
     cache.cached_sparsity("problem A", detect, n=7)
     assert detect.calls == 2  # no directory: detected every time
+
+
+def test_atomic_writes_get_the_mode_a_plain_open_gives(tmp_path):
+    """Written files are readable as any other file the process writes (the
+    temporary file's private 0600 does not survive the rename)."""
+    import os
+
+    from jaxbiped.atomic import atomic_write_json
+
+    plain = tmp_path / "plain.txt"
+    plain.write_text("x")
+    path = atomic_write_json(tmp_path / "a.json", {"a": 1})
+    assert os.stat(path).st_mode & 0o777 == os.stat(plain).st_mode & 0o777
