@@ -24,6 +24,7 @@ def test_converges_with_the_jacobian_at_the_solution():
     np.testing.assert_allclose(r.x, X_STAR, rtol=0, atol=1e-12)
     (y, s), (J, ds) = r.outputs, r.jacobian
     np.testing.assert_allclose(y, X_STAR, atol=1e-12)  # the outputs are at r.x
+    np.testing.assert_allclose(s, jnp.sum(y**2), rtol=1e-15)
     np.testing.assert_allclose(J, A, atol=1e-10)
     np.testing.assert_allclose(ds, 2 * A.T @ X_STAR, atol=1e-9)  # d|P|^2/dx = 2 J^T P
     # quadratic convergence: a handful of linearisations, the last at the solution
