@@ -24,12 +24,17 @@ import math
 import sys
 from pathlib import Path
 
+import equinox as eqx
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 import jaxbiped as jb
+from jaxbiped import simulate as sim
 from jaxbiped.codesign import gait_lambda
 from jaxbiped.codesign.stable_gait import orbit_lambda
-from jaxbiped.io import atomic_write_json
+from jaxbiped.control import PFL, Reference
+from jaxbiped.io import atomic_savez, atomic_write_json
 from jaxbiped.studies.closed_loop import gain_study
 from jaxbiped.studies.push_margin import push_margins
 
@@ -50,6 +55,11 @@ FULL = {
 }
 QUICK = {"sets": [5], "knots": 20, "lambda_max": 0.9, "wn_range": [60.0, 100.0], "starts": 2}
 WALK_STEPS = 20
+#: the two gaits of each set of the full run, for `jaxbiped stability --gait`
+#: and the notebooks (other settings keep theirs with their checkpoints)
+GAITS = Path(__file__).resolve().parents[1] / "results" / "stable_gaits"
+#: a step that touches down before this fraction of T ended mid-swing
+EARLY = 0.75
 
 
 def _spec(knots):
@@ -75,11 +85,51 @@ def _closed_loop(params, sol, wn) -> dict:
         "cot_sim": float(cot_sim) if ok else None,
         "walks": not row["walk_from_nominal_fell"],
         "push_10Ns_recovered": {p: row[f"push_{p}_recovered"] for p in ("hip", "knee", "torso")},
+        "push_10Ns_walks": _push_walks(params, sol, wn),
         "push_margins_Ns": {
             p: float(m.margins[0, j]) if m.fixed_point_found[0] else None
             for j, p in enumerate(m.points)
         },
     }
+
+
+def _push_walks(params, sol, wn, impulse=10.0, steps=12) -> dict:
+    """How the walk after each push goes, from the fixed point on the gait's own
+    orbit: per step until the fall, the duration / T and the step length /
+    stride, and the first step that touched down before `EARLY` T (the swing
+    foot meeting the ground mid-swing). None without a fixed point."""
+    n = sol.spec.knots
+    gait = (sol.t, sol.q, sol.dq, sol.u[:n])
+    _, _, ok, xs = gait_lambda(params, *gait, wn=wn)
+    if not bool(ok):
+        return None
+    ctrl = PFL(Reference(t=sol.t, q=sol.q, dq=sol.dq, u=sol.u[:n]), wn)
+    points = sim.PUSH_POINTS
+    walks = _pushed_walks(params, ctrl, xs, jnp.arange(len(points)), impulse, steps)
+    T, d = float(sol.t[-1]), float(sol.spec.stride)
+    out = {}
+    for j, p in enumerate(points):
+        fell = np.asarray(walks.fell[j])
+        last = int(np.argmax(fell)) if fell.any() else steps
+        dur = np.asarray(walks.duration[j])[:last] / T
+        length = np.asarray(walks.step_length[j])[:last] / d
+        early = np.flatnonzero(dur < EARLY)
+        out[p] = {
+            "fell_in_step": last if fell.any() else None,
+            "first_early_touchdown_step": int(early[0]) if early.size else None,
+            "duration_over_T": [round(float(v), 3) for v in dur],
+            "length_over_stride": [round(float(v), 3) for v in length],
+        }
+    return out
+
+
+@eqx.filter_jit
+def _pushed_walks(params, ctrl, xs, points, impulse, steps):
+    def one(point):
+        push = sim.make_push(point, magnitude=impulse, time=0.1)
+        return sim.walk(params, ctrl, xs, ctrl.reference.t, steps, push=push, push_step=0)
+
+    return jax.vmap(one)(points)
 
 
 def _least_lambda(params, sol, wn_range) -> float:
@@ -88,7 +138,7 @@ def _least_lambda(params, sol, wn_range) -> float:
     return min(orbit_lambda(params, sol, float(wn)) for wn in np.linspace(*wn_range, 5))
 
 
-def _one_set(k, knots, lambda_max, wn_range, starts) -> dict:
+def _one_set(k, knots, lambda_max, wn_range, starts, gaits: Path) -> dict:
     params = jb.paper_params(k)
     spec = _spec(knots)
     search = jb.multistart(params, spec, starts=starts, seed=0)
@@ -140,6 +190,10 @@ def _one_set(k, knots, lambda_max, wn_range, starts) -> dict:
     out["converged"] = r.converged
     out["cot_optimal"] = _closed_loop(params, search.best.solution, r.wn)
     out["constrained"] = _closed_loop(params, r.solution, r.wn)
+    for label, sol in (("cot_optimal", search.best.solution), ("constrained", r.solution)):
+        path = gaits / f"set{k}_{label}.npz"
+        atomic_savez(path, t=sol.t, q=sol.q, dq=sol.dq, u=sol.u, cot=np.asarray(sol.cot))
+        out[label]["file"] = str(path.relative_to(GAITS.parents[2]))
     return out
 
 
@@ -155,7 +209,8 @@ def run(sets, knots, lambda_max, wn_range, starts):
             print(f"  set {k}: loaded from {path}", file=sys.stderr, flush=True)
             rows.append(json.loads(path.read_text()))
             continue
-        row = _one_set(k, knots, lambda_max, wn_range, starts)
+        gaits = GAITS if settings == FULL else folder / "gaits"
+        row = _one_set(k, knots, lambda_max, wn_range, starts, gaits)
         atomic_write_json(path, row)
         rows.append(row)
     return {
@@ -200,8 +255,32 @@ def table(res):
             )
     return (
         f"N = {res['knots']}; wn free in {res['wn_range'][0]:g}..{res['wn_range'][1]:g}; "
-        "both gaits of a set at the gain the constrained solve ended on.\n\n" + md_table(head, rows)
+        "both gaits of a set at the gain the constrained solve ended on.\n\n"
+        + md_table(head, rows)
+        + "\n\nHow the walks after the 10 N s pushes end (from x* on the gait's own orbit; "
+        "step 0 is the pushed step; a mid-swing touchdown is one before "
+        f"{EARLY:g} T):\n\n" + md_table(["set", "gait", *sim.PUSH_POINTS], list(_push_rows(res)))
     )
+
+
+def _push_cell(w):
+    if w["fell_in_step"] is None:
+        return "no fall"
+    early = w["first_early_touchdown_step"]
+    where = "" if early is None else f", mid-swing touchdown in step {early}"
+    return f"fell in step {w['fell_in_step']}{where}"
+
+
+def _push_rows(res):
+    for s in res["sets"]:
+        for label in ("cot_optimal", "constrained"):
+            walks = s.get(label, {}).get("push_10Ns_walks")
+            if walks is not None:
+                cells = [_push_cell(walks[p]) for p in sim.PUSH_POINTS]
+                name = (
+                    "COT optimum" if label == "cot_optimal" else f"lambda <= {res['lambda_max']:g}"
+                )
+                yield (s["set"], name, *cells)
 
 
 def headline(res):
