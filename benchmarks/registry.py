@@ -27,6 +27,7 @@ STUDIES = {
     "gain_table": "benchmarks.studies.gain_table",
     "stall_diagnosis": "benchmarks.studies.stall_diagnosis",
     "stable_gaits": "benchmarks.studies.stable_gaits",
+    "stability_front": "benchmarks.studies.stability_front",
 }
 ALL = {**BENCHMARKS, **STUDIES}
 
