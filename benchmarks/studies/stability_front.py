@@ -184,7 +184,8 @@ def _figure(res, path):
 
 
 def table(res):
-    head = ["bound", "status", "wn", "COT", "COT_sim", "lambda", "margins hip/knee/torso (N s)"]
+    head = ["bound", "status", "outer iterations", "time (s)", "wn", "COT", "COT_sim", "lambda"]
+    head += ["margins hip/knee/torso (N s)"]
     rows = []
     for c in res.get("chain", []):
         m = c["push_margins_Ns"]
@@ -192,6 +193,8 @@ def table(res):
             (
                 f"{c['lambda_max']:g}",
                 c["status"],
+                c["outer_iterations"],
+                f"{c['seconds']:.1f}",
                 f"{c['wn']:.0f}",
                 fmt(c["cot_opt"], 4),
                 fmt(c["cot_sim"], 4),

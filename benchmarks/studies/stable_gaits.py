@@ -2,9 +2,10 @@
 
 For each set: a multi-start search (`starts` starts of the seeded family),
 then `jaxbiped.optimize_stable` with lambda <= `lambda_max` and wn free in
-`wn_range` from two of its optima: the lowest-COT one whose closed loop has a
-fixed point in the range, and the lowest-COT one already stable there
-(lambda < 1); the converged result of lower COT is kept. The best optimum of
+`wn_range` from up to three of its optima: the lowest-COT one whose closed
+loop has a fixed point in the range, the lowest-COT one already stable there
+(lambda < 1), and the one of least lambda; the converged result of lower COT
+is kept (if none converged, the one of least lambda). The best optimum of
 the search is the "COT optimum" it is compared with. Both gaits are then
 checked in closed loop at the gain the constrained solve ended on: lambda on the gait's own orbit (Newton from its
 first state), a walk of `walk_steps` steps from that state, 10 N s pushes at
@@ -51,7 +52,7 @@ FULL = {
     "knots": 60,
     "lambda_max": 0.5,
     "wn_range": [60.0, 100.0],
-    "starts": 8,
+    "starts": 16,
 }
 QUICK = {"sets": [5], "knots": 20, "lambda_max": 0.9, "wn_range": [60.0, 100.0], "starts": 2}
 WALK_STEPS = 20
@@ -146,10 +147,12 @@ def _one_set(k, knots, lambda_max, wn_range, starts, gaits: Path) -> dict:
         return {"set": k, "start": "no start converged"}
     stability = jb.Stability(lambda_max=lambda_max, wn=tuple(wn_range))
     # the starts: the lowest-COT optimum whose closed loop has a fixed point
-    # (lambda has a value), and the lowest-COT one already stable (lambda < 1)
+    # (lambda has a value), the lowest-COT one already stable (lambda < 1),
+    # and the one of least lambda (the shortest way to the bound)
     lams = [_least_lambda(params, o.solution, wn_range) for o in search.optima]
     have = [i for i, lam in enumerate(lams) if math.isfinite(lam)]
     picks = have[:1] + [i for i in have if lams[i] < 1][:1]
+    picks += [min(have, key=lambda i: lams[i])] if have else []
     tried = []
     for i in dict.fromkeys(picks):
         o = search.optima[i]
