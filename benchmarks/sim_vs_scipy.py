@@ -33,6 +33,7 @@ from jaxbiped import model, stability
 from jaxbiped import simulate as sim
 from jaxbiped.control import PFL, Reference
 
+from .specs import scaled_spec
 from .tables import fmt, md_table
 
 NAME = "sim_vs_scipy"
@@ -57,11 +58,9 @@ def _median(fn, repeat):
 
 
 def _gait(mass_set, knots):
-    from jaxbiped.gait import GaitSpec, optimize
+    from jaxbiped.gait import optimize
 
-    spec = (
-        GaitSpec() if knots == 60 else GaitSpec(knots=knots, exempt=max(1, round(5 * knots / 60)))
-    )
+    spec = scaled_spec(knots)
     sol = optimize(model.paper_params(mass_set), spec)
     if not sol.converged:
         raise RuntimeError(f"gait optimization failed: {sol.message()}")

@@ -23,13 +23,14 @@ import jaxbiped  # noqa: F401  (float64)
 from jaxbiped import model
 from jaxbiped import simulate as sim
 from jaxbiped.control import TVLQR, Reference
-from jaxbiped.gait import GaitSpec, optimize
+from jaxbiped.gait import optimize
 from jaxbiped.studies.closed_loop import (
     gain_study,
     markdown_table,
     nominal_work_fraction,
 )
 
+from ..specs import scaled_spec
 from ..tables import md_table
 
 NAME = "gain_table"
@@ -88,9 +89,7 @@ def lqr_walks(params, t, traj, steps, weights=LQR_WEIGHTS, hold="still"):
 
 def run(mass_set, knots, gains, holds, lqr_steps):
     params = model.paper_params(mass_set)
-    spec = (
-        GaitSpec() if knots == 60 else GaitSpec(knots=knots, exempt=max(1, round(5 * knots / 60)))
-    )
+    spec = scaled_spec(knots)
     sol = optimize(params, spec)
     if not sol.converged:
         raise RuntimeError(f"gait optimization failed: {sol.message()}")

@@ -33,6 +33,7 @@ from jaxbiped.codesign.stable_gait import orbit_lambda
 from jaxbiped.io import atomic_write_bytes, atomic_write_json
 from jaxbiped.studies.push_margin import push_margins
 
+from ..specs import scaled_spec
 from ..tables import fmt, md_table
 
 NAME = "stability_front"
@@ -52,14 +53,6 @@ QUICK = {"set": 5, "knots": 20, "lambda_max": [0.9, 0.7], "wn_range": [60.0, 100
 
 ROOT = Path(__file__).resolve().parents[2]
 FIGURES = ROOT / "docs" / "figures"
-
-
-def _spec(knots):
-    return (
-        jb.GaitSpec()
-        if knots == 60
-        else jb.GaitSpec(knots=knots, exempt=max(1, round(5 * knots / 60)))
-    )
 
 
 def _gains(wn_range):
@@ -89,7 +82,7 @@ def run(set, knots, lambda_max, wn_range, starts):  # noqa: A002  (the study's o
     settings = dict(set=set, knots=knots, lambda_max=lambda_max, wn_range=wn_range, starts=starts)
     key = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:12]
     folder = ROOT / "benchmarks" / "results" / "checkpoints" / f"front-{key}"
-    params, spec = jb.paper_params(set), _spec(knots)
+    params, spec = jb.paper_params(set), scaled_spec(knots)
     search = jb.multistart(params, spec, starts=starts, seed=0)
     gains = _gains(wn_range)
     optima = []

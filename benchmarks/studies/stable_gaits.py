@@ -39,6 +39,7 @@ from jaxbiped.io import atomic_savez, atomic_write_json
 from jaxbiped.studies.closed_loop import gain_study
 from jaxbiped.studies.push_margin import push_margins
 
+from ..specs import scaled_spec
 from ..tables import fmt, md_table
 
 NAME = "stable_gaits"
@@ -61,14 +62,6 @@ WALK_STEPS = 20
 GAITS = Path(__file__).resolve().parents[1] / "results" / "stable_gaits"
 #: a step that touches down before this fraction of T ended mid-swing
 EARLY = 0.75
-
-
-def _spec(knots):
-    return (
-        jb.GaitSpec()
-        if knots == 60
-        else jb.GaitSpec(knots=knots, exempt=max(1, round(5 * knots / 60)))
-    )
 
 
 def _closed_loop(params, sol, wn) -> dict:
@@ -141,7 +134,7 @@ def _least_lambda(params, sol, wn_range) -> float:
 
 def _one_set(k, knots, lambda_max, wn_range, starts, gaits: Path) -> dict:
     params = jb.paper_params(k)
-    spec = _spec(knots)
+    spec = scaled_spec(knots)
     search = jb.multistart(params, spec, starts=starts, seed=0)
     if search.best is None:
         return {"set": k, "start": "no start converged"}

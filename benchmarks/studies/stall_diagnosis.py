@@ -15,10 +15,11 @@ import numpy as np
 
 import jaxbiped  # noqa: F401  (float64)
 from jaxbiped import model
-from jaxbiped.gait import GaitSpec, optimize
+from jaxbiped.gait import optimize
 from jaxbiped.gait import transcription as tr
 from jaxbiped.gait.optimize import Continuation
 
+from ..specs import scaled_spec
 from ..tables import fmt, md_table
 
 NAME = "stall_diagnosis"
@@ -33,9 +34,7 @@ QUICK = {"mass_set": 3, "knots": 20, "gauss_newton_steps": 1}
 
 def run(mass_set, knots, gauss_newton_steps):
     params = model.paper_params(mass_set)
-    spec = (
-        GaitSpec() if knots == 60 else GaitSpec(knots=knots, exempt=max(1, round(5 * knots / 60)))
-    )
+    spec = scaled_spec(knots)
     sol = optimize(params, spec, continuation=Continuation(fallback_warm_mu=()))
     print(sol.message(), flush=True)
     data = tr.GaitData.make(params, spec)
