@@ -68,7 +68,7 @@ def _closed_loop(params, sol, wn) -> dict:
     n = sol.spec.knots
     gait = (sol.t, sol.q, sol.dq, sol.u[:n])
     lam = orbit_lambda(params, sol, wn)  # on the gait's own orbit, as constrained
-    _, cot_sim, _, _ = gait_lambda(params, *gait, wn=wn)
+    _, cot_sim, found, x_star = gait_lambda(params, *gait, wn=wn)
     ok = math.isfinite(lam)
     (row,) = gain_study(params, *gait, [wn], warmup_steps=WALK_STEPS, push_steps=12)
     m = push_margins(params, *gait, [wn])
@@ -79,7 +79,7 @@ def _closed_loop(params, sol, wn) -> dict:
         "cot_sim": float(cot_sim) if ok else None,
         "walks": not row["walk_from_nominal_fell"],
         "push_10Ns_recovered": {p: row[f"push_{p}_recovered"] for p in ("hip", "knee", "torso")},
-        "push_10Ns_walks": _push_walks(params, sol, wn),
+        "push_10Ns_walks": _push_walks(params, sol, wn, x_star) if bool(found) else None,
         "push_margins_Ns": {
             p: float(m.margins[0, j]) if m.fixed_point_found[0] else None
             for j, p in enumerate(m.points)
@@ -87,16 +87,12 @@ def _closed_loop(params, sol, wn) -> dict:
     }
 
 
-def _push_walks(params, sol, wn, impulse=10.0, steps=12) -> dict:
-    """How the walk after each push goes, from the fixed point on the gait's own
-    orbit: per step until the fall, the duration / T and the step length /
-    stride, and the first step that touched down before `EARLY` T (the swing
-    foot meeting the ground mid-swing). None without a fixed point."""
+def _push_walks(params, sol, wn, xs, impulse=10.0, steps=12) -> dict:
+    """How the walk after each push goes, from the fixed point `xs` (10,) that
+    Newton finds from the gait's first state: per step until the fall, the
+    duration / T and the step length / stride, and the first step that touched
+    down before `EARLY` T (the swing foot meeting the ground mid-swing)."""
     n = sol.spec.knots
-    gait = (sol.t, sol.q, sol.dq, sol.u[:n])
-    _, _, ok, xs = gait_lambda(params, *gait, wn=wn)
-    if not bool(ok):
-        return None
     ctrl = PFL(Reference(t=sol.t, q=sol.q, dq=sol.dq, u=sol.u[:n]), wn)
     points = sim.PUSH_POINTS
     walks = _pushed_walks(params, ctrl, xs, jnp.arange(len(points)), impulse, steps)
