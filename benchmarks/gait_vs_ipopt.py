@@ -83,7 +83,7 @@ def _jaxbiped(k, repeat, knots):
             "status": warm[0].status,
             "iterations": warm[0].iterations,
             "cot": warm[0].cot,
-            "stages": [s.__dict__ for s in warm[0].stages],
+            "stages": [s.to_dict() for s in warm[0].stages],
             "solve_seconds_median": statistics.median(w.solve_seconds for w in warm),
             "call_seconds_median": statistics.median(calls),
         },
@@ -92,7 +92,7 @@ def _jaxbiped(k, repeat, knots):
         "max_violation": sol.report.max_violation,
         "solve_seconds_median": statistics.median(times),
         "compile_seconds_first_call": sol.compile_seconds,
-        "stages": [s.__dict__ for s in sol.stages],
+        "stages": [s.to_dict() for s in sol.stages],
     }
 
 
@@ -151,6 +151,8 @@ def run(sets, repeat, knots, naive):
         row = {"set": k, "paper_cot": model.PAPER_COT[k], "jaxbiped": jrow, "ipopt_strong": irow}
         if slow is not None:
             row["ipopt_naive"] = _ipopt(slow, k, 1, knots)[1]
+        for r in (jrow, irow):
+            r["ms_per_iteration"] = 1e3 * r["solve_seconds_median"] / max(r["iterations"], 1)
         row["cot_relative_difference"] = abs(jrow["cot"] - irow["cot"]) / irow["cot"]
         row["speed_ratio_ipopt_over_jaxbiped"] = (
             irow["solve_seconds_median"] / jrow["solve_seconds_median"]
@@ -188,6 +190,7 @@ def table(res):
                 f"{j['iterations']} / {i['iterations']}",
                 f"{fmt(j['solve_seconds_median'])} / {fmt(i['solve_seconds_median'])}",
                 fmt(r["speed_ratio_ipopt_over_jaxbiped"]),
+                f"{fmt(j['ms_per_iteration'])} / {fmt(i['ms_per_iteration'])}",
                 f"{fmt(j['compile_seconds_first_call'])} / {fmt(i['setup_seconds'])}",
                 f"{jw['iterations']} / {iw['iterations']}",
                 f"{fmt(jw['solve_seconds_median'])} / {fmt(iw['solve_seconds_median'])}",
@@ -198,7 +201,8 @@ def table(res):
     return (
         "Each cell: jaxbiped / IPOPT strong. Cold: from the default guess through the "
         "continuation; warm: the torso 0.5 kg heavier, from the solver's own optimum. "
-        "Ratios: IPOPT's solve time / jaxbiped's. Compile: jaxbiped's first call (tracing and "
+        "Ratios: IPOPT's solve time / jaxbiped's (above 1: jaxbiped is faster). ms / "
+        "iteration: the cold solve's time over its iterations. Compile: jaxbiped's first call (tracing and "
         "XLA) / IPOPT's setup (CasADi's build, the generated C cached).\n\n"
         + md_table(
             [
@@ -208,6 +212,7 @@ def table(res):
                 "cold iterations",
                 "cold solve (s)",
                 "cold ratio",
+                "ms / iteration",
                 "compile / setup (s)",
                 "warm iterations",
                 "warm solve (s)",

@@ -107,7 +107,7 @@ def _write_gait_outputs(sol, out: Path, figures: bool, animation: bool):
         },
         "spec": sol.spec.options_summary(),
         "solver": _summary(sol),
-        "stages": [s.__dict__ for s in sol.stages],
+        "stages": [s.to_dict() for s in sol.stages],
         "versions": package_versions(),
         "numerics": reproducible_mode(),
     }

@@ -535,3 +535,88 @@ def test_constraint_pair_with_empty_part_and_bad_input():
         minimize(f, jnp.zeros(2), constraints=lambda x: x[:1])
     with pytest.raises(ValueError, match="ineq"):
         minimize(f, jnp.zeros(2), constraints=lambda x: (x[:1], jnp.ones((2, 2))))
+
+
+# ---------------------------------------------------------------- history
+def _rosenbrock_in_disc():
+    return dict(
+        fun=lambda x: (1 - x[0]) ** 2 + 100 * (x[1] - x[0] ** 2) ** 2,
+        x0=jnp.array([-1.2, 1.0]),
+        ineq=lambda x: jnp.array([1.5 - x[0] ** 2 - x[1] ** 2]),
+    )
+
+
+def test_history_is_the_iteration_table(capfd):
+    p = _rosenbrock_in_disc()
+    res = minimize(
+        p["fun"], p["x0"], ineq=p["ineq"], options=SolverOptions(verbose=True, history=64)
+    )
+    printed = [
+        line.split()
+        for line in capfd.readouterr().out.splitlines()
+        if line.strip() and line.split()[0].isdigit()
+    ]
+    h = res.history.to_dict()
+    assert bool(res.converged)
+    # one row per iterate, the start included, as printed
+    assert len(h["objective"]) == int(res.iterations) + 1 == len(printed)
+    cols = {"objective": 2, "inf_pr": 3, "inf_du": 4, "step_norm": 6, "alpha_dual": 8}
+    for name, col in cols.items():
+        table = np.array([float(row[col]) for row in printed])
+        np.testing.assert_allclose(h[name], table, rtol=1e-2, atol=1e-12, err_msg=name)
+    np.testing.assert_allclose(np.log10(h["mu"]), [float(r[5]) for r in printed], atol=0.051)
+    assert not h["restoration"].any()
+    # the last row is the returned iterate
+    assert h["objective"][-1] == pytest.approx(float(res.fun), rel=1e-12)
+    assert h["inf_pr"][-1] == pytest.approx(float(res.max_violation), abs=1e-15)
+
+
+def test_history_does_not_change_the_solve_and_keeps_the_first_rows():
+    p = _rosenbrock_in_disc()
+    plain = minimize(p["fun"], p["x0"], ineq=p["ineq"])
+    full = minimize(p["fun"], p["x0"], ineq=p["ineq"], options=SolverOptions(history=64))
+    short = minimize(p["fun"], p["x0"], ineq=p["ineq"], options=SolverOptions(history=5))
+    assert plain.history is None
+    np.testing.assert_array_equal(full.x, plain.x)
+    np.testing.assert_array_equal(short.x, plain.x)
+    assert int(np.sum(short.history.recorded)) == 5
+    for name, v in short.history.to_dict().items():
+        np.testing.assert_array_equal(v, full.history.to_dict()[name][:5], err_msg=name)
+
+
+def test_history_flags_restoration_iterates():
+    # infeasible: the solve ends in restoration, and the table says so
+    res = minimize(
+        lambda x: jnp.sum((x - 1.0) ** 2),
+        jnp.array([0.5, 0.3]),
+        ineq=lambda x: jnp.array([-1.0 - x[0] ** 2 - x[1] ** 2]),
+        options=SolverOptions(history=500),
+    )
+    h = res.history.to_dict()
+    assert res.status_name == "infeasible"
+    assert h["restoration"].any() and not h["restoration"][0]
+
+
+def test_history_under_vmap():
+    def solve(c):
+        return minimize(
+            lambda x: jnp.sum((x - c) ** 2),
+            jnp.zeros(2),
+            lower=jnp.zeros(2),
+            options=SolverOptions(history=40),
+        )
+
+    batch = jax.vmap(solve)(jnp.array([1.0, -1.0]))
+    for i, c in enumerate([1.0, -1.0]):
+        one = solve(jnp.asarray(c))
+        np.testing.assert_allclose(
+            batch.history.objective[i][np.asarray(one.history.recorded)],
+            one.history.to_dict()["objective"],
+            rtol=1e-12,
+        )
+
+
+@pytest.mark.parametrize("value", [-1, 2.5, True])
+def test_history_option_checked(value):
+    with pytest.raises(ValueError, match="history"):
+        SolverOptions(history=value)

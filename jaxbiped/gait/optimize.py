@@ -412,6 +412,7 @@ def build_solution(
             status=nlp.status_name(r.status),
             iterations=int(r.iterations),
             objective=float(r.fun),
+            history=None if r.history is None else r.history.to_dict(),
         )
         for (a, _, e2), r in zip(stages, results, strict=True)
     )

@@ -18,13 +18,23 @@ from .spec import GaitSpec, Trajectory
 
 @dataclasses.dataclass(frozen=True)
 class StageInfo:
-    """One continuation stage: cost, eps^2, solver status, iterations, objective."""
+    """One continuation stage: cost, eps^2, solver status, iterations, objective,
+    and the stage's iteration table (`nlp.IterationHistory.to_dict`) when the
+    solve recorded one (`SolverOptions.history` > 0), else None."""
 
     cost: str
     eps2: float
     status: str
     iterations: int
     objective: float
+    history: dict | None = dataclasses.field(default=None, repr=False, compare=False)
+
+    def to_dict(self) -> dict:
+        """Plain values for JSON (the history's arrays as lists, when recorded)."""
+        out = {k: getattr(self, k) for k in ("cost", "eps2", "status", "iterations", "objective")}
+        if self.history is not None:
+            out["history"] = {k: np.asarray(v).tolist() for k, v in self.history.items()}
+        return out
 
 
 @dataclasses.dataclass(frozen=True)

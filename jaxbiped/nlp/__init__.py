@@ -3,7 +3,7 @@ method (one jitted ``lax.while_loop``, exact autodiff derivatives, pluggable
 KKT linear algebra, implicit differentiation of the solution).
 
 Public API: `minimize`, `SolverOptions`, `Result`,
-`Multipliers`, the `Status` enumeration (its codes also as
+`Multipliers`, `IterationHistory`, the `Status` enumeration (its codes also as
 ``CONVERGED``, ...; `status_name`, `STATUS_NAMES`), and the
 strategy classes: the bases `AbstractKKTSolver` /
 `AbstractDerivatives`, the dense `DenseKKTSolver` (condensed
@@ -25,6 +25,7 @@ from ._results import (
     NONFINITE,
     RESTORATION_FAILED,
     STATUS_NAMES,
+    IterationHistory,
     Multipliers,
     Result,
     Status,
@@ -43,6 +44,7 @@ __all__ = [
     "SolverOptions",
     "Result",
     "Multipliers",
+    "IterationHistory",
     "status_name",
     "STATUS_NAMES",
     "Status",

@@ -55,6 +55,9 @@ class SolverOptions:
         the objective's factor from the gradient at x0 as given, the
         constraints' from the first iteration's Jacobian).
       verbose: print an IPOPT-like iteration table from inside the jit.
+      history: record the first ``history`` rows of that table as arrays
+        (``Result.history``, an `IterationHistory`); 0 (default) records
+        none and compiles nothing for it.
       kkt_solver: an `AbstractKKTSolver`: factors and
         solves the regularised KKT system.
       derivatives: an `AbstractDerivatives`: evaluates
@@ -83,6 +86,7 @@ class SolverOptions:
     max_soc: int = 1
     obj_scaling: bool = True
     verbose: bool = False
+    history: int = 0
     # Algorithmic constants (IPOPT names in comments).
     s_max: float = 100.0  # s_max in the scaled optimality error
     kappa_eps: float = 10.0  # barrier_tol_factor
@@ -133,5 +137,10 @@ class SolverOptions:
                     f"SolverOptions.{name} must be an instance of a subclass of "
                     f"{base.__name__}, got {type(getattr(self, name)).__name__}"
                 )
+        if (
+            not (isinstance(self.history, int) and not isinstance(self.history, bool))
+            or self.history < 0
+        ):
+            raise ValueError(f"SolverOptions.history must be an int >= 0, got {self.history!r}")
         if not (isinstance(self.max_soc, int) and self.max_soc >= 0):
             raise ValueError(f"SolverOptions.max_soc must be an int >= 0, got {self.max_soc!r}")

@@ -99,6 +99,70 @@ class Multipliers(eqx.Module):
     upper: jax.Array
 
 
+class IterationHistory(eqx.Module):
+    """The iteration table of a solve as arrays (`SolverOptions.history`).
+
+    Entry ``k`` is row ``k`` of the verbose table: the iterate after ``k``
+    iterations and the step that led to it (row 0: the start, no step).
+    Rows past the last iterate, or past the buffer, are unrecorded
+    (``recorded`` False, values NaN).  All fields have shape ``(H,)``, with
+    ``H = SolverOptions.history``.
+
+    Attributes:
+      objective: unscaled objective.
+      inf_pr: largest violation of the original constraints and bounds.
+      inf_du: unscaled dual infeasibility.
+      mu: barrier parameter the iterate was evaluated with.
+      step_norm: ``max |dz|`` of the step taken to it.
+      delta_w: Hessian perturbation of that step's inertia correction (0:
+        none).
+      alpha_primal, alpha_dual: that step's step sizes.
+      restoration: the iterate is a restoration-phase iterate.
+      recorded: the row holds an iterate.
+    """
+
+    objective: jax.Array
+    inf_pr: jax.Array
+    inf_du: jax.Array
+    mu: jax.Array
+    step_norm: jax.Array
+    delta_w: jax.Array
+    alpha_primal: jax.Array
+    alpha_dual: jax.Array
+    restoration: jax.Array
+    recorded: jax.Array
+
+    @classmethod
+    def empty(cls, size: int):
+        import jax.numpy as jnp
+
+        nan = jnp.full((size,), jnp.nan, jnp.float64)
+        no = jnp.zeros((size,), bool)
+        return cls(nan, nan, nan, nan, nan, nan, nan, nan, no, no)
+
+    def to_dict(self) -> dict:
+        """The recorded rows as numpy arrays, by field name (unbatched result)."""
+        import numpy as np
+
+        keep = np.asarray(self.recorded)
+        if keep.ndim != 1:
+            raise ValueError("to_dict needs the history of one solve, not of a batch")
+        return {
+            name: np.asarray(getattr(self, name))[keep]
+            for name in (
+                "objective",
+                "inf_pr",
+                "inf_du",
+                "mu",
+                "step_norm",
+                "delta_w",
+                "alpha_primal",
+                "alpha_dual",
+                "restoration",
+            )
+        }
+
+
 class Result(eqx.Module):
     """Outcome of a solve.  All leaves are arrays (batched under ``vmap``).
 
@@ -115,6 +179,8 @@ class Result(eqx.Module):
       dual_infeasibility: unscaled ``||grad L||_inf`` at ``x``.
       mu: final barrier parameter.
       multipliers: `Multipliers`.
+      history: the `IterationHistory`, or None unless
+        `SolverOptions.history` > 0.
     """
 
     x: jax.Array
@@ -127,6 +193,7 @@ class Result(eqx.Module):
     dual_infeasibility: jax.Array
     mu: jax.Array
     multipliers: Multipliers
+    history: IterationHistory | None = None
 
     @property
     def status_name(self):

@@ -32,6 +32,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 
+from .. import _results as R
 from .._results import Status
 from .._scope import part
 from .filter import Filter
@@ -194,6 +195,7 @@ def initial_state(problem, opt, x0, init, mu_init, bound_push):
         acceptable_count=jnp.asarray(0, i32),
         kkt_error=jnp.asarray(jnp.inf, DTYPE),
         dual_inf=jnp.asarray(jnp.inf, DTYPE),
+        history=R.IterationHistory.empty(opt.history) if opt.history else None,
     )
     return start, state
 

@@ -24,7 +24,7 @@ from .._results import Status
 from .barrier import barrier_floor, update_barrier
 from .initialisation import initial_state
 from .iterate import evaluate_iterate
-from .output import print_header, print_row, to_result
+from .output import print_header, print_row, record_row, to_result
 from .problem import DTYPE, make_problem
 from .step import take_step
 from .termination import acceptable_count, stop_status
@@ -50,6 +50,11 @@ def solve(spec, opt, x0, lower, upper, init, args, mu_init=None, bound_push=None
         st = dataclasses.replace(st, kkt_error=info.kkt_error, dual_inf=info.dual_inf)
         if opt.verbose:
             lax.cond(est, lambda: None, lambda: print_row(st, info))
+        if opt.history:
+            # a multiplier estimate prints no row and records none
+            st = dataclasses.replace(
+                st, history=lax.cond(est, lambda: st.history, lambda: record_row(st, info))
+            )
         mu_new = update_barrier(st.mu, info.measures.error, opt, st.obj_scale)
         mu_new = jnp.where(st.in_restoration | est, st.mu, mu_new)
         changed = mu_new < st.mu

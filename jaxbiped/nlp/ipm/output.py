@@ -42,6 +42,30 @@ def print_row(st, info):
     )
 
 
+def record_row(st, info):
+    """``st.history`` with the row of `print_row` written at row
+    ``st.iteration`` (dropped past the buffer's end)."""
+    h, k = st.history, st.iteration
+    row = dict(
+        objective=st.f / st.obj_scale,
+        inf_pr=info.violation,
+        inf_du=info.dual_inf,
+        mu=st.mu,
+        step_norm=st.step_norm,
+        delta_w=st.delta_w_used,
+        alpha_primal=st.alpha_primal,
+        alpha_dual=st.alpha_dual,
+        restoration=st.in_restoration,
+        recorded=jnp.asarray(True),
+    )
+    return R.IterationHistory(
+        **{
+            name: getattr(h, name).at[k].set(jnp.asarray(v, getattr(h, name).dtype), mode="drop")
+            for name, v in row.items()
+        }
+    )
+
+
 def to_result(problem, st) -> R.Result:
     """The `Result` of the final state, unscaled.  The
     loop stops in the iteration that evaluated the final iterate, so
@@ -66,4 +90,5 @@ def to_result(problem, st) -> R.Result:
         dual_infeasibility=st.dual_inf,
         mu=st.mu,
         multipliers=mult,
+        history=st.history,
     )

@@ -52,6 +52,8 @@ class IterateState(eqx.Module):
       con_scale: constraint row scaling factors, shape ``(m,)``.
       theta_max, theta_min: the filter's bounds on ``theta``.
       scaled: the first iteration has set the scaling and the slacks.
+      history: the `IterationHistory` being recorded, or None
+        (`SolverOptions.history` = 0).
     """
 
     z: jax.Array
@@ -83,3 +85,4 @@ class IterateState(eqx.Module):
     theta_max: jax.Array
     theta_min: jax.Array
     scaled: jax.Array
+    history: object = None
