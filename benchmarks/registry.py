@@ -13,6 +13,7 @@ BENCHMARKS = {
     "gait_vs_ipopt": "benchmarks.gait_vs_ipopt",
     "multistart": "benchmarks.multistart",
     "iteration_cost": "benchmarks.iteration_cost",
+    "iteration_anatomy": "benchmarks.iteration_anatomy",
     "sim_vs_scipy": "benchmarks.sim_vs_scipy",
     "sweep_throughput": "benchmarks.sweep_throughput",
     "gradients": "benchmarks.gradients",

@@ -11,3 +11,9 @@ def scaled_spec(knots: int) -> GaitSpec:
     if knots == 60:
         return GaitSpec()
     return GaitSpec(knots=knots, exempt=max(1, round(5 * knots / 60)))
+
+
+def baseline_spec(knots: int) -> GaitSpec:
+    """The problem the CasADi/IPOPT baseline solves at N knots: its clearance
+    exemption is 5 knots at each end at every N."""
+    return GaitSpec(knots=knots, exempt=5)

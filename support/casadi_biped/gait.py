@@ -710,6 +710,9 @@ class StageResult:
     objective: float
     cpu_s: float = float("nan")
     calls: dict = field(default_factory=dict)
+    #: IPOPT's iteration table (CasADi's ``stats()["iterations"]``: obj, inf_pr,
+    #: inf_du, mu, d_norm, regularization_size, alpha_pr, alpha_du, one list each)
+    table: dict = field(default_factory=dict, repr=False)
 
 
 @dataclass
@@ -913,6 +916,7 @@ class GaitSolver:
                 float(r["f"]),
                 cpu,
                 calls,
+                dict(st.get("iterations", {})),
             )
         )
         return (*(np.array(r[a]).ravel() for a in ("x", "lam_x", "lam_g")), ok)
