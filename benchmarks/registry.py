@@ -14,6 +14,7 @@ BENCHMARKS = {
     "multistart": "benchmarks.multistart",
     "iteration_cost": "benchmarks.iteration_cost",
     "iteration_anatomy": "benchmarks.iteration_anatomy",
+    "continuation_schedules": "benchmarks.continuation_schedules",
     "sim_vs_scipy": "benchmarks.sim_vs_scipy",
     "sweep_throughput": "benchmarks.sweep_throughput",
     "gradients": "benchmarks.gradients",
