@@ -45,7 +45,7 @@ def sweep_table(sweep, link) -> str:
             f"{r['iterations']} | {cot} |"
         )
     return (
-        f"**{link} sweep** (batched solve {sweep['wall_seconds']:.0f} s, compile "
+        f"**{link} sweep** (solve {sweep['wall_seconds']:.0f} s, compile "
         f"{sweep['compile_seconds']:.0f} s)\n\n" + "\n".join(lines)
     )
 
@@ -242,8 +242,9 @@ def build(
     out += [
         "## Fig. 12: COT against leg masses",
         "",
-        f"Batched `sweep_gaits` solves, every point warm-started from the set-{cfg.sweep_anchor} "
-        "optimum (primal and dual); points that fail from it are re-solved cold in a second batch.",
+        f"`sweep_gaits` solves (one point per device on a CPU, one batch on an accelerator), "
+        f"every point warm-started from the set-{cfg.sweep_anchor} optimum (primal and dual); "
+        "points that fail from it are re-solved cold in a second sweep.",
         "",
         sweep_table(femur, "femur"),
         "",

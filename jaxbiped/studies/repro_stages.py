@@ -181,7 +181,7 @@ def mass_sweep(cfg: ReproConfig, masses, anchor, out_dir=None, progress=True) ->
     """Fig. 12: `sweep_gaits` over `masses` (P, 5), warm-started from the `anchor` GaitSolution.
 
     Points that fail from the warm start are re-solved cold (default guess, full
-    continuation) in one more batched sweep; each point records which start it
+    continuation) in one more sweep; each point records which start it
     came from and keeps its final status (failed points stay, marked).
     """
     spec = gait_spec(cfg)

@@ -9,7 +9,7 @@ rerun with the same grid; the mass sweeps also save point by point):
    9, 10);
 3. ``energy``: walks at a few gains, energy over time (Fig. 8);
 4. ``lqr``: the TVLQR walk and the steps until it falls (section IV-A);
-5. ``sweep_femur``, ``sweep_tibia``: batched gait sweeps over leg masses,
+5. ``sweep_femur``, ``sweep_tibia``: gait sweeps over leg masses (`sweep_gaits`),
    warm-started from the anchor set's optimum (Fig. 12);
 6. ``multistart_set{k}``: the multi-start search of each set (`ReproConfig.starts`
    starts) with the closed loop of every distinct optimum, and the optimum

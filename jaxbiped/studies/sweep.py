@@ -440,12 +440,14 @@ def sweep_gaits(
         init: a `GaitSolution` to warm-start every point from (one stage at
             the spec's cost, its primal and dual values); default: the default
             guess of each point and the full `continuation`.
-        chunk: points per batched solve (default: all, rounded up to a
-            multiple of the device count). Smaller chunks save finished points
-            sooner. A batch runs in lockstep until its slowest point is done, so
-            on a CPU host, where a batch adds no parallel width, `chunk=1` per
-            device is usually much faster (`benchmarks/sweep_throughput.py`);
-            one large batch is the form for accelerators.
+        chunk: points per batched solve, rounded up to a multiple of the
+            device count. Default: one point per device on CPU devices, all
+            points elsewhere (or with `vectorize=True`). A batch runs in
+            lockstep until its slowest point is done, so on a CPU host, where a
+            batch adds no parallel width, one point per device is much faster
+            (`benchmarks/sweep_throughput.py`: 32 warm points in 16 s against
+            240 s as one batch); one large batch is the form for accelerators.
+            Smaller chunks also save finished points sooner.
         out_dir: directory for point-by-point results; a rerun with the
             same arguments loads the finished points and solves only the rest.
         devices: devices to shard each chunk over (default `jax.devices()`).
@@ -481,7 +483,10 @@ def sweep_gaits(
         return _sweep_tasks(m, spec, init, continuation, options, out_dir, executor, progress)
     devices = list(jax.devices() if devices is None else devices)
     nd = len(devices)
-    chunk = P if chunk is None else int(chunk)
+    if chunk is None:
+        on_cpu = all(d.platform == "cpu" for d in devices)
+        chunk = nd if on_cpu and vectorize is not True else P
+    chunk = int(chunk)
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
     chunk = -(-chunk // nd) * nd  # a multiple of the device count

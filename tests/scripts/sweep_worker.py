@@ -33,7 +33,9 @@ if __name__ == "__main__":
         base = jb.optimize(jb.from_masses(SET5), SPEC)
         # one vmapped batch of two, laid out over two devices or on one
         sharded = sweep_gaits(NEAR, SPEC, init=base, vectorize=True, progress=False)
-        single = sweep_gaits(NEAR, SPEC, init=base, devices=jax.devices()[:1], progress=False)
+        single = sweep_gaits(
+            NEAR, SPEC, init=base, devices=jax.devices()[:1], vectorize=True, progress=False
+        )
         # one point per device, unbatched (shard_map): the default for chunk = 2 here
         per_device = sweep_gaits(NEAR, SPEC, init=base, progress=False)
         # the sweep's own schedule (one warm stage, barrier 1e-4), not optimize's
