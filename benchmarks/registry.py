@@ -15,6 +15,7 @@ BENCHMARKS = {
     "iteration_cost": "benchmarks.iteration_cost",
     "iteration_anatomy": "benchmarks.iteration_anatomy",
     "continuation_schedules": "benchmarks.continuation_schedules",
+    "first_process": "benchmarks.first_process",
     "sim_vs_scipy": "benchmarks.sim_vs_scipy",
     "sweep_throughput": "benchmarks.sweep_throughput",
     "gradients": "benchmarks.gradients",

@@ -4,14 +4,15 @@ gait problem's sparsity patterns kept beside it.
 The gait stage solve takes tens of seconds to compile on a small CPU
 (docs/solver.md, "Compile cost"); with the cache
 on, a later process loads the compiled program from disk instead (the
-set-5 solve: 4.5 s, tracing and lowering included, against 30 s).
+set-5 stage solve: 3.3 s, tracing and lowering included, against 20 s;
+`benchmarks/first_process.py`).
 The CLI turns it on for every command; Python users call
 `enable_compilation_cache` once, e.g. at the top of a notebook. It is not
 done at import, since it changes a process-wide JAX setting.
 
 Before its first solve a process also detects the sparsity of the gait
 problem's derivatives (dense probes of the Jacobian and the Hessian, about
-20 s on a 2-core CPU). Whenever JAX's cache directory is set, by
+14 s on a 2-core CPU). Whenever JAX's cache directory is set, by
 `enable_compilation_cache` or otherwise, `cached_sparsity` keeps the
 patterns found in its subfolder ``jaxbiped-sparsity``, keyed by jaxbiped's
 own source code and the JAX version, so a later process reads them instead.
