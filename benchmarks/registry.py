@@ -31,6 +31,7 @@ STUDIES = {
     "stall_diagnosis": "benchmarks.studies.stall_diagnosis",
     "stable_gaits": "benchmarks.studies.stable_gaits",
     "stability_front": "benchmarks.studies.stability_front",
+    "robust_targets": "benchmarks.studies.robust_targets",
 }
 ALL = {**BENCHMARKS, **STUDIES}
 
