@@ -538,26 +538,26 @@ def test_constraint_pair_with_empty_part_and_bad_input():
 
 
 # ---------------------------------------------------------------- history
-def _rosenbrock_in_disc():
-    return dict(
-        fun=lambda x: (1 - x[0]) ** 2 + 100 * (x[1] - x[0] ** 2) ** 2,
-        x0=jnp.array([-1.2, 1.0]),
-        ineq=lambda x: jnp.array([1.5 - x[0] ** 2 - x[1] ** 2]),
-    )
+def _rosenbrock(x):
+    return (1 - x[0]) ** 2 + 100 * (x[1] - x[0] ** 2) ** 2
 
 
-def test_history_is_the_iteration_table(capfd):
-    p = _rosenbrock_in_disc()
-    res = minimize(
-        p["fun"], p["x0"], ineq=p["ineq"], options=SolverOptions(verbose=True, history=64)
-    )
+def _disc(x):
+    return jnp.array([1.5 - x[0] ** 2 - x[1] ** 2])
+
+
+def test_history_is_the_iteration_table_and_does_not_change_the_solve(capfd):
+    x0 = jnp.array([-1.2, 1.0])
+    plain = minimize(_rosenbrock, x0, ineq=_disc)
+    res = minimize(_rosenbrock, x0, ineq=_disc, options=SolverOptions(verbose=True, history=64))
     printed = [
         line.split()
         for line in capfd.readouterr().out.splitlines()
         if line.strip() and line.split()[0].isdigit()
     ]
     h = res.history.to_dict()
-    assert bool(res.converged)
+    assert plain.history is None and bool(res.converged)
+    np.testing.assert_array_equal(res.x, plain.x)
     # one row per iterate, the start included, as printed
     assert len(h["objective"]) == int(res.iterations) + 1 == len(printed)
     cols = {"objective": 2, "inf_pr": 3, "inf_du": 4, "step_norm": 6, "alpha_dual": 8}
@@ -569,19 +569,12 @@ def test_history_is_the_iteration_table(capfd):
     # the last row is the returned iterate
     assert h["objective"][-1] == pytest.approx(float(res.fun), rel=1e-12)
     assert h["inf_pr"][-1] == pytest.approx(float(res.max_violation), abs=1e-15)
-
-
-def test_history_does_not_change_the_solve_and_keeps_the_first_rows():
-    p = _rosenbrock_in_disc()
-    plain = minimize(p["fun"], p["x0"], ineq=p["ineq"])
-    full = minimize(p["fun"], p["x0"], ineq=p["ineq"], options=SolverOptions(history=64))
-    short = minimize(p["fun"], p["x0"], ineq=p["ineq"], options=SolverOptions(history=5))
-    assert plain.history is None
-    np.testing.assert_array_equal(full.x, plain.x)
+    # a short buffer keeps the first rows, and the solve is the same
+    short = minimize(_rosenbrock, x0, ineq=_disc, options=SolverOptions(history=5))
     np.testing.assert_array_equal(short.x, plain.x)
     assert int(np.sum(short.history.recorded)) == 5
     for name, v in short.history.to_dict().items():
-        np.testing.assert_array_equal(v, full.history.to_dict()[name][:5], err_msg=name)
+        np.testing.assert_array_equal(v, h[name][:5], err_msg=name)
 
 
 def test_history_flags_restoration_iterates():
@@ -598,22 +591,25 @@ def test_history_flags_restoration_iterates():
 
 
 def test_history_under_vmap():
-    def solve(c):
+    """Each member records its own rows: as many as its iterations plus the
+    start, the last one its own returned objective."""
+
+    def solve(c, p):
         return minimize(
-            lambda x: jnp.sum((x - c) ** 2),
+            lambda x: jnp.sum((x - c) ** 4) + p * x[0] ** 2,
             jnp.zeros(2),
             lower=jnp.zeros(2),
-            options=SolverOptions(history=40),
+            options=SolverOptions(history=60),
         )
 
-    batch = jax.vmap(solve)(jnp.array([1.0, -1.0]))
-    for i, c in enumerate([1.0, -1.0]):
-        one = solve(jnp.asarray(c))
-        np.testing.assert_allclose(
-            batch.history.objective[i][np.asarray(one.history.recorded)],
-            one.history.to_dict()["objective"],
-            rtol=1e-12,
-        )
+    batch = jax.vmap(solve)(jnp.array([1.0, -1.0, 3.0]), jnp.array([0.0, 1.0, 0.1]))
+    its = np.asarray(batch.iterations)
+    assert len(set(its.tolist())) > 1  # members that finish at different iterations
+    for i in range(3):
+        rec = np.asarray(batch.history.recorded[i])
+        assert rec.sum() == its[i] + 1 and rec[: its[i] + 1].all()
+        last = np.asarray(batch.history.objective[i])[its[i]]
+        assert last == pytest.approx(float(batch.fun[i]), rel=1e-12)
 
 
 @pytest.mark.parametrize("value", [-1, 2.5, True])
