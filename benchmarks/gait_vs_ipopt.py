@@ -30,10 +30,11 @@ import numpy as np
 
 import jaxbiped  # noqa: F401  (float64)
 from jaxbiped import model
-from jaxbiped.gait import GaitSpec, default_guess, optimize
+from jaxbiped.gait import default_guess, optimize
 from jaxbiped.gait import transcription as tr
 from jaxbiped.gait.optimize import solver_options
 
+from .specs import baseline_spec
 from .tables import fmt, md_table
 
 NAME = "gait_vs_ipopt"
@@ -60,14 +61,9 @@ def _timed_calls(call, repeat):
     return out, seconds
 
 
-def _spec(knots):
-    # the CasADi baseline exempts 5 knots at each end from the clearance bound
-    return GaitSpec() if knots == 60 else GaitSpec(knots=knots, exempt=5)
-
-
 def _jaxbiped(k, repeat, knots):
     p = model.paper_params(k)
-    spec = _spec(knots)
+    spec = baseline_spec(knots)
     opts = solver_options(spec)
     sol = optimize(p, spec, options=opts)
     times = [sol.solve_seconds]
@@ -100,7 +96,7 @@ def _ipopt(solver, k, repeat, knots):
     from support.casadi_biped import gait as cg
 
     p = model.paper_params(k)
-    w0 = np.asarray(tr.flatten(default_guess(p, _spec(knots))))
+    w0 = np.asarray(tr.flatten(default_guess(p, baseline_spec(knots))))
     masses = np.asarray(p.masses)
     runs = [solver.solve(masses, w0=w0) for _ in range(repeat)]
     sol = runs[0]
@@ -168,7 +164,7 @@ def run(sets, repeat, knots, naive):
             f"{iw['solve_seconds_median']:.3f} s)",
             flush=True,
         )
-    spec = _spec(knots)
+    spec = baseline_spec(knots)
     return {
         "initial_guess": "jaxbiped.gait.default_guess (lift=1, lean=0)",
         "jaxbiped_kkt": repr(solver_options(spec).kkt_solver),

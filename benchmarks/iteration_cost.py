@@ -37,6 +37,7 @@ import jaxbiped as jb
 from jaxbiped.gait import transcription as tr
 
 from .kkt_scaling import timeit
+from .specs import baseline_spec
 from .tables import fmt, md_table
 
 _opt = importlib.import_module("jaxbiped.gait.optimize")
@@ -53,12 +54,8 @@ FULL = {"repeat": 20, "knots": 60}
 QUICK = {"repeat": 3, "knots": 20}
 
 
-def _spec(knots):
-    return jb.GaitSpec() if knots == 60 else jb.GaitSpec(knots=knots, exempt=5)
-
-
 def _jaxbiped(repeat, knots):
-    spec, params = _spec(knots), jb.paper_params(5)
+    spec, params = baseline_spec(knots), jb.paper_params(5)
     base = _opt.optimize(params, spec)
     traj = base.trajectory
     opts = _opt.solver_options(spec)
@@ -178,7 +175,7 @@ def _ipopt(repeat, knots):
     p = jb.paper_params(5)
     solver = cg.GaitSolver("strong", N=knots)
     masses = np.asarray(p.masses)
-    w0 = np.asarray(tr.flatten(jb.default_guess(p, _spec(knots))))
+    w0 = np.asarray(tr.flatten(jb.default_guess(p, baseline_spec(knots))))
     sol = solver.solve(masses, w0=w0)
     heavier = masses + np.array([0, 0, 0, 0, 0.5])
     runs = []

@@ -53,6 +53,7 @@ from jaxbiped.gait.optimize import WARM_RESOLVE, solver_options
 from jaxbiped.model.params import PAPER_MASS_SETS
 from jaxbiped.studies.sweep import PointTask, solve_point
 
+from .specs import baseline_spec
 from .tables import fmt, md_table
 
 NAME = "sweep_throughput"
@@ -243,7 +244,7 @@ def _engine_run(name, executor, tasks, workers):
 def run_engines(knots, points, workers=2):
     """(d): the P cold solves in one process, on `local_pool(workers)` and on a
     Dask LocalCluster of `workers` processes."""
-    spec = jb.GaitSpec(knots=knots, exempt=5)
+    spec = baseline_spec(knots)
     masses = mass_grid(points)
     cont = jb.gait.Continuation()
     tasks = [PointTask(m, spec, cont) for m in masses]
@@ -318,7 +319,7 @@ def engines_table(res):
 
 
 def run(knots, points, cold=False, warm_mu=None):
-    spec = jb.GaitSpec(knots=knots, exempt=5)  # the CasADi baseline exempts 5 knots at each end
+    spec = baseline_spec(knots)
     masses = mass_grid(points)
     opts = solver_options(spec)
     results = {}
