@@ -8,10 +8,11 @@ first pair of leg links 3-9 kg, the second 2-8 kg, the torso the rest of
 70 kg):
 
 - ``default``: u^2, then COT with eps^2 = 1, 0.3, 0.1, 0.03, 0.01
-  (`gait.Continuation()`);
+  (`gait.CONTINUATIONS["default"]`, `Continuation()`);
 - ``no_u2``: the same COT stages without the u^2 stage
-  (`Continuation(start_with_u2=False)`);
-- ``soft``: u^2, then COT with eps^2 = 10, 3, 1, 0.3, 0.1, 0.03, 0.01.
+  (`CONTINUATIONS["no-u2"]`);
+- ``soft``: u^2, then COT with eps^2 = 10, 3, 1, 0.3, 0.1, 0.03, 0.01
+  (`CONTINUATIONS["soft"]`).
 
 jaxbiped: `gait.optimize(..., continuation=...)` (one compiled program for
 every schedule: the stage weights are traced). IPOPT strong:
@@ -30,7 +31,7 @@ import numpy as np
 
 import jaxbiped  # noqa: F401  (float64)
 from jaxbiped import model
-from jaxbiped.gait import Continuation, default_guess, optimize
+from jaxbiped.gait import CONTINUATIONS, default_guess, optimize
 from jaxbiped.gait import transcription as tr
 
 from .specs import baseline_spec
@@ -46,16 +47,8 @@ COMPARES = (
 FULL = {"knots": 60, "random": 32, "seed": 0}
 QUICK = {"knots": 20, "random": 3, "seed": 0}
 
-#: schedule name -> (jaxbiped continuation, eps^2 of the COT stages, u^2 stage first)
-SCHEDULES = {
-    "default": (Continuation(), (1.0, 0.3, 0.1, 0.03, 0.01), True),
-    "no_u2": (Continuation(start_with_u2=False), (1.0, 0.3, 0.1, 0.03, 0.01), False),
-    "soft": (
-        Continuation(eps2=(10.0, 3.0, 1.0, 0.3, 0.1, 0.03)),
-        (10.0, 3.0, 1.0, 0.3, 0.1, 0.03, 0.01),
-        True,
-    ),
-}
+#: the benchmark's names of `jaxbiped.gait.CONTINUATIONS`
+SCHEDULES = {"default": "default", "no_u2": "no-u2", "soft": "soft"}
 
 
 def random_masses(count: int, seed: int) -> np.ndarray:
@@ -66,12 +59,14 @@ def random_masses(count: int, seed: int) -> np.ndarray:
     return np.stack([a, a, b, b, 70.0 - 2 * a - 2 * b], axis=1)
 
 
-def _ipopt_stages(cot_eps2, u2_first):
+def _ipopt_stages(continuation, spec):
+    """The same stages as IPOPT's (name, eps^2, COT weight, u^2 weight) tuples."""
     from support.casadi_biped import gait as cg
 
-    u2 = cg.DEFAULT_STAGES[0]
-    cot = tuple((f"cot_eps2={e:g}", float(e), 1000.0, 0.0) for e in cot_eps2)
-    return ((u2,) if u2_first else ()) + cot
+    return tuple(
+        cg.DEFAULT_STAGES[0] if a > 0 else (f"cot_eps2={e:g}", float(e), 1000.0, 0.0)
+        for a, _, e in continuation.stages(spec)
+    )
 
 
 def run(knots, random, seed):
@@ -86,9 +81,10 @@ def run(knots, random, seed):
         p = model.from_masses(masses)
         w0 = np.asarray(tr.flatten(default_guess(p, spec)))
         row = {"problem": name, "masses": masses.tolist()}
-        for sched, (cont, cot_eps2, u2_first) in SCHEDULES.items():
+        for sched, name in SCHEDULES.items():
+            cont = CONTINUATIONS[name]
             sol = optimize(p, spec, continuation=cont)
-            ip = solver.solve(masses, w0=w0, stages=_ipopt_stages(cot_eps2, u2_first))
+            ip = solver.solve(masses, w0=w0, stages=_ipopt_stages(cont, spec))
             row[sched] = {
                 "jaxbiped": {
                     "status": sol.status,
@@ -117,7 +113,11 @@ def run(knots, random, seed):
         "problem": f"docs/formulation.md, N = {knots}, from jaxbiped.gait.default_guess",
         "random_masses": {"count": random, "seed": seed},
         "schedules": {
-            s: {"cot_eps2": list(e), "u2_first": u} for s, (_, e, u) in SCHEDULES.items()
+            s: {
+                "name": name,
+                "stages_a_b_eps2": [list(w) for w in CONTINUATIONS[name].stages(spec)],
+            }
+            for s, name in SCHEDULES.items()
         },
         "problems": rows,
     }

@@ -145,6 +145,17 @@ def _summary(sol) -> dict:
     }
 
 
+#: `--continuation` choices: the keys of `jaxbiped.gait.CONTINUATIONS` (written
+#: out so that building the parser imports no JAX; a test checks they agree)
+CONTINUATION_NAMES = ("default", "soft", "no-u2")
+
+
+def _continuation(args):
+    from .gait import CONTINUATIONS
+
+    return CONTINUATIONS[args.continuation]
+
+
 def _cmd_optimize(args):
     from .gait import optimize
     from .io import load_trajectory, write_or_rescue
@@ -177,8 +188,18 @@ def _cmd_optimize(args):
         if init is not None:
             raise ValueError("--init and --starts exclude each other (the starts are the family's)")
         return _optimize_starts(args, params, label, spec, progress)
-    sol = optimize(params, spec, init, verbose=args.verbose, progress=progress)
-    summary = _summary(sol)
+    sol = optimize(
+        params,
+        spec,
+        init,
+        continuation=_continuation(args),
+        verbose=args.verbose,
+        progress=progress,
+    )
+    summary = _summary(sol) | {
+        "continuation": args.continuation,
+        "stages": [s.to_dict() for s in sol.stages],
+    }
     failure = None
     if args.out is not None:
         summary["files"], failure = write_or_rescue(
@@ -239,7 +260,7 @@ def _optimize_stable(args, params, label, spec, init, progress):
     wn = _gain_interval(args.wn or "60:100", b.wn_min, b.wn_max)
     stability = Stability(lambda_max=args.lambda_max, wn=wn)
     progress("the COT-optimal gait to start from")
-    start = optimize(params, spec, init, progress=progress)
+    start = optimize(params, spec, init, continuation=_continuation(args), progress=progress)
     progress(f"start: {start.message()}")
     r = optimize_stable(params, spec, stability, start, progress=progress)
     sol = r.solution
@@ -359,6 +380,7 @@ def _optimize_starts(args, params, label, spec, progress):
             starts=args.starts,
             seed=args.seed,
             mode=args.mode,
+            continuation=_continuation(args),
             executor=executor,
             progress=progress,
         )
@@ -772,6 +794,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="the solver works in u / SCALE (default 1: unscaled); see GaitSpec",
     )
     p.add_argument("--init", type=Path, default=None, help=".npz with t, q, dq, u to start from")
+    p.add_argument(
+        "--continuation",
+        choices=CONTINUATION_NAMES,
+        default="default",
+        help="stage schedule of the solve (jaxbiped.gait.CONTINUATIONS): default (u^2, then "
+        "COT with eps^2 = 1 down to the spec's), soft (COT from eps^2 = 10), no-u2",
+    )
     p.add_argument(
         "--starts",
         type=int,

@@ -146,6 +146,22 @@ def test_cli_json(tmp_path, capsys):
         assert (tmp_path / fig).stat().st_size > 1000
 
 
+def test_cli_continuation_names_the_schedule(capsys):
+    from jaxbiped.gait import CONTINUATIONS
+
+    assert set(cli.CONTINUATION_NAMES) == set(CONTINUATIONS)
+    rc = cli.main(["optimize", "--knots", "20", "--continuation", "soft", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["converged"] is True and out["continuation"] == "soft"
+    # the u^2 stage at the spec's eps^2, then the soft COT ladder down to it
+    assert [s["eps2"] for s in out["stages"]] == [0.01, 10.0, 3.0, 1.0, 0.3, 0.1, 0.03, 0.01]
+    assert [s["cost"] for s in out["stages"]] == ["u2"] + ["cot"] * 7
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["optimize", "--continuation", "steep"])
+    assert exc.value.code == 2
+    assert "steep" in capsys.readouterr().err
+
+
 def test_cli_saves_elsewhere_when_out_fails_after_the_solve(tmp_path, monkeypatch, capsys):
     """A disk that fills during the writes does not lose the solve: the results
     go to a new temporary folder, named on stderr and in the JSON, exit code 3."""

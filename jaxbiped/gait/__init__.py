@@ -1,5 +1,6 @@
 """Gait optimization by direct collocation (paper section III-A)."""
 
+from .continuation import CONTINUATIONS as CONTINUATIONS
 from .continuation import Continuation as Continuation
 from .guess import default_guess as default_guess
 from .multistart import GaitTraits as GaitTraits

@@ -88,6 +88,16 @@ WARM_RESOLVE = Continuation(
     eps2=(), start_with_u2=False, warm_mu=1e-8, warm_push=1e-8, fallback_warm_mu=(1e-4, 1e-2)
 )
 
+#: Named schedules of a cold solve (`jaxbiped optimize --continuation NAME`):
+#: "default" (u^2, then COT with eps^2 = 1, 0.3, 0.1, 0.03), "soft" (COT from
+#: eps^2 = 10 and 3 before 1) and "no-u2" (the default's COT stages alone).
+#: `benchmarks/continuation_schedules.py` measures them against each other.
+CONTINUATIONS = {
+    "default": Continuation(),
+    "soft": Continuation(eps2=(10.0, 3.0, 1.0, 0.3, 0.1, 0.03)),
+    "no-u2": Continuation(start_with_u2=False),
+}
+
 
 @dataclasses.dataclass(frozen=True)
 class StageRun:
