@@ -145,16 +145,16 @@ def solver_options(
 
         S = _structure(_pattern_key(spec))
         # The model's derivatives batch badly under vmap on CPU. Set 5, N = 60,
-        # timed alone (benchmarks/iteration_cost.py, two runs): the
-        # Hessian with its 14 seeds one at a time 2.9-3.1 ms against 3.3-3.5 ms
-        # vmapped; the Jacobian's 26 seeds in two batches of 13 1.0-1.1 ms
-        # against 1.8-1.9 ms (each 0.3-0.6 s more compile time); the warm
-        # re-solve 0.031-0.033 s against 0.053-0.054 s with all seeds vmapped.
+        # timed alone (benchmarks/iteration_cost.py): the Hessian with its 14
+        # seeds one at a time 2.9 ms against 5.5 ms vmapped; the Jacobian's 26
+        # seeds in two batches of 13 0.9 ms against 2.0 ms (each 0.5 s more
+        # compile time); the warm re-solve 0.031 s against 0.050 s with all
+        # seeds vmapped.
         # GMRES on the unreduced system, preconditioned by the condensed factor
         # (docs/solver.md, "Near-feasible stalls and the GMRES solve"): with the plain refinement
         # some stage of some paper set stalls near feasibility at every change
         # of round-off; with it every stage of sets 1-5 converges, and its
-        # solve costs 1.9 ms against 1.5 ms (benchmarks/iteration_cost.py).
+        # solve costs 2.2 ms against 1.6 ms (benchmarks/iteration_cost.py).
         opts |= {
             "derivatives": StructuredDerivatives(
                 S, hvp_batch=1, jvp_batch=-(-(S.n_jac_colors + 1) // 2)
