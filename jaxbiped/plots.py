@@ -15,10 +15,15 @@ TORQUE_LABELS = ("stance hip u1", "swing hip u2", "stance knee u3", "swing knee 
 
 
 def pyplot():
-    """`matplotlib.pyplot` with the non-interactive Agg backend (files only)."""
+    """`matplotlib.pyplot` with the non-interactive Agg backend (files only),
+    except inside a Jupyter kernel, whose own backend is left alone so that
+    the figures show in the notebook."""
+    import sys
+
     import matplotlib
 
-    matplotlib.use("Agg")
+    if "ipykernel" not in sys.modules:
+        matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt

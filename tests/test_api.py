@@ -309,3 +309,25 @@ def test_atomic_writes_get_the_mode_a_plain_open_gives(tmp_path):
     plain.write_text("x")
     path = atomic_write_json(tmp_path / "a.json", {"a": 1})
     assert os.stat(path).st_mode & 0o777 == os.stat(plain).st_mode & 0o777
+
+
+def test_plots_leave_a_notebook_kernels_backend_alone(monkeypatch):
+    """Outside Jupyter the figures use Agg (files only); inside a kernel the
+    kernel's backend stays, so that notebooks show them."""
+    import sys
+
+    import matplotlib
+
+    from jaxbiped import plots
+
+    before = matplotlib.get_backend()
+    try:
+        matplotlib.use("svg")
+        monkeypatch.setitem(sys.modules, "ipykernel", object())
+        plots.pyplot()
+        assert matplotlib.get_backend() == "svg"
+        monkeypatch.delitem(sys.modules, "ipykernel")
+        plots.pyplot()
+        assert matplotlib.get_backend().lower() == "agg"
+    finally:
+        matplotlib.use(before)
