@@ -16,12 +16,17 @@ correction; full primal steps (alpha_pr = 1) and short ones (alpha_pr <
 0.1); restoration iterations (jaxbiped only: CasADi's table does not mark
 them); the iterations spent at each barrier value.
 
+The figure `docs/figures/iteration_anatomy.png` (quick runs: beside their
+results file) shows each set's iterations by stage for jaxbiped and IPOPT
+monotone.
+
     python -m benchmarks iteration_anatomy
 """
 
 from __future__ import annotations
 
 import statistics
+from pathlib import Path
 
 import numpy as np
 
@@ -43,6 +48,7 @@ COMPARES = (
     "guess and stages."
 )
 FULL = {"sets": [1, 2, 3, 4, 5], "knots": 60, "adaptive_max_iter": 1000}
+ROOT = Path(__file__).resolve().parents[1]
 QUICK = {"sets": [5], "knots": 20, "adaptive_max_iter": 300}
 
 
@@ -130,11 +136,53 @@ def run(sets, knots, adaptive_max_iter):
             ),
             flush=True,
         )
-    return {
+    out = {
         "adaptive_max_iter_per_stage": adaptive_max_iter,
         "jaxbiped_options": "gait.solver_options (monotone barrier, GMRES KKT solve)",
         "sets": rows,
     }
+    full = knots == 60
+    folder = ROOT.parent / "docs" / "figures" if full else ROOT / "results" / "quick"
+    folder.mkdir(parents=True, exist_ok=True)
+    figure(out, folder / "iteration_anatomy.png")
+    return out
+
+
+def figure(res, path=None):
+    """Iterations by stage, a bar per set and solver (jaxbiped, IPOPT monotone)."""
+    from jaxbiped.plots import finish_figure, pyplot
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    solvers = (("jaxbiped", "jaxbiped"), ("ipopt_monotone", "IPOPT"))
+    labels, y = [], 0
+    colours = {}
+    for r in res["sets"]:
+        for key, name in solvers:
+            left = 0
+            for s in r[key]["stages"]:
+                stage = "u^2" if s["cost"].startswith("u2") else f"COT {s['eps2']:g}"
+                if stage not in colours:
+                    colours[stage] = f"C{len(colours) % 10}"
+                ax.barh(
+                    y,
+                    s["iterations"],
+                    left=left,
+                    color=colours[stage],
+                    label=stage if stage not in ax.get_legend_handles_labels()[1] else None,
+                )
+                left += s["iterations"]
+            labels.append(f"set {r['set']}, {name}")
+            y += 1
+        y += 0.5
+    ticks = [i + 0.5 * (i // 2) for i in range(len(labels))]
+    ax.set_yticks(ticks, labels, fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xlabel("iterations (stages of the continuation, u^2 then COT with eps^2)")
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(axis="x", alpha=0.3)
+    fig.tight_layout()
+    return finish_figure(fig, path)
 
 
 _SOLVERS = (
