@@ -142,7 +142,7 @@ def run(sets, knots, adaptive_max_iter):
         "sets": rows,
     }
     full = knots == 60
-    folder = ROOT.parent / "docs" / "figures" if full else ROOT / "results" / "quick"
+    folder = ROOT / "docs" / "figures" if full else ROOT / "benchmarks" / "results" / "quick"
     folder.mkdir(parents=True, exist_ok=True)
     figure(out, folder / "iteration_anatomy.png")
     return out
