@@ -78,7 +78,8 @@ NO_CONTINUATION = Continuation(eps2=(), start_with_u2=False, fallback_warm_mu=()
 #: `optimize`'s default for a re-solve from a `GaitSolution`: one stage started
 #: close to the optimum (barrier 1e-8, one step above the final 1e-9, and bound
 #: push 1e-8), falling back to the ordinary warm settings and then to a more
-#: interior restart if that fails. `benchmarks/warm_barrier.py` chose 1e-8: on
+#: interior restart if that fails. The retired experiment `warm_barrier`
+#: (docs/solver.md, "Warm re-solve start barrier") chose 1e-8: on
 #: its 32-point mass sweep it took the fewest iterations in all and the smallest
 #: largest count (what a vmapped batch waits for), against 1e-5 to 1e-9. From a
 #: start far from the new optimum the small barrier can end in a different local
