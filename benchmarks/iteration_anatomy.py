@@ -162,14 +162,15 @@ def figure(res, path=None):
             left = 0
             for s in r[key]["stages"]:
                 stage = "u^2" if s["cost"].startswith("u2") else f"COT {s['eps2']:g}"
-                if stage not in colours:
+                first = stage not in colours
+                if first:
                     colours[stage] = f"C{len(colours) % 10}"
                 ax.barh(
                     y,
                     s["iterations"],
                     left=left,
                     color=colours[stage],
-                    label=stage if stage not in ax.get_legend_handles_labels()[1] else None,
+                    label=stage if first else None,
                 )
                 left += s["iterations"]
             labels.append(f"set {r['set']}, {name}")

@@ -31,7 +31,9 @@ class StageInfo:
 
     def to_dict(self) -> dict:
         """Plain values for JSON (the history's arrays as lists, when recorded)."""
-        out = {k: getattr(self, k) for k in ("cost", "eps2", "status", "iterations", "objective")}
+        out = {
+            f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "history"
+        }
         if self.history is not None:
             out["history"] = {k: np.asarray(v).tolist() for k, v in self.history.items()}
         return out

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 
 import equinox as eqx
 import jax
+import jax.numpy as jnp
+import numpy as np
 
 
 class Status(enum.IntEnum):
@@ -76,8 +79,6 @@ STATUS_NAMES = {int(s): s.label for s in Status}
 
 def status_name(status) -> str | list:
     """Readable name of a status code (nested list for a batch of codes)."""
-    import numpy as np
-
     arr = np.asarray(status)
     if arr.ndim == 0:
         return STATUS_NAMES.get(int(arr), f"unknown({int(arr)})")
@@ -134,32 +135,19 @@ class IterationHistory(eqx.Module):
 
     @classmethod
     def empty(cls, size: int):
-        import jax.numpy as jnp
-
         nan = jnp.full((size,), jnp.nan, jnp.float64)
         no = jnp.zeros((size,), bool)
         return cls(nan, nan, nan, nan, nan, nan, nan, nan, no, no)
 
     def to_dict(self) -> dict:
         """The recorded rows as numpy arrays, by field name (unbatched result)."""
-        import numpy as np
-
         keep = np.asarray(self.recorded)
         if keep.ndim != 1:
             raise ValueError("to_dict needs the history of one solve, not of a batch")
         return {
-            name: np.asarray(getattr(self, name))[keep]
-            for name in (
-                "objective",
-                "inf_pr",
-                "inf_du",
-                "mu",
-                "step_norm",
-                "delta_w",
-                "alpha_primal",
-                "alpha_dual",
-                "restoration",
-            )
+            f.name: np.asarray(getattr(self, f.name))[keep]
+            for f in dataclasses.fields(self)
+            if f.name != "recorded"
         }
 
 

@@ -242,7 +242,7 @@ def build(
     out += [
         "## Fig. 12: COT against leg masses",
         "",
-        f"`sweep_gaits` solves (one point per device on a CPU, one batch on an accelerator), "
+        "`sweep_gaits` solves (one point per device on a CPU, one batch on an accelerator), "
         f"every point warm-started from the set-{cfg.sweep_anchor} optimum (primal and dual); "
         "points that fail from it are re-solved cold in a second sweep.",
         "",
