@@ -120,6 +120,17 @@ class AbstractKKTSolver(_Strategy):
     def solve(self, fac, r_x, r_c):
         """``(dx, dy) = K^{-1} [r_x; r_c]``."""
 
+    def prepare(self, H, J, sigma, delta_c):
+        """The part of `factor`'s work that does not depend on ``delta_w``,
+        done once before the inertia correction tries several ``delta_w``
+        (any pytree; the default keeps the arguments)."""
+        return (H, J, sigma, delta_c)
+
+    def factor_prepared(self, prep, delta_w):
+        """`factor` from `prepare`'s result: ``(fac, inertia_ok)``."""
+        H, J, sigma, delta_c = prep
+        return self.factor(H, J, sigma, delta_w, delta_c)
+
     def factor_and_solve(self, H, J, sigma, delta_w, delta_c, r_x, r_c):
         """``(solve(factor(...)[0], r_x, r_c), inertia_ok)``."""
         fac, ok = self.factor(H, J, sigma, delta_w, delta_c)

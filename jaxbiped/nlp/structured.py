@@ -782,55 +782,71 @@ class StructuredKKTSolver(AbstractKKTSolver):
 
     def _refined_solve(self, fac, r_x, r_c, steps=None):
         steps = self.refinement_steps if steps is None else steps
-        J = fac["J"]
-        S = J.structure
-        n, me = S.n, S.m_eq
-        H, dc, w = fac["H"], fac["dc"], fac["w"]
-        ineq = _tables(S)["row_ineq"]
-        rxb, rxB = _x_to_blocks(S, r_x[:n])
-        rs = jnp.concatenate([jnp.zeros(me, r_x.dtype), r_x[n:]])
-        wb = jnp.where(_tables(S)["var_pad"], 0.0, fac["wx_b"])
+        return refined_unreduced_solve(
+            fac, r_x, r_c, steps, self.refinement_tol, self._reduced_solve
+        )
 
-        def residual(sol):
-            """Residual of the unreduced system at sol."""
-            dxb, dxB, ds, dy = sol
-            hb, hB = H.matvec(dxb, dxB)
-            jb, jB = J.x_rmatvec(_rows_to_blocks(S, dy))
-            ex_b = rxb - (hb + wb * dxb + jb)
-            ex_B = rxB - (hB + fac["wx_B"] * dxB + jB)
-            es = jnp.where(ineq, rs - (w * ds + J.d * dy), 0.0)
-            Jdx = _rows_from_blocks(S, J.x_matvec(dxb, dxB))
-            ec = r_c - (Jdx + J.d * ds - dc * dy)
-            return ex_b, ex_B, es, ec
 
-        def correct(sol, res):
-            c = self._reduced_solve(fac, S, *res)
-            return tuple(a + b for a, b in zip(sol, c, strict=False))
+def refined_unreduced_solve(fac, r_x, r_c, steps, tol, reduced_solve):
+    """Iterative refinement on the unreduced system ``(x, s, y)``.
 
-        zero = (jnp.zeros_like(rxb), jnp.zeros_like(rxB), jnp.zeros_like(rs), jnp.zeros_like(r_c))
-        rhs = (rxb, rxB, rs, r_c)  # the residual at zero
-        if steps == 0:
-            sol = correct(zero, rhs)
-        else:
+    ``reduced_solve(fac, S, rxb, rxB, rs, rc) -> (dxb, dxB, ds, dy)`` is one
+    solve with the factor (x blocked, slacks ``(m,)`` zero on equality rows,
+    rows ``(m,)``); ``fac`` holds the system's pieces ``J``, ``H``,
+    ``wx_b``, ``wx_B`` (the x diagonal ``sigma_x + delta_w``, blocked),
+    ``w`` (the slack diagonal) and ``dc`` (the delta_c of the system solved).
+    ``steps`` refinements at most (0: the plain solve); they stop early once
+    the residual's largest entry is at most ``tol`` times the right-hand
+    side's (after at least one)."""
+    J = fac["J"]
+    S = J.structure
+    n, me = S.n, S.m_eq
+    H, dc, w = fac["H"], fac["dc"], fac["w"]
+    ineq = _tables(S)["row_ineq"]
+    rxb, rxB = _x_to_blocks(S, r_x[:n])
+    rs = jnp.concatenate([jnp.zeros(me, r_x.dtype), r_x[n:]])
+    wb = jnp.where(_tables(S)["var_pad"], 0.0, fac["wx_b"])
 
-            def big(res):
-                return jnp.max(jnp.array([jnp.max(jnp.abs(a), initial=0.0) for a in res]))
-
-            scale = self.refinement_tol * big(rhs)
-
-            def more(c):
-                _, res, k = c
-                # k corrections so far: the plain solve, then refinements
-                return (k < steps + 1) & ((k < 2) | (big(res) > scale))
-
-            def body(c):
-                # One traced copy of the correction and of the residual: the
-                # first pass, from zero, is the plain condensed solve.
-                sol, res, k = c
-                sol = correct(sol, res)
-                return sol, residual(sol), k + 1
-
-            sol, _, _ = lax.while_loop(more, body, (zero, rhs, jnp.asarray(0, jnp.int32)))
+    def residual(sol):
+        """Residual of the unreduced system at sol."""
         dxb, dxB, ds, dy = sol
-        dx = jnp.concatenate([_x_from_blocks(S, dxb, dxB), ds[me:]])
-        return dx, dy
+        hb, hB = H.matvec(dxb, dxB)
+        jb, jB = J.x_rmatvec(_rows_to_blocks(S, dy))
+        ex_b = rxb - (hb + wb * dxb + jb)
+        ex_B = rxB - (hB + fac["wx_B"] * dxB + jB)
+        es = jnp.where(ineq, rs - (w * ds + J.d * dy), 0.0)
+        Jdx = _rows_from_blocks(S, J.x_matvec(dxb, dxB))
+        ec = r_c - (Jdx + J.d * ds - dc * dy)
+        return ex_b, ex_B, es, ec
+
+    def correct(sol, res):
+        c = reduced_solve(fac, S, *res)
+        return tuple(a + b for a, b in zip(sol, c, strict=False))
+
+    zero = (jnp.zeros_like(rxb), jnp.zeros_like(rxB), jnp.zeros_like(rs), jnp.zeros_like(r_c))
+    rhs = (rxb, rxB, rs, r_c)  # the residual at zero
+    if steps == 0:
+        sol = correct(zero, rhs)
+    else:
+
+        def big(res):
+            return jnp.max(jnp.array([jnp.max(jnp.abs(a), initial=0.0) for a in res]))
+
+        scale = tol * big(rhs)
+
+        def more(c):
+            _, res, k = c
+            # k corrections so far: the plain solve, then refinements
+            return (k < steps + 1) & ((k < 2) | (big(res) > scale))
+
+        def body(c):
+            # One traced copy of the correction and of the residual: the
+            # first pass, from zero, is the plain condensed solve.
+            sol, res, k = c
+            sol = correct(sol, res)
+            return sol, residual(sol), k + 1
+
+        sol, _, _ = lax.while_loop(more, body, (zero, rhs, jnp.asarray(0, jnp.int32)))
+    dxb, dxB, ds, dy = sol
+    dx = jnp.concatenate([_x_from_blocks(S, dxb, dxB), ds[me:]])
+    return dx, dy

@@ -78,10 +78,13 @@ def inertia_correction(kkt_solver, opt, H, J, sigma, delta_c, delta_w_first, del
         )
         grow = jnp.where(delta_w_last == 0, 100.0, 8.0) * dw
         dw = jnp.where(k == 0, delta_w_first, jnp.where(k == 1, first, grow))
-        fac, ok = kkt_solver.factor(H, J, sigma, dw, delta_c)
+        fac, ok = kkt_solver.factor_prepared(prep, dw)
         return dw, fac, ok, k + 1
 
-    fac_shape = jax.eval_shape(lambda: kkt_solver.factor(H, J, sigma, 0.0, delta_c))
+    # what does not depend on delta_w, once for all the tries (XLA does not
+    # hoist it out of the loop)
+    prep = kkt_solver.prepare(H, J, sigma, delta_c)
+    fac_shape = jax.eval_shape(lambda: kkt_solver.factor_prepared(prep, 0.0))
     fac_init = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), fac_shape)
     dw, fac, ok, _ = lax.while_loop(
         lambda c: (c[3] == 0) | ((~c[2]) & (c[0] <= opt.delta_w_max) & ~idle),
