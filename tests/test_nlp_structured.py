@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import jaxbiped  # noqa: F401  (float64)
+from jaxbiped.nlp.block_ldl import BlockLDLKKTSolver, row_partition
 from jaxbiped.nlp.linalg import DenseDerivatives, DenseKKTSolver, gmres
 from jaxbiped.nlp.structured import (
     BlockStructure,
@@ -419,6 +420,92 @@ def test_slack_zero_pivot_detected():
 
 
 # --------------------------------------------------------------------------
+# The unreduced block LDL^T
+# --------------------------------------------------------------------------
+def eigen_counts(Kmat, tol=1e-12):
+    ev = np.linalg.eigvalsh(Kmat)
+    small = np.abs(ev) <= tol * max(1.0, np.max(np.abs(ev)))
+    return [int(np.sum((ev > 0) & ~small)), int(np.sum((ev < 0) & ~small)), int(np.sum(small))]
+
+
+@functools.cache
+def block_ldl():
+    K = BlockLDLKKTSolver()
+
+    @jax.jit
+    def run(H, J, sigma, dw, dc, r_x, r_c):
+        fac, ok = K.factor(H, J, sigma, dw, dc)
+        return K.solve(fac, r_x, r_c), ok, K.inertia(fac)
+
+    return run
+
+
+@pytest.mark.parametrize("kind", list(PROBLEMS))
+def test_block_ldl_inertia_and_solve_match_dense(kind):
+    """The three eigenvalue counts equal numpy's on every instance, including
+    indefinite ones (small delta_w), a large delta_c, and the chain's
+    rank-deficient Jacobian; the flag is True exactly when they are
+    (N, m, 0); every nonsingular system is solved to round-off, whatever its
+    inertia."""
+    Js, Hs, Jd, Hd, sigma, r_x, r_c = kkt_system(kind, seed=5)
+    N, m = Hd.shape[0], Jd.shape[0]
+    flags = []
+    for dw in [0.0, 0.1, 1.0, 3.0, 10.0, 100.0]:
+        for dc in [1e-8, 1e-4, 1.0]:
+            (dx, dy), ok, counts = block_ldl()(Hs, Js, sigma, dw, dc, r_x, r_c)
+            Km = dense_K(Hd, Jd, sigma, dw, dc)
+            want = eigen_counts(Km)
+            assert list(np.asarray(counts)) == want, (dw, dc)
+            assert bool(ok) == (want == [N, m, 0]), (dw, dc)
+            flags.append(bool(ok))
+            rhs = np.concatenate([r_x, r_c])
+            ref = np.linalg.solve(Km, rhs)
+            res = Km @ np.concatenate([dx, dy]) - rhs
+            assert np.max(np.abs(res)) < 1e-8 * (1 + np.max(np.abs(ref))), (dw, dc)
+    assert not flags[0] and flags[-1]
+
+
+def test_block_ldl_counts_a_singular_system():
+    """A variable that no row and no curvature touches (H = 0, sigma = 0 on
+    it, delta_w = 0) makes K singular: one zero eigenvalue, flag False."""
+    C = case("pendulum")
+    S = C["S"]
+    Js, Jd = C["ev"][0], C["ev"][2]
+    k, j = 4, 1  # block 4, slot 1: a variable inside the chain
+    v = int(S.var_idx[k, j])
+    Js0 = type(Js)(Js.Ja.at[k, :, j].set(0.0), Js.Jb.at[k - 1, :, j].set(0.0), Js.JB, Js.d, S)
+    Jd0 = Jd.at[:, v].set(0.0)
+    N, m = Jd.shape[1], Jd.shape[0]
+    sigma = jnp.ones(N).at[v].set(0.0)
+    r_x, r_c = jnp.ones(N), jnp.ones(m)
+    _, ok, counts = block_ldl()(None, Js0, sigma, 0.0, 1e-6, r_x, r_c)
+    want = eigen_counts(dense_K(jnp.zeros((N, N)), Jd0, sigma, 0.0, 1e-6))
+    assert want[2] == 1
+    assert list(np.asarray(counts)) == want and not bool(ok)
+
+
+@pytest.mark.parametrize("kind", list(PROBLEMS))
+def test_block_ldl_row_partition(kind):
+    """Every equality row is kept in exactly one chain block or moved to the
+    border; no block keeps more rows than it has variables."""
+    S = case(kind)["S"]
+    kept, border = row_partition(S)
+    rows = np.concatenate(kept + [border])
+    np.testing.assert_array_equal(np.sort(rows), np.arange(S.m_eq))
+    for k, r in enumerate(kept):
+        assert r.size <= int(np.sum(S.var_idx[k] < S.n))
+        assert np.all(S.jac_pattern[np.ix_(r, S.var_idx[k][S.var_idx[k] < S.n])].any(axis=1))
+
+
+@pytest.mark.parametrize(
+    "field, value", [("refinement_steps", -1), ("refinement_tol", -1.0), ("zero_tol", "tiny")]
+)
+def test_bad_block_ldl_field_raises(field, value):
+    with pytest.raises(ValueError, match=field):
+        BlockLDLKKTSolver(**{field: value})
+
+
+# --------------------------------------------------------------------------
 # End to end: the interior-point solver with the structured strategies
 # --------------------------------------------------------------------------
 def test_minimize_structured_equals_dense():
@@ -435,6 +522,12 @@ def test_minimize_structured_equals_dense():
     np.testing.assert_allclose(rs.x, rd.x, atol=1e-8)
     np.testing.assert_allclose(rs.fun, rd.fun, rtol=1e-10)
     np.testing.assert_allclose(rs.multipliers.eq, rd.multipliers.eq, atol=1e-6)
+    # the unreduced block LDL^T reaches the same optimum
+    opts = SolverOptions(derivatives=StructuredDerivatives(S), kkt_solver=BlockLDLKKTSolver())
+    rb = minimize(fun, x0, eq=eq, ineq=ineq, options=opts)
+    assert bool(rb.converged)
+    np.testing.assert_allclose(rb.x, rd.x, atol=1e-7)
+    np.testing.assert_allclose(rb.multipliers.eq, rd.multipliers.eq, atol=1e-5)
 
 
 def test_hessian_pattern_from_jacobian_is_superset():

@@ -8,7 +8,8 @@ Public API: `minimize`, `SolverOptions`, `Result`,
 strategy classes: the bases `AbstractKKTSolver` /
 `AbstractDerivatives`, the dense `DenseKKTSolver` (condensed
 Cholesky, the default), `DenseLUKKTSolver` (LU of the unreduced matrix) and
-`DenseDerivatives` (structured ones in `structured`).  The
+`DenseDerivatives` (structured ones in `structured`, and the unreduced
+block LDL^T of the structured KKT system in `block_ldl`).  The
 algorithm's parts live in `ipm`.
 """
 
