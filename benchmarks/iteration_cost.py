@@ -37,7 +37,7 @@ import jaxbiped as jb
 from jaxbiped.gait import transcription as tr
 
 from .kkt_scaling import timeit
-from .specs import baseline_spec
+from .specs import baseline_spec, solver_functions
 from .tables import fmt, md_table
 
 _opt = importlib.import_module("jaxbiped.gait.optimize")
@@ -60,22 +60,7 @@ def _jaxbiped(repeat, knots):
     traj = base.trajectory
     opts = _opt.solver_options(spec)
     D, K = opts.derivatives, opts.kkt_solver
-    S = D.structure
-    key = _opt.static_key(spec)
-    _, fun, _, _ = _opt.problem_functions(key)
-    pair = _opt.constraint_function(key)  # what the solver differentiates
-    data = tr.GaitData.make(params, spec)
-    w = jnp.array([0.0, 1.0, 0.01])
-    x = tr.flatten(traj)
-    z = jnp.concatenate([x, pair(x, data, w)[1]])
-    y = jnp.asarray(np.random.default_rng(0).normal(size=S.m))
-
-    def c(z):
-        e, i = pair(z[: S.n], data, w)
-        return jnp.concatenate([e, i - z[S.n :]])
-
-    def lag(z):
-        return fun(z[: S.n], data, w) + y @ c(z)
+    S, z, c, lag = solver_functions(spec, params, traj)
 
     rows = {}
 

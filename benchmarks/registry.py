@@ -13,6 +13,7 @@ BENCHMARKS = {
     "gait_vs_ipopt": "benchmarks.gait_vs_ipopt",
     "multistart": "benchmarks.multistart",
     "iteration_cost": "benchmarks.iteration_cost",
+    "kkt_strategies": "benchmarks.kkt_strategies",
     "iteration_anatomy": "benchmarks.iteration_anatomy",
     "continuation_schedules": "benchmarks.continuation_schedules",
     "first_process": "benchmarks.first_process",
