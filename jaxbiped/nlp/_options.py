@@ -33,9 +33,9 @@ class SolverOptions:
       compl_inf_tol: unscaled complementarity tolerance.
       max_iter: maximum number of interior-point iterations (restoration
         iterations included).
-      acceptable_tol, acceptable_iter, acceptable_dual_inf_tol,
-        acceptable_constr_viol_tol, acceptable_compl_inf_tol: IPOPT's
-        acceptable level: a solve whose iterates pass these looser tests
+      acceptable_tol: IPOPT's acceptable level, with ``acceptable_iter``,
+        ``acceptable_dual_inf_tol``, ``acceptable_constr_viol_tol`` and
+        ``acceptable_compl_inf_tol``: a solve whose iterates pass these looser tests
         (``E_0 <= acceptable_tol``, the unscaled dual infeasibility,
         violation and complementarity) ``acceptable_iter`` times in a row,
         with the barrier parameter at its floor, stops with status
