@@ -65,8 +65,8 @@ FAILS = {
         "scaled as IPOPT scales (at the start as given), the iterates follow IPOPT's for 11 "
         "iterations; then the condensed KKT matrix (Jacobian entries near 200, delta_c near "
         "1e-9: condition number near 1e17) defeats the refinement, the steps are wrong in "
-        "many digits and the iterates crawl along the constraints; DenseLUKKTSolver solves it "
-        "(test_nlp_hs_high.py)",
+        "many digits and the iterates crawl along the constraints; DenseLUKKTSolver and "
+        "DenseLDLKKTSolver solve it (test_nlp_hs_high.py)",
     ),
 }
 

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from jaxbiped.nlp import DenseKKTSolver, DenseLUKKTSolver, SolverOptions
+from jaxbiped.nlp.block_ldl import DenseLDLKKTSolver
 from jaxbiped.nlp.ipm.direction import inertia_correction
 
 OPT = SolverOptions()
@@ -117,6 +118,16 @@ def _solve_residual(solver, H, J, dc, rhs_x, rhs_c, dw=0.0):
     return bool(ok), np.max(np.abs(d - exact)) / np.max(np.abs(exact))
 
 
+def _stiff(seed):
+    """A positive definite H, Jacobian entries of a few hundred, and a
+    right-hand side."""
+    rng = np.random.default_rng(seed)
+    n, m = 9, 6
+    A = rng.normal(size=(n, n))
+    H = A @ A.T / n + 1e-3 * np.eye(n)
+    return H, 300.0 * rng.normal(size=(m, n)), rng.normal(size=n), rng.normal(size=m)
+
+
 @pytest.mark.parametrize("seed", range(3))
 def test_unreduced_lu_solves_where_the_condensed_refinement_stalls(seed):
     """With Jacobian entries of a few hundred and delta_c = 1e-9 the
@@ -124,12 +135,7 @@ def test_unreduced_lu_solves_where_the_condensed_refinement_stalls(seed):
     solve keeps an error of order one, the LU of the unreduced matrix (whose
     condition number here is near 1e5) solves it to round-off. Both report
     the inertia (n, m, 0) of a positive definite H."""
-    rng = np.random.default_rng(seed)
-    n, m = 9, 6
-    A = rng.normal(size=(n, n))
-    H = A @ A.T / n + 1e-3 * np.eye(n)
-    J = 300.0 * rng.normal(size=(m, n))
-    rx, rc = rng.normal(size=n), rng.normal(size=m)
+    H, J, rx, rc = _stiff(seed)
     ok_c, err_c = _solve_residual(DenseKKTSolver(), H, J, 1e-9, rx, rc)
     ok_lu, err_lu = _solve_residual(DenseLUKKTSolver(), H, J, 1e-9, rx, rc)
     assert ok_c and ok_lu
@@ -161,3 +167,44 @@ def test_unreduced_lu_counts_a_singular_matrix_as_wrong_inertia():
         jnp.asarray(False),
     )
     assert bool(ok) and _inertia(H, J, np.zeros(n), float(dw), 1e-8) == (n, m, 0)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_dense_ldl_solves_where_the_condensed_refinement_stalls(seed):
+    """The system of the LU test above: the unreduced LDL^T, which condenses
+    nothing, solves it to round-off too."""
+    H, J, rx, rc = _stiff(seed)
+    ok, err = _solve_residual(DenseLDLKKTSolver(), H, J, 1e-9, rx, rc)
+    assert ok and err < 1e-9, err
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("dw", [0.0, 1.0, 10.0])
+def test_dense_ldl_counts_the_inertia(seed, dw):
+    """Its (positive, negative, zero) counts equal numpy's eigenvalue counts,
+    with a negative curvature that delta_w may or may not cover, a
+    duplicated constraint row, and W = 0 (singular); the flag is True exactly
+    when the counts are (n, m, 0); nonsingular systems solve to round-off."""
+    rng = np.random.default_rng(seed)
+    H, J = _indefinite(seed, n=7, m=3, neg=3.0)
+    cases = [(H, J, 1e-8), (H, np.concatenate([J, J[:1]]), 1e-4), (np.zeros((7, 7)), J, 1e-8)]
+    for Hc, Jc, dc in cases:
+        n, m = Hc.shape[0], Jc.shape[0]
+        K = DenseLDLKKTSolver()
+        fac, ok = K.factor(jnp.asarray(Hc), jnp.asarray(Jc), jnp.zeros(n), dw, dc)
+        want = _inertia(Hc, Jc, np.zeros(n), dw, dc)
+        assert tuple(int(v) for v in K.inertia(fac)) == want, (dw, dc)
+        assert bool(ok) == (want == (n, m, 0))
+        if want[2] == 0:
+            rx, rc = rng.normal(size=n), rng.normal(size=m)
+            _, err = _solve_residual(K, Hc, Jc, dc, rx, rc, dw=dw)
+            assert err < 1e-8, (dw, dc, err)
+
+
+def test_dense_ldl_without_rows_and_with_too_many():
+    H, _ = _indefinite(0, n=5, m=1, neg=1.0)
+    K = DenseLDLKKTSolver()
+    fac, ok = K.factor(jnp.asarray(H), jnp.zeros((0, 5)), jnp.zeros(5), 0.0, 1e-8)
+    assert tuple(int(v) for v in K.inertia(fac)) == (4, 1, 0) and not bool(ok)
+    with pytest.raises(ValueError, match="at most as many constraint rows"):
+        K.factor(jnp.asarray(H), jnp.ones((6, 5)), jnp.zeros(5), 0.0, 1e-8)

@@ -7,8 +7,9 @@ Public API: `minimize`, `SolverOptions`, `Result`,
 ``CONVERGED``, ...; `status_name`, `STATUS_NAMES`), and the
 strategy classes: the bases `AbstractKKTSolver` /
 `AbstractDerivatives`, the dense `DenseKKTSolver` (condensed
-Cholesky, the default), `DenseLUKKTSolver` (LU of the unreduced matrix) and
-`DenseDerivatives` (structured ones in `structured`, and the unreduced
+Cholesky, the default), `DenseLUKKTSolver` (LU of the unreduced matrix),
+`DenseLDLKKTSolver` (LDL^T of the unreduced matrix in its rows' null space,
+exact inertia counts) and `DenseDerivatives` (structured ones in `structured`, and the unreduced
 block LDL^T of the structured KKT system in `block_ldl`).  The
 algorithm's parts live in `ipm`.
 """
@@ -32,6 +33,7 @@ from ._results import (
     Status,
     status_name,
 )
+from .block_ldl import DenseLDLKKTSolver
 from .linalg import (
     AbstractDerivatives,
     AbstractKKTSolver,
@@ -53,6 +55,7 @@ __all__ = [
     "AbstractDerivatives",
     "DenseKKTSolver",
     "DenseLUKKTSolver",
+    "DenseLDLKKTSolver",
     "DenseDerivatives",
     "CONVERGED",
     "MAX_ITERATIONS",

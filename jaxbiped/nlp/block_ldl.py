@@ -68,11 +68,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
-from jax.scipy.linalg import cho_solve
+from jax.scipy.linalg import cho_solve, solve_triangular
 
 from ._scope import part
 from ._structured_pattern import BlockStructure
-from .linalg import AbstractKKTSolver
+from .linalg import AbstractKKTSolver, _refined
 from .structured import (
     StructuredHessian,
     _rows_from_blocks,
@@ -84,7 +84,7 @@ from .structured import (
     refined_unreduced_solve,
 )
 
-__all__ = ["BlockLDLKKTSolver", "row_partition"]
+__all__ = ["BlockLDLKKTSolver", "DenseLDLKKTSolver", "row_partition"]
 
 
 # --------------------------------------------------------------------------
@@ -126,7 +126,8 @@ class _Partition:
             else:
                 kept = slots[:0]
             keep.append(kept)
-            border += [(k, r) for r in slots if r not in set(kept.tolist())]
+            kept_set = set(kept.tolist())
+            border += [(k, r) for r in slots if r not in kept_set]
         rk = max(1, max(len(kk) for kk in keep))
         nvars = (vi < n).sum(axis=1)
         # each padding row slot pairs with a padding variable slot (an
@@ -148,7 +149,6 @@ class _Partition:
         self.border_rows = (
             ri[self.border_block, self.border_slot] if border else np.zeros(0, np.int64)
         )
-        self.n_kept = int(sum(len(kk) for kk in keep))
         # the inequality row slots of each block (R: the zero pad row)
         ineq = [np.flatnonzero((ri[k] >= me) & (ri[k] < S.m)) for k in range(K)]
         self.ineq_slot = np.full((K, max(1, max(len(i) for i in ineq))), R, np.int64)
@@ -181,6 +181,19 @@ def row_partition(S: BlockStructure):
 # --------------------------------------------------------------------------
 # One pivot in the null-space basis of its rows.
 # --------------------------------------------------------------------------
+def _stacked_inverse(R1, dc):
+    """``(R1^T R1 + dc^2 I)^-1`` from a QR factorisation of ``[R1; dc I]``:
+    never forms ``R1^T R1``, whose round-off (``eps |R1|^2``) would swamp
+    ``dc^2`` where ``R1`` loses rank."""
+    rk = R1.shape[-1]
+    eye = jnp.eye(rk, dtype=R1.dtype)
+    Rt = jnp.linalg.qr(
+        jnp.concatenate([R1, jnp.broadcast_to(dc * eye, R1.shape)], axis=-2), mode="r"
+    )
+    Rinv = solve_triangular(Rt, jnp.broadcast_to(eye, Rt.shape), lower=False)
+    return Rinv @ jnp.swapaxes(Rinv, -1, -2), jnp.all(jnp.isfinite(Rinv))
+
+
 def _sym_inverse(A, zero_tol):
     """Inverse of a symmetric matrix, with its counts of negative and zero
     eigenvalues (``|lambda| <= zero_tol * max(1, max |A_ij|)``; their inverse
@@ -242,7 +255,31 @@ def _pivot_inverse(M, R1, Ny, dc, zero_tol):
     return inv, neg + nneg, zero + nzero
 
 
-class BlockLDLKKTSolver(AbstractKKTSolver):
+class _UnreducedLDL(AbstractKKTSolver):
+    """What the block and dense LDL^T share: fields' checks, `factor` as
+    `prepare` then `factor_prepared`, and the inertia counts."""
+
+    def __check_init__(self):
+        steps = self.refinement_steps
+        if not (isinstance(steps, numbers.Integral) and not isinstance(steps, bool) and steps >= 0):
+            raise ValueError(f"refinement_steps must be a non-negative integer, got {steps!r}")
+        for name in ("refinement_tol", "zero_tol"):
+            v = getattr(self, name, 0.0)
+            if not (isinstance(v, numbers.Real) and not isinstance(v, bool) and v >= 0):
+                raise ValueError(f"{name} must be >= 0, got {v!r}")
+
+    def factor(self, H, J, sigma, delta_w, delta_c):
+        return self.factor_prepared(self.prepare(H, J, sigma, delta_c), delta_w)
+
+    def inertia(self, fac):
+        """``(positive, negative, zero)`` eigenvalue counts of the factored
+        system over ``(x, s, y)`` (int array ``(3,)``); all -1 where they are
+        unknown (the block solver: a kept row set without a factor of
+        ``R1^T R1 + delta_c^2 I``, or a slack pivot that is not positive)."""
+        return fac["inertia"]
+
+
+class BlockLDLKKTSolver(_UnreducedLDL):
     """Unreduced block LDL^T of the structured KKT system, with exact inertia
     (module docstring), and iterative refinement on the unreduced system.
     Consumes `StructuredJacobian` / `StructuredHessian`."""
@@ -254,18 +291,6 @@ class BlockLDLKKTSolver(AbstractKKTSolver):
     #: an eigenvalue of a pivot's reduced block (or of the border) within
     #: this times the block's largest entry counts as zero: singular system
     zero_tol: float = eqx.field(default=1e-13, static=True)
-
-    def __check_init__(self):
-        steps = self.refinement_steps
-        if not (isinstance(steps, numbers.Integral) and not isinstance(steps, bool) and steps >= 0):
-            raise ValueError(f"refinement_steps must be a non-negative integer, got {steps!r}")
-        for name in ("refinement_tol", "zero_tol"):
-            v = getattr(self, name)
-            if not (isinstance(v, numbers.Real) and not isinstance(v, bool) and v >= 0):
-                raise ValueError(f"{name} must be >= 0, got {v!r}")
-
-    def factor(self, H, J, sigma, delta_w, delta_c):
-        return self.factor_prepared(self.prepare(H, J, sigma, delta_c), delta_w)
 
     @part("kkt_factor")
     def prepare(self, H, J, sigma, delta_c):
@@ -315,9 +340,7 @@ class BlockLDLKKTSolver(AbstractKKTSolver):
         Qn = _shift_up(Q)
         eye_r = jnp.eye(rk, dtype=dt)
         R1 = Rh[:, :rk, :]
-        Ly = jnp.linalg.cholesky(jnp.einsum("kji,kjl->kil", R1, R1) + (dc * dc) * eye_r)
-        ly_ok = jnp.all(jnp.isfinite(Ly))
-        Ly = jnp.where(ly_ok, Ly, eye_r)
+        Ny, ly_ok = _stacked_inverse(R1, dc)
 
         def rot(X, Qr=Q, Qc=Q):
             return jnp.einsum("kji,kjl,klm->kim", Qr, X, Qc)
@@ -330,7 +353,7 @@ class BlockLDLKKTSolver(AbstractKKTSolver):
             ly_ok=ly_ok,
             Q=Q,
             R1=R1,
-            Ny=jax.vmap(lambda L: cho_solve((L, True), eye_r))(Ly),
+            Ny=jnp.where(ly_ok, Ny, eye_r),
             Md=rot(base),
             Mo=rot(jnp.pad(H.Ho, sq), Q, Qn),
             MB=jnp.einsum("kji,kjl->kil", Q, jnp.pad(H.HB, [(0, 0), (0, bw - b), (0, 0)])),
@@ -447,13 +470,6 @@ class BlockLDLKKTSolver(AbstractKKTSolver):
         )
         return fac, ok
 
-    def inertia(self, fac):
-        """``(positive, negative, zero)`` eigenvalue counts of the factored
-        system over ``(x, s, y)`` (int array ``(3,)``); all -1 where they are
-        unknown: a kept row set whose ``R1^T R1 + delta_c^2 I`` has no
-        Cholesky factor, or a slack pivot that is not positive."""
-        return fac["inertia"]
-
     @part("kkt_solve")
     def solve(self, fac, r_x, r_c):
         return refined_unreduced_solve(
@@ -507,3 +523,73 @@ class BlockLDLKKTSolver(AbstractKKTSolver):
         dy = jnp.where(ineq, e * (Jdx - rc + d * rs / w), dy)
         ds = jnp.where(ineq, (rs - d * dy) / w, 0.0)
         return dxb, dxB, ds, dy
+
+
+class DenseLDLKKTSolver(_UnreducedLDL):
+    """Unreduced LDL^T of a dense KKT system with exact inertia: the block
+    solver's pivot (module docstring) taken over the whole problem, one
+    block, every row of ``J`` kept.
+
+    ``W = H + diag(sigma)`` is factored in an orthogonal basis of ``J``'s
+    rows (``J^T = Q [R1; 0]``); nothing is condensed, so neither a tiny
+    ``delta_c`` nor large Jacobian entries meet ``W`` in one matrix.
+    Needs ``m <= N`` (no more rows than variables and slacks).  Cost per
+    factorisation ``O((N + m)^3)``; `prepare` does the rotation once for
+    all the ``delta_w`` the inertia correction tries."""
+
+    refinement_steps: int = eqx.field(default=2, static=True)
+    #: an eigenvalue within this times the block's largest entry counts as zero
+    zero_tol: float = eqx.field(default=1e-13, static=True)
+
+    @part("kkt_factor")
+    def prepare(self, H, J, sigma, delta_c):
+        m, N = J.shape
+        if m > N:
+            raise ValueError(
+                f"DenseLDLKKTSolver needs at most as many constraint rows as variables "
+                f"and slacks, got {m} rows and {N} columns; use DenseKKTSolver"
+            )
+        dt = J.dtype
+        dc = jnp.asarray(delta_c, dt)
+        W0 = jnp.diag(jnp.asarray(sigma, dt))
+        W0 = W0 if H is None else W0 + H
+        if m == 0:  # no rows: the pivot is W itself
+            Q, R1, Ny, ok = jnp.eye(N, dtype=dt), jnp.zeros((0, 0), dt), None, jnp.asarray(True)
+        else:
+            Q, Rh = jnp.linalg.qr(J.T, mode="complete")
+            R1 = Rh[:m]
+            Ny, ok = _stacked_inverse(R1, dc)
+        return dict(W0=W0, J=J, dc=dc, Q=Q, R1=R1, Ny=Ny, M0=Q.T @ W0 @ Q, ok=ok)
+
+    @part("kkt_factor")
+    def factor_prepared(self, prep, delta_w):
+        m, N = prep["J"].shape
+        dt = prep["J"].dtype
+        dw = jnp.asarray(delta_w, dt)
+        M = prep["M0"] + dw * jnp.eye(N, dtype=dt)
+        if m == 0:
+            Pinv, neg, zero = _sym_inverse(M, self.zero_tol)
+        else:
+            Pinv, neg, zero = _pivot_inverse(M, prep["R1"], prep["Ny"], prep["dc"], self.zero_tol)
+        known = prep["ok"]
+        ok = known & (neg == 0) & (zero == 0)
+        fac = dict(
+            Pinv=jnp.where(jnp.isfinite(Pinv), Pinv, 0.0),
+            Q=prep["Q"],
+            W=prep["W0"] + dw * jnp.eye(N, dtype=dt),
+            J=prep["J"],
+            dc=prep["dc"],
+            inertia=jnp.where(known, jnp.stack([N - neg - zero, m + neg, zero]), -1),
+        )
+        return fac, ok
+
+    @part("kkt_solve")
+    def solve(self, fac, r_x, r_c):
+        Q, Pinv = fac["Q"], fac["Pinv"]
+        N = Q.shape[0]
+
+        def inner(e_x, e_c):
+            u = Pinv @ jnp.concatenate([Q.T @ e_x, e_c])
+            return Q @ u[:N], u[N:]
+
+        return _refined(inner, self.refinement_steps, fac["W"], fac["J"], fac["dc"], r_x, r_c)
