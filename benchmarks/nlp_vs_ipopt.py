@@ -29,6 +29,7 @@ import jax.numpy as jnp
 
 import jaxbiped  # noqa: F401  (float64)
 from jaxbiped.nlp import DenseLUKKTSolver, SolverOptions, minimize
+from jaxbiped.nlp.block_ldl import DenseLDLKKTSolver
 from support.hock_schittkowski import ALL, casadi_namespace
 
 from .tables import fmt, md_table
@@ -36,7 +37,8 @@ from .tables import fmt, md_table
 NAME = "nlp_vs_ipopt"
 COMPARES = (
     "`jaxbiped.nlp.minimize` (dense KKT, one `jax.jit` per problem; the default condensed "
-    "Cholesky and the unreduced LU, `DenseLUKKTSolver`) against IPOPT through "
+    "Cholesky, the unreduced LU, `DenseLUKKTSolver`, and the unreduced LDL^T, "
+    "`block_ldl.DenseLDLKKTSolver`) against IPOPT through "
     "`casadi.nlpsol` (MUMPS, default options) on the Hock-Schittkowski problems of "
     "`support/hock_schittkowski.py`, every problem from its published start: the published "
     "optimum reached (to 1e-6), another local minimum, or a failure; iterations, wall time "
@@ -131,7 +133,11 @@ def run_ipopt(p, repeats):
 
 
 #: jaxbiped's columns: the result key and the solver options of each
-VARIANTS = {"jax": SolverOptions(), "jax_lu": SolverOptions(kkt_solver=DenseLUKKTSolver())}
+VARIANTS = {
+    "jax": SolverOptions(),
+    "jax_lu": SolverOptions(kkt_solver=DenseLUKKTSolver()),
+    "jax_ldl": SolverOptions(kkt_solver=DenseLDLKKTSolver()),
+}
 
 
 def run_jax(p, repeats, options=None):
@@ -268,12 +274,13 @@ def table(res):
                 for k, label in (
                     ("jax", "`jaxbiped.nlp.minimize` (dense, default)"),
                     ("jax_lu", "`jaxbiped.nlp.minimize` (`DenseLUKKTSolver`)"),
+                    ("jax_ldl", "`jaxbiped.nlp.minimize` (`DenseLDLKKTSolver`)"),
                 )
                 if k in s
             ),
         ],
     )
-    lu = "jax_lu" in s
+    lu, ldl = "jax_lu" in s, "jax_ldl" in s
     per = md_table(
         [
             "HS",
@@ -287,6 +294,7 @@ def table(res):
             "jax ms",
             "jax compile (s)",
             *(("LU ok", "LU status", "LU it", "LU ms") if lu else ()),
+            *(("LDL ok", "LDL status", "LDL it", "LDL ms") if ldl else ()),
         ],
         [
             (
@@ -308,6 +316,16 @@ def table(res):
                         fmt(1e3 * r["jax_lu"]["wall_s"]),
                     )
                     if lu
+                    else ()
+                ),
+                *(
+                    (
+                        _ok(r["jax_ldl"]),
+                        r["jax_ldl"]["status"],
+                        r["jax_ldl"]["iterations"],
+                        fmt(1e3 * r["jax_ldl"]["wall_s"]),
+                    )
+                    if ldl
                     else ()
                 ),
             )
@@ -332,11 +350,9 @@ def headline(res):
             f"failed {s['jax']['failed']} of {s['jax']['total']} (IPOPT {s['ipopt']['solved']}, "
             f"{s['ipopt']['other_local']}, {s['ipopt']['failed']})"
         )
-        if "jax_lu" in s:
-            counts += (
-                f"; with DenseLUKKTSolver {s['jax_lu']['solved']}, {s['jax_lu']['other_local']}, "
-                f"{s['jax_lu']['failed']}"
-            )
+        for k, name in (("jax_lu", "DenseLUKKTSolver"), ("jax_ldl", "DenseLDLKKTSolver")):
+            if k in s:
+                counts += f"; with {name} {s[k]['solved']}, {s[k]['other_local']}, {s[k]['failed']}"
     else:
         counts = f"solved {s['jax']['solved']}/{s['jax']['total']} (IPOPT {s['ipopt']['solved']})"
     return f"{counts}; IPOPT / jaxbiped wall time after compile, median {fmt(ratio)}"
