@@ -317,6 +317,9 @@ def test_killed_client_restarted_loses_no_point(dask_client, tmp_path):
         return not any(running.values())
 
     _wait_for(idle, 600, "the workers to finish the killed client's points")
+    # the watcher polls every 20 ms: look now, so a file renamed into place
+    # just before the workers went idle is not missed
+    watch.poll()
     before = {n: set(v) for n, v in watch.versions.items()}
     assert 1 <= len(before) < 5, before
     rerun = subprocess.run(cmd + ["--json"], capture_output=True, text=True, timeout=900)
