@@ -60,7 +60,7 @@ def random_masses(count: int, seed: int) -> np.ndarray:
 
 
 def _ipopt_stages(continuation, spec):
-    """The same stages as IPOPT's (name, eps^2, COT weight, u^2 weight) tuples."""
+    """The continuation's stages as IPOPT's (name, eps^2, COT weight, u^2 weight) tuples."""
     from support.casadi_biped import gait as cg
 
     return tuple(
@@ -81,8 +81,8 @@ def run(knots, random, seed):
         p = model.from_masses(masses)
         w0 = np.asarray(tr.flatten(default_guess(p, spec)))
         row = {"problem": name, "masses": masses.tolist()}
-        for sched, name in SCHEDULES.items():
-            cont = CONTINUATIONS[name]
+        for sched, cname in SCHEDULES.items():
+            cont = CONTINUATIONS[cname]
             sol = optimize(p, spec, continuation=cont)
             ip = solver.solve(masses, w0=w0, stages=_ipopt_stages(cont, spec))
             row[sched] = {
