@@ -72,15 +72,15 @@ from jax.scipy.linalg import cho_solve, solve_triangular
 
 from ._scope import part
 from ._structured_pattern import BlockStructure
-from .linalg import AbstractKKTSolver, _refined
+from .linalg import AbstractKKTSolver, _dense_w, _refined
 from .structured import (
     StructuredHessian,
     _rows_from_blocks,
     _rows_to_blocks,
-    _shift_down,
     _shift_up,
     _tables,
     _x_to_blocks,
+    condensed_blocks,
     refined_unreduced_solve,
 )
 
@@ -389,21 +389,16 @@ class BlockLDLKKTSolver(_UnreducedLDL):
         e = jnp.where(ineq, w / jnp.where(den > 0, den, 1.0), 0.0)
         eb = jnp.concatenate([_rows_to_blocks(S, e), jnp.zeros((K, 1), dt)], axis=1)
         eb = jnp.take_along_axis(eb, u.ineq_slot, axis=1)[..., None]
-        Ja, Jb, JB = prep["Ja"], prep["Jb"], prep["JB"]
-        JaE, JbE = Ja * eb, Jb * eb
-        Md = (
-            prep["Md"]
-            + dw * jnp.eye(bw, dtype=dt)
-            + jnp.einsum("kri,krj->kij", JaE, Ja)
-            + _shift_down(jnp.einsum("kri,krj->kij", JbE, Jb))
+        Md, Mo, MB, CBB = condensed_blocks(
+            prep["Md"] + dw * jnp.eye(bw, dtype=dt),
+            prep["Mo"],
+            prep["MB"],
+            prep["CBB"] + dw * jnp.eye(nB, dtype=dt),
+            prep["Ja"],
+            prep["Jb"],
+            prep["JB"],
+            eb,
         )
-        Mo = prep["Mo"] + jnp.einsum("kri,krj->kij", JaE, Jb)  # block k to k + 1
-        MB = (
-            prep["MB"]
-            + jnp.einsum("kri,krl->kil", JaE, JB)
-            + _shift_down(jnp.einsum("kri,krl->kil", JbE, JB))
-        )
-        CBB = prep["CBB"] + dw * jnp.eye(nB, dtype=dt) + jnp.einsum("krl,krj->lj", JB * eb, JB)
         # block k's couplings: to V_{k+1} (p, bw) and to the border (p, nT)
         Bc = jnp.concatenate([Mo, prep["An"]], axis=1)
         Wc = jnp.concatenate(
@@ -498,9 +493,9 @@ class BlockLDLKKTSolver(_UnreducedLDL):
             Pk, Bk, fk = inp
             yk = fk.at[:bw].add(-prev)
             zk = Pk @ yk
-            return Bk.T @ zk, (yk, zk)
+            return Bk.T @ zk, zk
 
-        _, (yb, zb) = lax.scan(fwd, jnp.zeros(bw, f.dtype), (Pinv, Bc, f))
+        _, zb = lax.scan(fwd, jnp.zeros(bw, f.dtype), (Pinv, Bc, f))
         yB = fB - jnp.einsum("kpt,kp->t", Wt, zb)
         xB = fac["SBinv"] @ yB
 
@@ -551,8 +546,7 @@ class DenseLDLKKTSolver(_UnreducedLDL):
             )
         dt = J.dtype
         dc = jnp.asarray(delta_c, dt)
-        W0 = jnp.diag(jnp.asarray(sigma, dt))
-        W0 = W0 if H is None else W0 + H
+        W0 = _dense_w(H, jnp.asarray(sigma, dt), 0.0)
         if m == 0:  # no rows: the pivot is W itself
             Q, R1, Ny, ok = jnp.eye(N, dtype=dt), jnp.zeros((0, 0), dt), None, jnp.asarray(True)
         else:

@@ -544,6 +544,22 @@ def _cyclic_factor(Cd, Co, CkB, CBB):
     return dict(levels=levels, L0inv=L0inv, Z0=Z0, LBBinv=LBBinv), ok & okB
 
 
+def condensed_blocks(Cd, Co, CkB, CBB, Ja, Jb, JB, eb):
+    """``C + J^T E J`` in blocks: the diagonal blocks ``Cd (K, b, b)``, the
+    super-diagonal ones ``Co`` (``C[k, k+1]``), the border columns ``CkB (K,
+    b, n_B)`` and the border block ``CBB``, each plus its part of ``J^T E
+    J`` for row blocks ``Ja``, ``Jb`` (on blocks ``k``, ``k + 1``), ``JB``
+    (on the border) and row weights ``eb (K, R, 1)``."""
+    JaE, JbE = Ja * eb, Jb * eb
+    Cd = Cd + jnp.einsum("kri,krj->kij", JaE, Ja) + _shift_down(jnp.einsum("kri,krj->kij", JbE, Jb))
+    Co = Co + jnp.einsum("kri,krj->kij", JaE, Jb)
+    CkB = (
+        CkB + jnp.einsum("kri,krl->kil", JaE, JB) + _shift_down(jnp.einsum("kri,krl->kil", JbE, JB))
+    )
+    CBB = CBB + jnp.einsum("krl,krj->lj", JB * eb, JB)
+    return Cd, Co, CkB, CBB
+
+
 def _finite_factor(chain, ok):
     """Replace a failed factor by identity pivots and zero couplings."""
 
@@ -709,21 +725,9 @@ class StructuredKKTSolver(AbstractKKTSolver):
             HBB = jnp.zeros((nB, nB), dt)
         else:
             Hd, Ho, HB, HBB = H.Hd, H.Ho, H.HB, H.HBB
-        Ja, Jb, JB = J.Ja, J.Jb, J.JB
-        JaE, JbE = Ja * eb, Jb * eb
-        Cd = (
-            Hd
-            + jax.vmap(jnp.diag)(wx_b)
-            + jnp.einsum("kri,krj->kij", JaE, Ja)
-            + _shift_down(jnp.einsum("kri,krj->kij", JbE, Jb))
+        Cd, Co, CkB, CBB = condensed_blocks(
+            Hd + jax.vmap(jnp.diag)(wx_b), Ho, HB, HBB + jnp.diag(wx_B), J.Ja, J.Jb, J.JB, eb
         )
-        Co = Ho + jnp.einsum("kri,krj->kij", JaE, Jb)  # C[k, k+1]
-        CkB = (
-            HB
-            + jnp.einsum("kri,krl->kil", JaE, JB)
-            + _shift_down(jnp.einsum("kri,krl->kil", JbE, JB))
-        )
-        CBB = HBB + jnp.diag(wx_B) + jnp.einsum("krl,krj->lj", JB * eb, JB)
 
         chain, ok = _ELIMINATIONS[self.elimination][0](Cd, Co, CkB, CBB)
         ok = ok & slack_ok
